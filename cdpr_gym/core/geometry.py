@@ -1,0 +1,220 @@
+"""CdprGeometry: one hand's cable robot (anchors, attachments, limits, motor, mass), YAML in and out."""
+
+from __future__ import annotations
+
+import dataclasses
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = ["CdprGeometry", "ConfigError", "GRAVITY"]
+
+GRAVITY = 9.81  # m/s²
+
+
+class ConfigError(ValueError):
+    """A config value is wrong; the message starts with the field's dotted name."""
+
+
+def _array(data: dict, field: str, shape: tuple, prefix: str) -> np.ndarray:
+    name = f"{prefix}.{field}"
+    if field not in data:
+        raise ConfigError(f"{name}: missing")
+    try:
+        arr = np.asarray(data[field], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{name}: not numeric ({exc})") from None
+    if arr.ndim != len(shape) or any(w is not None and w != g for w, g in zip(shape, arr.shape)):
+        want = "(" + ", ".join("m" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise ConfigError(f"{name}: expected shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name}: contains NaN or inf")
+    return arr
+
+
+def _scalar(data: dict, field: str, prefix: str, positive: bool = True, default: Any = None) -> float:
+    name = f"{prefix}.{field}"
+    if field not in data:
+        if default is not None:
+            return float(default)
+        raise ConfigError(f"{name}: missing")
+    value = data[field]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name}: expected a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise ConfigError(f"{name}: must be finite, got {value}")
+    if positive and value <= 0:
+        raise ConfigError(f"{name}: must be > 0, got {value}")
+    return value
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CdprGeometry:
+    """One hand's CDPR. Lengths m, angles rad, forces N, mass kg, current A.
+
+    anchors (m, 3): cable outlets A_i in the world frame {0}.
+    attachments (m, 3): cable attachments B_i in the platform frame {1} (origin = gimbal control point).
+    pose_lower/pose_upper (6,): FK bounds on q = [x, y, z, rx, ry, rz].
+    home_pose (6,): workspace centre, zero orientation; the virtual fixture sits here.
+    f_min/f_max: cable tension limits. spool_radius, torque_constant (N·m/A), current_limit: the spool motor.
+    mass: platform + gimbal; com (3,): its centre of mass in {1}. fixture_radii (3,): ellipsoid a, b, c.
+    encoder_counts: spool encoder counts per revolution.
+    """
+
+    name: str
+    anchors: np.ndarray
+    attachments: np.ndarray
+    pose_lower: np.ndarray
+    pose_upper: np.ndarray
+    home_pose: np.ndarray
+    f_min: float
+    f_max: float
+    spool_radius: float
+    torque_constant: float
+    current_limit: float
+    mass: float
+    com: np.ndarray
+    fixture_radii: np.ndarray
+    encoder_counts: int = 4096
+
+    def __post_init__(self) -> None:
+        for field in ("anchors", "attachments", "pose_lower", "pose_upper", "home_pose", "com", "fixture_radii"):
+            arr = np.array(getattr(self, field), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, field, arr)
+        self.validate()
+
+    # ----------------------------------------------------------------- derived
+    @property
+    def m(self) -> int:
+        """Number of cables."""
+        return self.anchors.shape[0]
+
+    @property
+    def motor_force_limit(self) -> float:
+        """Largest cable tension the spool motor can give at its current limit, N."""
+        return self.torque_constant * self.current_limit / self.spool_radius
+
+    @property
+    def encoder_resolution(self) -> float:
+        """Cable length per encoder count, m."""
+        return 2.0 * np.pi * self.spool_radius / self.encoder_counts
+
+    # -------------------------------------------------------------- validation
+    def validate(self) -> None:
+        """Raise ConfigError naming the first bad field."""
+        p = self.name or "geometry"
+        m = self.anchors.shape[0] if self.anchors.ndim == 2 else 0
+        if self.anchors.ndim != 2 or self.anchors.shape[1] != 3:
+            raise ConfigError(f"{p}.anchors: expected shape (m, 3), got {self.anchors.shape}")
+        if m < 6:
+            raise ConfigError(f"{p}.anchors: need at least 6 cables for a 6-DoF platform, got {m}")
+        if self.attachments.shape != (m, 3):
+            raise ConfigError(f"{p}.attachments: expected shape ({m}, 3) to match anchors, got {self.attachments.shape}")
+        for field in ("pose_lower", "pose_upper", "home_pose"):
+            if getattr(self, field).shape != (6,):
+                raise ConfigError(f"{p}.{field}: expected shape (6,), got {getattr(self, field).shape}")
+        for field in ("com", "fixture_radii"):
+            if getattr(self, field).shape != (3,):
+                raise ConfigError(f"{p}.{field}: expected shape (3,), got {getattr(self, field).shape}")
+        for field in ("anchors", "attachments", "pose_lower", "pose_upper", "home_pose", "com", "fixture_radii"):
+            if not np.all(np.isfinite(getattr(self, field))):
+                raise ConfigError(f"{p}.{field}: contains NaN or inf")
+        d = np.linalg.norm(self.anchors[:, None] - self.anchors[None], axis=-1) + np.eye(m)
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        if d[i, j] < 1e-6:
+            raise ConfigError(f"{p}.anchors: anchors {min(i, j)} and {max(i, j)} coincide")
+        if np.any(self.pose_lower >= self.pose_upper):
+            k = int(np.argmax(self.pose_lower >= self.pose_upper))
+            raise ConfigError(f"{p}.pose_lower: entry {k} must be below pose_upper")
+        if np.any(self.home_pose < self.pose_lower) or np.any(self.home_pose > self.pose_upper):
+            raise ConfigError(f"{p}.home_pose: outside pose_lower/pose_upper")
+        for field in ("f_max", "spool_radius", "torque_constant", "current_limit", "mass"):
+            value = getattr(self, field)
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"{p}.{field}: must be a finite number > 0, got {value}")
+        if not (np.isfinite(self.f_min) and 0 <= self.f_min < self.f_max):
+            raise ConfigError(f"{p}.f_min: must satisfy 0 <= f_min < f_max, got {self.f_min}")
+        if self.f_max > self.motor_force_limit * (1 + 1e-9):
+            raise ConfigError(
+                f"{p}.f_max: {self.f_max:.2f} N exceeds the motor's torque_constant*current_limit/spool_radius"
+                f" = {self.motor_force_limit:.2f} N"
+            )
+        if np.any(self.fixture_radii <= 0):
+            raise ConfigError(f"{p}.fixture_radii: all radii must be > 0")
+        if int(self.encoder_counts) != self.encoder_counts or self.encoder_counts <= 0:
+            raise ConfigError(f"{p}.encoder_counts: must be a positive integer, got {self.encoder_counts}")
+        from cdpr_gym.core.kinematics import structure_matrix  # local: kinematics imports this module
+
+        sv = np.linalg.svd(structure_matrix(self, self.home_pose), compute_uv=False)
+        if sv[-1] < 1e-6 * sv[0]:
+            raise ConfigError(f"{p}.anchors: structure matrix at home_pose is rank deficient (σ_min={sv[-1]:.2e})")
+
+    # -------------------------------------------------------------------- YAML
+    @classmethod
+    def from_dict(cls, data: dict, prefix: str | None = None) -> "CdprGeometry":
+        """Build from a plain dict (as in YAML); errors name the field as `<name>.<field>`."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"{prefix or 'geometry'}: expected a mapping, got {type(data).__name__}")
+        name = str(data.get("name", prefix or "geometry"))
+        p = prefix or name
+        known = {f.name for f in dataclasses.fields(cls)}
+        extra = sorted(set(data) - known)
+        if extra:
+            raise ConfigError(f"{p}.{extra[0]}: unknown field (known: {', '.join(sorted(known))})")
+        anchors = _array(data, "anchors", (None, 3), p)
+        return cls(
+            name=name,
+            anchors=anchors,
+            attachments=_array(data, "attachments", (anchors.shape[0], 3), p),
+            pose_lower=_array(data, "pose_lower", (6,), p),
+            pose_upper=_array(data, "pose_upper", (6,), p),
+            home_pose=_array(data, "home_pose", (6,), p),
+            f_min=_scalar(data, "f_min", p, positive=False),
+            f_max=_scalar(data, "f_max", p),
+            spool_radius=_scalar(data, "spool_radius", p),
+            torque_constant=_scalar(data, "torque_constant", p),
+            current_limit=_scalar(data, "current_limit", p),
+            mass=_scalar(data, "mass", p),
+            com=_array(data, "com", (3,), p),
+            fixture_radii=_array(data, "fixture_radii", (3,), p),
+            encoder_counts=int(_scalar(data, "encoder_counts", p, default=4096)),
+        )
+
+    def to_dict(self) -> dict:
+        """Plain dict of lists and floats (YAML-safe)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "CdprGeometry":
+        """Load a geometry YAML file."""
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        return cls.from_dict(data, prefix=None if not isinstance(data, dict) else data.get("name", path.stem))
+
+    def to_yaml(self, path: str | Path) -> None:
+        """Write this geometry as YAML."""
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None))
+
+    def replace(self, **changes: Any) -> "CdprGeometry":
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def default(cls, side: str = "left") -> "CdprGeometry":
+        """The shipped geometry of the paper-sized device: side 'left' or 'right'."""
+        if side not in ("left", "right"):
+            raise ConfigError(f"side: expected 'left' or 'right', got {side!r}")
+        text = resources.files("cdpr_gym.config").joinpath(f"cdpr_{side}.yaml").read_text()
+        return cls.from_dict(yaml.safe_load(text))

@@ -1,0 +1,99 @@
+"""CDPR inverse kinematics: rotation, cable vectors, lengths, structure matrix and length Jacobian.
+
+Pose q = [x, y, z, rx, ry, rz] (m, rad), R = Rx(rx)·Ry(ry)·Rz(rz) (the paper's XYZ Euler angles).
+Cable i runs from anchor A_i (world) to attachment B_i (platform): AB_i = q_t + R·B_i − A_i.
+Every function accepts one pose (6,) or a batch (N, 6) and keeps that leading shape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cdpr_gym.core.geometry import CdprGeometry
+
+__all__ = [
+    "rotation_xyz",
+    "euler_rate_matrix",
+    "cable_vectors",
+    "cable_lengths",
+    "unit_vectors",
+    "structure_matrix",
+    "length_jacobian",
+]
+
+
+def rotation_xyz(angles: np.ndarray) -> np.ndarray:
+    """Rotation matrix R = Rx(a)·Ry(b)·Rz(c) for Euler angles (..., 3) rad → (..., 3, 3)."""
+    angles = np.asarray(angles, dtype=float)
+    ca, cb, cc = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
+    sa, sb, sc = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
+    R = np.empty(angles.shape[:-1] + (3, 3))
+    R[..., 0, 0] = cb * cc
+    R[..., 0, 1] = -cb * sc
+    R[..., 0, 2] = sb
+    R[..., 1, 0] = ca * sc + sa * sb * cc
+    R[..., 1, 1] = ca * cc - sa * sb * sc
+    R[..., 1, 2] = -sa * cb
+    R[..., 2, 0] = sa * sc - ca * sb * cc
+    R[..., 2, 1] = sa * cc + ca * sb * sc
+    R[..., 2, 2] = ca * cb
+    return R
+
+
+def euler_rate_matrix(angles: np.ndarray) -> np.ndarray:
+    """E(angles) (..., 3, 3) with world angular velocity ω = E·[ṙx, ṙy, ṙz] for XYZ Euler angles."""
+    angles = np.asarray(angles, dtype=float)
+    ca, sa = np.cos(angles[..., 0]), np.sin(angles[..., 0])
+    cb, sb = np.cos(angles[..., 1]), np.sin(angles[..., 1])
+    E = np.zeros(angles.shape[:-1] + (3, 3))
+    E[..., 0, 0] = 1.0
+    E[..., 0, 2] = sb
+    E[..., 1, 1] = ca
+    E[..., 1, 2] = -sa * cb
+    E[..., 2, 1] = sa
+    E[..., 2, 2] = ca * cb
+    return E
+
+
+def _rotated_attachments(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
+    """R·B_i in world axes, (..., m, 3)."""
+    R = rotation_xyz(pose[..., 3:6])
+    return np.einsum("...jk,ik->...ij", R, geometry.attachments)
+
+
+def cable_vectors(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
+    """AB_i = q_t + R·B_i − A_i (..., m, 3), m: from anchor to platform attachment."""
+    pose = np.asarray(pose, dtype=float)
+    return pose[..., None, 0:3] + _rotated_attachments(geometry, pose) - geometry.anchors
+
+
+def cable_lengths(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
+    """Cable lengths ‖AB_i‖ (..., m), m."""
+    return np.linalg.norm(cable_vectors(geometry, pose), axis=-1)
+
+
+def unit_vectors(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
+    """u_i (..., m, 3): unit vectors from the platform attachment toward the anchor (cable pull)."""
+    ab = cable_vectors(geometry, pose)
+    return -ab / np.linalg.norm(ab, axis=-1, keepdims=True)
+
+
+def structure_matrix(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
+    """W (..., 6, m), column i = [u_i; (R·B_i) × u_i]: the cable wrench on the platform is W·f."""
+    pose = np.asarray(pose, dtype=float)
+    rb = _rotated_attachments(geometry, pose)
+    ab = pose[..., None, 0:3] + rb - geometry.anchors
+    u = -ab / np.linalg.norm(ab, axis=-1, keepdims=True)
+    return np.swapaxes(np.concatenate([u, np.cross(rb, u)], axis=-1), -1, -2)
+
+
+def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
+    """Analytic dl/dq (..., m, 6) w.r.t. q = [x, y, z, rx, ry, rz], including the Euler-rate map.
+
+    dl_i/dq = −[u_i; (R·B_i) × u_i]ᵀ · blockdiag(I, E(q_o)), i.e. L = −Wᵀ·T(q_o).
+    """
+    pose = np.asarray(pose, dtype=float)
+    W = structure_matrix(geometry, pose)
+    E = euler_rate_matrix(pose[..., 3:6])
+    Wt = np.swapaxes(W, -1, -2)
+    return -np.concatenate([Wt[..., 0:3], Wt[..., 3:6] @ E], axis=-1)
