@@ -1,0 +1,1 @@
+"""Master devices (simulated MuJoCo CDPR, real Dynamixel) behind one protocol."""

@@ -1,0 +1,67 @@
+"""The master device protocol shared by the simulated and the real (Dynamixel) master.
+
+A device carries both hands; everything is ordered left, right. Units SI, angles rad.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["HandReading", "HandCommand", "MasterDevice", "GIMBAL_JOINTS", "PEDAL_BUTTONS"]
+
+GIMBAL_JOINTS = ("roll", "pitch", "yaw", "trigger", "rotation")
+PEDAL_BUTTONS = ("clutch", "keep", "rerecord", "stop")
+
+
+@dataclasses.dataclass
+class HandReading:
+    """One hand's sensors at `timestamp` (s).
+
+    delta_l (m,): cable length change since calibration, m (l = l0 + delta_l), from spool encoders.
+    spool_counts (m,): multi-turn encoder counts (4096 per rev) behind delta_l.
+    gimbal (5,): roll, pitch, yaw, trigger, rotation joint angles, rad (offsets applied).
+    buttons: pedal / button states by name (PEDAL_BUTTONS).
+    ok: False when this reading is a held last-good value after a failed bus read.
+    """
+
+    timestamp: float
+    delta_l: np.ndarray
+    spool_counts: np.ndarray
+    gimbal: np.ndarray
+    buttons: dict[str, bool] = dataclasses.field(default_factory=dict)
+    ok: bool = True
+
+
+@dataclasses.dataclass
+class HandCommand:
+    """One hand's actuator command.
+
+    tensions (m,): cable tensions to render, N (the device converts to spool currents, clipped to limits).
+    gimbal_mode: 'current' (backdrivable, gimbal_current used) or 'position' (gimbal_goal used).
+    gimbal_goal (5,): joint goals, rad, in position mode. gimbal_current (5,): A, in current mode.
+    """
+
+    tensions: np.ndarray
+    gimbal_mode: str = "current"
+    gimbal_goal: np.ndarray | None = None
+    gimbal_current: np.ndarray | None = None
+
+
+@runtime_checkable
+class MasterDevice(Protocol):
+    """Anything that reads both hands and takes both hands' commands."""
+
+    def read(self) -> tuple[HandReading, HandReading]:
+        """Latest (left, right) readings."""
+        ...
+
+    def write(self, left: HandCommand, right: HandCommand) -> None:
+        """Send (left, right) commands."""
+        ...
+
+    def close(self) -> None:
+        """Put the actuators in a safe state and release the device."""
+        ...
