@@ -1,0 +1,676 @@
+"""A Dynamixel Protocol 2.0 bus emulator serving XL330-M077 / XC330-M181 motors on a pty.
+
+Only the far end of the tty is emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
+Served: PING (incl. broadcast), READ, WRITE, SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ,
+BULK_WRITE, REBOOT, CLEAR; status return level, return delay time, EEPROM lock while torque is
+on, error bits (alert on hardware error), bus watchdog, mode-switch side effects, fault injection.
+
+Motor physics is a pluggable `Plant` (SI units); the default `MotorPlant` is a first-order DC motor.
+
+Run it in-process on a thread (`Emulator(config).start_thread()` → pty path) or as a process
+(`cdpr hw emulate --config PATH`, or `EmulatorProcess(config)`): the process prints the pty path on its first
+stdout line, then serves until killed; it takes JSON control commands one per stdin line and answers each with
+one JSON stdout line (see `Emulator.control`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import random
+import select
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import tty
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import yaml
+
+from cdpr_gym.core.geometry import ConfigError
+from cdpr_gym.master.protocol import (
+    ALERT_BIT,
+    BROADCAST_ID,
+    ITEMS,
+    MODELS,
+    TABLE_SIZE,
+    Err,
+    Inst,
+    Packet,
+    PacketParser,
+    build_fast_status,
+    build_status,
+)
+
+__all__ = ["Plant", "MotorPlant", "EmulatorConfig", "Emulator", "EmulatorProcess", "main"]
+
+PULSE_RAD = 2.0 * math.pi / 4096  # rad per position pulse
+VEL_RAD_S = 0.229 * 2.0 * math.pi / 60.0  # rad/s per velocity unit (0.229 rpm)
+POSITION_MODES = (3, 4, 5)
+GOAL_ITEMS = ("goal_pwm", "goal_current", "goal_velocity", "goal_position")
+_ADDR_ITEM = {a: it for it in ITEMS.values() for a in range(it.addr, it.addr + it.size)}
+_NAME_BY_ADDR = {it.addr: n for n, it in ITEMS.items()}
+
+
+class Plant(Protocol):
+    """Motor physics behind the emulated bus, in SI units, one entry per motor in `Emulator.ids` order.
+
+    step(dt, goal_current, mode, goal_position, torque_on) advances the motors by dt (s) and returns
+    (position rad, velocity rad/s, current A), each (n,), position continuous (multi-turn, output shaft).
+    Inputs (n,): goal_current A — the current command in mode 0, the current bound in position modes
+    (mode 5: |Goal Current|, modes 3/4: Current Limit), 0 when the bus watchdog has tripped;
+    mode — Operating Mode (0 current, 1 velocity, 3 position, 4 extended position, 5 current-based position,
+    16 PWM); goal_position rad in the same frame as the returned positions; torque_on bool.
+    Optional: set_position(i, rad) lets the `set_position` control command move motor i (tests, scripted hands).
+    A HIL plant maps spool angles to cable lengths and goal currents to cable tensions.
+    """
+
+    def step(
+        self, dt: float, goal_current: np.ndarray, mode: np.ndarray, goal_position: np.ndarray, torque_on: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+# Per-model toy parameters from the eManual at 5 V: torque/current N·m/A, stall torque N·m, no-load speed rad/s.
+_MOTOR = {1190: (0.146, 0.215, 383 * 2 * math.pi / 60), 1230: (0.333, 0.60, 129 * 2 * math.pi / 60)}
+
+
+class MotorPlant:
+    """First-order DC motors: current lags its command (tau_e s), J·dω/dt = kt·I − b·ω (unloaded output shaft).
+
+    Position modes close a PD loop on the motor current, bounded by the current bound. Torque off: I = 0.
+    """
+
+    def __init__(self, models: list[int], tau_e: float = 0.001, tau_m: float = 0.02, kp: float = 8.0, kd: float = 0.3):
+        kt, stall, w0 = np.array([_MOTOR[m] for m in models]).T
+        self.kt = kt  # N·m/A
+        self.b = stall / w0  # N·m·s/rad: stall torque reached at zero speed, none at no-load speed
+        self.J = self.b * tau_m  # kg·m²
+        self.tau_e, self.kp, self.kd = tau_e, kp, kd  # s, A/rad, A·s/rad
+        n = len(models)
+        self.position = np.zeros(n)
+        self.velocity = np.zeros(n)
+        self.current = np.zeros(n)
+
+    def set_position(self, i: int, rad: float) -> None:
+        """Put motor i at `rad`, at rest."""
+        self.position[i] = rad
+        self.velocity[i] = 0.0
+
+    def step(self, dt, goal_current, mode, goal_position, torque_on):
+        pos_mode = np.isin(mode, POSITION_MODES)
+        pd = self.kp * (goal_position - self.position) - self.kd * self.velocity
+        cmd = np.where(pos_mode, np.clip(pd, -goal_current, goal_current), goal_current)
+        cmd = np.where(torque_on & (pos_mode | (mode == 0)), cmd, 0.0)
+        self.current += (cmd - self.current) * min(1.0, dt / self.tau_e)
+        h = min(dt, 0.0005)  # semi-implicit Euler substeps for the stiff position loop
+        for _ in range(max(1, int(math.ceil(dt / h)))):
+            self.velocity += h * (self.kt * self.current - self.b * self.velocity) / self.J
+            self.position += h * self.velocity
+        return self.position.copy(), self.velocity.copy(), self.current.copy()
+
+
+# ------------------------------------------------------------------------------------------------- config
+@dataclasses.dataclass
+class EmulatorConfig:
+    """Emulated bus: motors {id: model number}, fast sync read support, physics step (s), faults, RNG seed.
+
+    Faults: drop_rate (a motor ignores a packet, no reply), corrupt_rate (a reply's CRC is damaged),
+    latency_ms (added before each reply), missing (ids that never answer), hardware_error {id: status bits}.
+    """
+
+    motors: dict[int, int]
+    fast_sync_read: bool = True
+    physics_dt: float = 0.001
+    seed: int = 0
+    drop_rate: float = 0.0
+    corrupt_rate: float = 0.0
+    latency_ms: float = 0.0
+    missing: set[int] = dataclasses.field(default_factory=set)
+    hardware_error: dict[int, int] = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> EmulatorConfig:
+        """Build from a plain dict (YAML); errors name the field."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"emulator: expected a mapping, got {type(data).__name__}")
+        known = {"motors", "fast_sync_read", "physics_dt", "seed", "faults"}
+        for key in data:
+            if key not in known:
+                raise ConfigError(f"emulator.{key}: unknown field (known: {', '.join(sorted(known))})")
+        motors: dict[int, int] = {}
+        entries = data.get("motors")
+        if not isinstance(entries, list) or not entries:
+            raise ConfigError("emulator.motors: expected a non-empty list of {id, model}")
+        names = {m.name: n for n, m in MODELS.items()}
+        for k, entry in enumerate(entries):
+            f = f"emulator.motors[{k}]"
+            if not isinstance(entry, dict) or "id" not in entry or "model" not in entry:
+                raise ConfigError(f"{f}: expected {{id, model}}, got {entry!r}")
+            dxl_id, model = entry["id"], entry["model"]
+            if not isinstance(dxl_id, int) or not 0 <= dxl_id <= 252 or dxl_id in motors:
+                raise ConfigError(f"{f}.id: expected a unique integer 0..252, got {dxl_id!r}")
+            model = names.get(model, model)
+            if model not in MODELS:
+                raise ConfigError(f"{f}.model: unknown model {entry['model']!r} (known: {sorted(names)})")
+            motors[dxl_id] = model
+        faults = data.get("faults") or {}
+        if not isinstance(faults, dict):
+            raise ConfigError("emulator.faults: expected a mapping")
+        cfg = cls(motors=motors, fast_sync_read=bool(data.get("fast_sync_read", True)),
+                  physics_dt=float(data.get("physics_dt", 0.001)), seed=int(data.get("seed", 0)))
+        for key, value in faults.items():
+            f = f"emulator.faults.{key}"
+            if key in ("drop_rate", "corrupt_rate"):
+                if not isinstance(value, (int, float)) or not 0 <= value <= 1:
+                    raise ConfigError(f"{f}: expected a rate in [0, 1], got {value!r}")
+                setattr(cfg, key, float(value))
+            elif key == "latency_ms":
+                if not isinstance(value, (int, float)) or value < 0:
+                    raise ConfigError(f"{f}: expected ms >= 0, got {value!r}")
+                cfg.latency_ms = float(value)
+            elif key == "missing":
+                cfg.missing = {int(i) for i in value}
+            elif key == "hardware_error":
+                cfg.hardware_error = {int(i): int(bits) for i, bits in dict(value).items()}
+            else:
+                raise ConfigError(f"{f}: unknown fault (known: corrupt_rate, drop_rate, hardware_error, "
+                                  "latency_ms, missing)")
+        return cfg
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> EmulatorConfig:
+        """Load an emulator YAML file."""
+        return cls.from_dict(yaml.safe_load(Path(path).read_text()))
+
+    @classmethod
+    def default(cls) -> EmulatorConfig:
+        """One hand of the shipped device: 8 XL330-M077 spools (ids 1..8), 5 XC330-M181 gimbal (ids 9..13)."""
+        return cls(motors={**{i: 1190 for i in range(1, 9)}, **{i: 1230 for i in range(9, 14)}})
+
+
+# ------------------------------------------------------------------------------------------------- motors
+class EmulatedMotor:
+    """One motor's control table (bytes) and firmware rules."""
+
+    def __init__(self, dxl_id: int, model: int):
+        self.model = MODELS[model]
+        self.table = bytearray(TABLE_SIZE)
+        for name, value in self.model.defaults.items():
+            self.set(name, value)
+        self.set("id", dxl_id)
+        self.turn_offset = 0  # pulses added to the plant position (one-turn resets)
+        self.watchdog_ms = 0.0  # time since the last packet addressed to this motor
+
+    @property
+    def id(self) -> int:
+        return self.table[7]
+
+    def get(self, name: str) -> int:
+        it = ITEMS[name]
+        return int.from_bytes(self.table[it.addr : it.addr + it.size], "little", signed=it.signed)
+
+    def set(self, name: str, value: int) -> None:
+        it = ITEMS[name]
+        mask = (1 << (8 * it.size)) - 1
+        self.table[it.addr : it.addr + it.size] = (int(value) & mask).to_bytes(it.size, "little")
+
+    def reset_ram(self) -> None:
+        """Power-on RAM state (reboot): defaults, torque off, errors cleared, position within one turn."""
+        self.table[64:] = bytes(TABLE_SIZE - 64)
+        for name, value in self.model.defaults.items():
+            if ITEMS[name].addr >= 64:
+                self.set(name, value)
+
+    def write(self, addr: int, data: bytes) -> int:
+        """Apply a write as the firmware would; the error number (0 = done)."""
+        end = addr + len(data)
+        if not data or end > TABLE_SIZE:
+            return Err.ACCESS
+        items = {_ADDR_ITEM.get(a) for a in range(addr, end)}
+        if any(it is None or not it.writable for it in items):
+            return Err.ACCESS
+        if self.get("torque_enable") and any(it.eeprom for it in items):
+            return Err.ACCESS
+        new = bytearray(self.table)
+        new[addr:end] = data
+
+        def val(name: str) -> int:
+            it = ITEMS[name]
+            return int.from_bytes(new[it.addr : it.addr + it.size], "little", signed=it.signed)
+
+        touched = {_NAME_BY_ADDR[it.addr] for it in items}
+        if self.get("bus_watchdog") == -1 and touched & set(GOAL_ITEMS):
+            return Err.DATA_RANGE
+        limit = val("current_limit")
+        if "current_limit" in touched and limit > self.model.max_current:
+            return Err.DATA_RANGE
+        if "goal_current" in touched and abs(val("goal_current")) > limit:
+            return Err.DATA_RANGE
+        if "operating_mode" in touched and val("operating_mode") not in (0, 1, 3, 4, 5, 16):
+            return Err.DATA_RANGE
+        if "torque_enable" in touched and val("torque_enable") not in (0, 1):
+            return Err.DATA_RANGE
+        mode_changed = val("operating_mode") != self.get("operating_mode")
+        torque_on = val("torque_enable") and not self.get("torque_enable")
+        self.table[:] = new
+        if self.get("hardware_error_status"):  # shutdown: torque stays off until reboot
+            self.set("torque_enable", 0)
+            torque_on = False
+        if mode_changed:  # eManual: gains to defaults, profiles 0, goal PWM/current to their limits
+            for name in ("velocity_i_gain", "velocity_p_gain", "position_d_gain", "position_i_gain",
+                         "position_p_gain"):
+                self.set(name, self.model.defaults[name])
+            self.set("profile_velocity", 0)
+            self.set("profile_acceleration", 0)
+            self.set("goal_current", self.get("current_limit"))
+            self.set("goal_pwm", self.get("pwm_limit"))
+        if torque_on and self.get("operating_mode") == 3:
+            self.one_turn_reset()
+        if "bus_watchdog" in touched:
+            self.watchdog_ms = 0.0
+        return 0
+
+    def one_turn_reset(self) -> None:
+        """Bring Present Position within one turn (position mode entry, reboot)."""
+        self.turn_offset -= (self.get("present_position") // 4096) * 4096
+
+
+# ----------------------------------------------------------------------------------------------- emulator
+class Emulator:
+    """The emulated bus on a pty: motors by id, a plant, fault injection, counters."""
+
+    def __init__(self, config: EmulatorConfig | dict | None = None, plant: Plant | None = None):
+        if config is None:
+            config = EmulatorConfig.default()
+        elif isinstance(config, dict):
+            config = EmulatorConfig.from_dict(config)
+        self.config = config
+        self.motors = {i: EmulatedMotor(i, m) for i, m in sorted(config.motors.items())}
+        self.ids = list(self.motors)  # plant order (initial ids)
+        self.plant = plant if plant is not None else MotorPlant([config.motors[i] for i in self.ids])
+        self.rng = random.Random(config.seed)
+        self.parser = PacketParser()
+        self.stats = {"packets": 0, "replies": 0, "dropped": 0, "corrupted": 0, "sync_writes": 0,
+                      "rejected_writes": 0}
+        self.max_goal_current = {i: 0 for i in self.ids}  # largest |Goal Current| accepted, mA
+        self.log: list[list] = []  # unicast/bulk writes: [id, item name, value, error]
+        for i, bits in config.hardware_error.items():
+            self._hardware_error(i, bits)
+        self.master_fd, self.slave_fd = os.openpty()
+        tty.setraw(self.slave_fd)
+        self.port = os.ttyname(self.slave_fd)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last = time.perf_counter()
+        self._step_physics()
+
+    # ------------------------------------------------------------------ physics
+    def _step_physics(self) -> None:
+        now = time.perf_counter()
+        dt, self._last = min(now - self._last, 0.05), now
+        ms = [self.motors.get(i) for i in self.ids]
+        goal_current, mode, goal_pos, torque = (np.zeros(len(ms)) for _ in range(4))
+        mode = mode.astype(int)
+        torque = torque.astype(bool)
+        for k, m in enumerate(ms):
+            if m is None:
+                continue
+            mode[k] = m.get("operating_mode")
+            torque[k] = bool(m.get("torque_enable"))
+            tripped = m.get("bus_watchdog") == -1
+            if mode[k] == 0:
+                goal_current[k] = 0.0 if tripped else m.get("goal_current") / 1000.0
+            else:
+                bound = abs(m.get("goal_current")) if mode[k] == 5 else m.get("current_limit")
+                goal_current[k] = bound / 1000.0
+            offset = m.get("homing_offset") + m.turn_offset
+            goal_pos[k] = (m.get("goal_position") - offset) * PULSE_RAD
+            if tripped and mode[k] != 0:
+                goal_pos[k] = (m.get("present_position") - offset) * PULSE_RAD
+            wd = m.get("bus_watchdog")
+            if wd > 0 and torque[k]:
+                m.watchdog_ms += dt * 1000.0
+                if m.watchdog_ms > wd * 20:
+                    m.set("bus_watchdog", -1)
+        pos, vel, cur = self.plant.step(dt, goal_current, mode, goal_pos, torque)
+        tick = int(now * 1000) % 32768
+        for k, m in enumerate(ms):
+            if m is None:
+                continue
+            present = int(round(pos[k] / PULSE_RAD)) + m.get("homing_offset") + m.turn_offset
+            m.set("present_position", present)
+            m.set("present_velocity", int(round(vel[k] / VEL_RAD_S)))
+            m.set("present_current", max(-32768, min(32767, int(round(cur[k] * 1000)))))
+            m.set("moving", int(abs(m.get("present_velocity")) > m.get("moving_threshold")))
+            m.set("realtime_tick", tick)
+
+    def _hardware_error(self, dxl_id: int, bits: int) -> None:
+        m = self.motors[dxl_id]
+        m.set("hardware_error_status", bits)
+        if bits & m.get("shutdown"):
+            m.set("torque_enable", 0)
+
+    # ------------------------------------------------------------------ packets
+    def _alive(self, dxl_id: int) -> EmulatedMotor | None:
+        """The motor if it hears this packet (present, not missing, not dropped)."""
+        m = self.motors.get(dxl_id)
+        if m is None or dxl_id in self.config.missing:
+            return None
+        m.watchdog_ms = 0.0
+        if self.config.drop_rate and self.rng.random() < self.config.drop_rate:
+            self.stats["dropped"] += 1
+            return None
+        return m
+
+    def _status(self, m: EmulatedMotor, error: int, params: bytes = b"") -> bytes:
+        if m.get("hardware_error_status"):
+            error |= ALERT_BIT
+        pkt = build_status(m.id, error, params)
+        return self._maybe_corrupt(pkt)
+
+    def _maybe_corrupt(self, pkt: bytes) -> bytes:
+        if self.config.corrupt_rate and self.rng.random() < self.config.corrupt_rate:
+            self.stats["corrupted"] += 1
+            pkt = pkt[:-1] + bytes([pkt[-1] ^ 0x5A])
+        return pkt
+
+    def _send(self, m: EmulatedMotor | None, pkt: bytes) -> None:
+        delay = (m.get("return_delay_time") * 2e-6 if m is not None else 0.0) + self.config.latency_ms / 1000.0
+        if delay > 0:
+            time.sleep(delay)
+        os.write(self.master_fd, pkt)
+        self.stats["replies"] += 1
+
+    def _reply_level(self, m: EmulatedMotor, inst: int) -> bool:
+        level = m.get("status_return_level")
+        return inst == Inst.PING or level == 2 or (level == 1 and inst in (Inst.READ, Inst.SYNC_READ, Inst.BULK_READ))
+
+    def _write(self, m: EmulatedMotor, addr: int, data: bytes, logged: bool = True) -> int:
+        error = m.write(addr, data)
+        if error:
+            self.stats["rejected_writes"] += 1
+        elif addr <= ITEMS["goal_current"].addr < addr + len(data):
+            self.max_goal_current[m.id] = max(self.max_goal_current.get(m.id, 0), abs(m.get("goal_current")))
+        if logged and len(self.log) < 20000:
+            name = _NAME_BY_ADDR.get(addr, str(addr))
+            self.log.append([m.id, name, int.from_bytes(data, "little", signed=True), error])
+        return error
+
+    def _read(self, m: EmulatedMotor, addr: int, length: int) -> tuple[int, bytes]:
+        if length == 0 or addr + length > TABLE_SIZE:
+            return Err.ACCESS, b""
+        return 0, bytes(m.table[addr : addr + length])
+
+    def handle(self, pkt: Packet) -> None:
+        """Serve one instruction packet."""
+        self.stats["packets"] += 1
+        inst, p = pkt.inst, pkt.params
+        if inst in (Inst.SYNC_READ, Inst.FAST_SYNC_READ):
+            addr, length = struct.unpack_from("<HH", p)
+            self._group_read(inst == Inst.FAST_SYNC_READ, [(i, addr, length) for i in p[4:]])
+        elif inst in (Inst.BULK_READ, Inst.FAST_BULK_READ):
+            req = [struct.unpack_from("<BHH", p, k) for k in range(0, len(p) - 4, 5)]
+            self._group_read(inst == Inst.FAST_BULK_READ, req)
+        elif inst == Inst.SYNC_WRITE:
+            addr, length = struct.unpack_from("<HH", p)
+            self.stats["sync_writes"] += 1
+            for k in range(4, len(p) - length, length + 1):
+                m = self._alive(p[k])
+                if m is not None:
+                    self._write(m, addr, p[k + 1 : k + 1 + length], logged=False)
+        elif inst == Inst.BULK_WRITE:
+            k = 0
+            while k + 5 <= len(p):
+                dxl_id, addr, length = struct.unpack_from("<BHH", p, k)
+                m = self._alive(dxl_id)
+                if m is not None:
+                    self._write(m, addr, p[k + 5 : k + 5 + length])
+                k += 5 + length
+        elif pkt.id == BROADCAST_ID:
+            for dxl_id in list(self.motors):
+                m = self._alive(dxl_id)
+                if m is not None:
+                    reply = self._unicast(m, inst, p)
+                    if inst == Inst.PING and reply is not None:
+                        self._send(m, reply)
+        else:
+            m = self._alive(pkt.id)
+            if m is not None:
+                reply = self._unicast(m, inst, p)
+                if reply is not None and self._reply_level(m, inst):
+                    self._send(m, reply)
+
+    def _unicast(self, m: EmulatedMotor, inst: int, p: bytes) -> bytes | None:
+        """Execute a single-motor instruction; its status packet."""
+        if inst == Inst.PING:
+            return self._status(m, 0, struct.pack("<HB", m.get("model_number"), m.get("firmware_version")))
+        if inst == Inst.READ:
+            if len(p) != 4:
+                return self._status(m, Err.DATA_LENGTH)
+            error, data = self._read(m, *struct.unpack("<HH", p))
+            return self._status(m, error, data)
+        if inst == Inst.WRITE:
+            if len(p) < 3:
+                return self._status(m, Err.DATA_LENGTH)
+            old_id = m.id
+            error = self._write(m, p[0] | (p[1] << 8), p[2:])
+            if m.id != old_id:
+                self.motors[m.id] = self.motors.pop(old_id)
+            return self._status(m, error)
+        if inst == Inst.REBOOT:
+            reply = self._status(m, 0)
+            m.reset_ram()
+            self._step_physics()
+            m.one_turn_reset()
+            self._step_physics()
+            return reply
+        if inst == Inst.CLEAR:
+            if p != bytes([0x01, 0x44, 0x58, 0x4C, 0x22]) or m.get("moving"):
+                return self._status(m, Err.RESULT_FAIL)
+            m.one_turn_reset()
+            return self._status(m, 0)
+        return self._status(m, Err.INSTRUCTION)
+
+    def _group_read(self, fast: bool, requests: list[tuple[int, int, int]]) -> None:
+        """Sync/bulk read: one status per motor in order; fast: one 0xFE packet, cut at the first silent motor."""
+        if fast and not self.config.fast_sync_read:
+            return
+        blocks = []
+        for dxl_id, addr, length in requests:
+            m = self._alive(dxl_id)
+            if m is None or not self._reply_level(m, Inst.SYNC_READ):
+                if fast:
+                    break
+                continue
+            error, data = self._read(m, addr, length)
+            if m.get("hardware_error_status"):
+                error |= ALERT_BIT
+            if fast:
+                blocks.append((error, m.id, data))
+            else:
+                self._send(m, self._status(m, error, data))
+        if fast and blocks:
+            pkt = build_fast_status(blocks, sum(length + 4 for _, _, length in requests))
+            self._send(self.motors[blocks[0][1]], self._maybe_corrupt(pkt))
+
+    # ------------------------------------------------------------------ control side channel
+    def control(self, cmd: str, **kw) -> dict:
+        """Run a control command `cmd` with keyword arguments; a JSON-safe answer.
+
+        state: per-motor items + stats + max_goal_current. log: the write log (and clear=True empties it).
+        set_position {id, position}: put a motor's Present Position (pulses) there, at rest.
+        fault {id?, missing?, hardware_error?, drop_rate?, corrupt_rate?, latency_ms?}: change faults live.
+        """
+        with self._lock:
+            name = cmd
+            if name == "state":
+                items = ("torque_enable", "operating_mode", "drive_mode", "return_delay_time", "current_limit",
+                         "goal_current", "goal_position", "present_current", "present_velocity", "present_position",
+                         "bus_watchdog", "hardware_error_status", "status_return_level")
+                motors = {str(i): {n: m.get(n) for n in items} for i, m in self.motors.items()}
+                return {"motors": motors, "stats": dict(self.stats),
+                        "max_goal_current": {str(k): v for k, v in self.max_goal_current.items()},
+                        "crc_errors": self.parser.crc_errors}
+            if name == "log":
+                out = {"log": list(self.log)}
+                if kw.get("clear"):
+                    self.log.clear()
+                return out
+            if name == "set_position":
+                m = self.motors[int(kw["id"])]
+                offset = m.get("homing_offset") + m.turn_offset
+                self.plant.set_position(self.ids.index(int(kw["id"])), (int(kw["position"]) - offset) * PULSE_RAD)
+                self._step_physics()
+                return {"ok": True}
+            if name == "fault":
+                dxl_id = kw.get("id")
+                if "missing" in kw:
+                    (self.config.missing.add if kw["missing"] else self.config.missing.discard)(int(dxl_id))
+                if "hardware_error" in kw:
+                    self._hardware_error(int(dxl_id), int(kw["hardware_error"]))
+                for key in ("drop_rate", "corrupt_rate", "latency_ms"):
+                    if key in kw:
+                        setattr(self.config, key, float(kw[key]))
+                return {"ok": True}
+            return {"error": f"unknown command {name!r}"}
+
+    # ------------------------------------------------------------------ serving
+    def serve(self, control_fd: int | None = None) -> None:
+        """Serve until stop(); with control_fd, also read JSON control lines there and answer on stdout."""
+        fds = [self.master_fd] + ([control_fd] if control_fd is not None else [])
+        line = b""
+        while not self._stop.is_set():
+            ready, _, _ = select.select(fds, [], [], self.config.physics_dt)
+            with self._lock:
+                self._step_physics()
+                if self.master_fd in ready:
+                    try:
+                        data = os.read(self.master_fd, 4096)
+                    except OSError:
+                        data = b""
+                    for pkt in self.parser.feed(data):
+                        self.handle(pkt)
+            if control_fd is not None and control_fd in ready:
+                chunk = os.read(control_fd, 65536)
+                if not chunk:
+                    fds.remove(control_fd)
+                    control_fd = None
+                    continue
+                line += chunk
+                while b"\n" in line:
+                    text, line = line.split(b"\n", 1)
+                    if text.strip():
+                        try:
+                            answer = self.control(**json.loads(text))
+                        except Exception as exc:  # a bad command must not stop the bus
+                            answer = {"error": f"{type(exc).__name__}: {exc}"}
+                        sys.stdout.write(json.dumps(answer) + "\n")
+                        sys.stdout.flush()
+
+    def start_thread(self) -> str:
+        """Serve on a daemon thread; the pty path to open."""
+        self._thread = threading.Thread(target=self.serve, name="dxl-emulator", daemon=True)
+        self._thread.start()
+        return self.port
+
+    def stop(self) -> None:
+        """Stop serving and close the pty."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        for fd in (self.master_fd, self.slave_fd):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+class EmulatorProcess:
+    """The emulator in a child process: `.port` is its pty, `.control(cmd)` talks to it, `.close()` ends it."""
+
+    def __init__(self, config: EmulatorConfig | dict | None = None, config_path: str | Path | None = None):
+        args = [sys.executable, "-m", "cdpr_gym.master.emulator"]
+        self._tmp = None
+        if config_path is None and config is not None:
+            data = config if isinstance(config, dict) else _config_to_dict(config)
+            self._tmp = tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False)
+            yaml.safe_dump(data, self._tmp)
+            self._tmp.close()
+            config_path = self._tmp.name
+        if config_path is not None:
+            args += ["--config", str(config_path)]
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+        self.port = self.proc.stdout.readline().strip()
+        if not self.port:
+            self.proc.wait(timeout=5)
+            raise RuntimeError(f"emulator process exited ({self.proc.returncode}) without a pty path")
+
+    def control(self, cmd: str, **kw) -> dict:
+        """Send one control command, e.g. control("fault", id=3, missing=True); its answer (see Emulator.control)."""
+        self.proc.stdin.write(json.dumps({"cmd": cmd, **kw}) + "\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        """Terminate the process."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self._tmp is not None:
+            os.unlink(self._tmp.name)
+
+    def __enter__(self) -> EmulatorProcess:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _config_to_dict(cfg: EmulatorConfig) -> dict:
+    return {
+        "motors": [{"id": i, "model": m} for i, m in cfg.motors.items()],
+        "fast_sync_read": cfg.fast_sync_read,
+        "physics_dt": cfg.physics_dt,
+        "seed": cfg.seed,
+        "faults": {"drop_rate": cfg.drop_rate, "corrupt_rate": cfg.corrupt_rate, "latency_ms": cfg.latency_ms,
+                   "missing": sorted(cfg.missing), "hardware_error": dict(cfg.hardware_error)},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Serve an emulator process: pty path on the first stdout line, JSON control on stdin."""
+    parser = argparse.ArgumentParser(prog="cdpr hw emulate")
+    parser.add_argument("--config", help="emulator YAML (default: one hand, ids 1..8 XL330, 9..13 XC330)")
+    args = parser.parse_args(argv)
+    cfg = EmulatorConfig.from_yaml(args.config) if args.config else EmulatorConfig.default()
+    return serve_process(cfg)
+
+
+def serve_process(cfg: EmulatorConfig) -> int:
+    """Print the pty path, then serve (stdin JSON control) until killed."""
+    emu = Emulator(cfg)
+    print(emu.port, flush=True)
+    try:
+        emu.serve(control_fd=sys.stdin.fileno())
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
