@@ -122,7 +122,7 @@ class MotorPlant:
 class EmulatorConfig:
     """Emulated bus: motors {id: model number}, fast sync read support, physics step (s), faults, RNG seed.
 
-    Faults: drop_rate (a motor ignores a packet, no reply), corrupt_rate (a reply's CRC is damaged),
+    Faults: drop_rate (an instruction packet is lost: no effect, no reply), corrupt_rate (a reply's CRC is damaged),
     latency_ms (added before each reply), missing (ids that never answer), hardware_error {id: status bits}.
     """
 
@@ -361,14 +361,11 @@ class Emulator:
 
     # ------------------------------------------------------------------ packets
     def _alive(self, dxl_id: int) -> EmulatedMotor | None:
-        """The motor if it hears this packet (present, not missing, not dropped)."""
+        """The motor if it is on the bus (present, not missing); it heard the packet."""
         m = self.motors.get(dxl_id)
         if m is None or dxl_id in self.config.missing:
             return None
         m.watchdog_ms = 0.0
-        if self.config.drop_rate and self.rng.random() < self.config.drop_rate:
-            self.stats["dropped"] += 1
-            return None
         return m
 
     def _status(self, m: EmulatedMotor, error: int, params: bytes = b"") -> bytes:
@@ -411,8 +408,11 @@ class Emulator:
         return 0, bytes(m.table[addr : addr + length])
 
     def handle(self, pkt: Packet) -> None:
-        """Serve one instruction packet."""
+        """Serve one instruction packet (lost on the wire at drop_rate: no motor hears it)."""
         self.stats["packets"] += 1
+        if self.config.drop_rate and self.rng.random() < self.config.drop_rate:
+            self.stats["dropped"] += 1
+            return
         inst, p = pkt.inst, pkt.params
         if inst in (Inst.SYNC_READ, Inst.FAST_SYNC_READ):
             addr, length = struct.unpack_from("<HH", p)
