@@ -279,10 +279,12 @@ def _hand_from_dict(side: str, data, prefix: str) -> HandConfig:
         ))
         jf.done()
     gb.done()
-    all_ids = list(ids) + [j.id for j in joints]
-    dup = next((i for i in all_ids if all_ids.count(i) > 1), None)
-    if dup is not None:
-        raise ConfigError(f"{prefix}.spools.ids: motor id {dup} used twice on this bus")
+    for k, dxl_id in enumerate(ids):
+        if dxl_id in ids[:k]:
+            raise ConfigError(f"{prefix}.spools.ids[{k}]: motor id {dxl_id} used twice on this bus")
+    for k, j in enumerate(joints):
+        if j.id in ids or j.id in [o.id for o in joints[:k]]:
+            raise ConfigError(f"{prefix}.gimbal.joints.{j.name}.id: motor id {j.id} used twice on this bus")
     pedal = {}
     pd = v.get("pedal") or {}
     if not isinstance(pd, dict):
@@ -509,9 +511,7 @@ class DynamixelHand:
                 for name, value in eeprom.items():
                     self._write_item(dxl_id, name, value)
                 self._write_item(dxl_id, "bus_watchdog", 0)  # clears a tripped (-1) watchdog
-                if spool:
-                    self._write_item(dxl_id, "bus_watchdog", self.config.bus_watchdog)
-                expect[dxl_id] = {**eeprom, "bus_watchdog": self.config.bus_watchdog if spool else 0}
+                expect[dxl_id] = {**eeprom, "bus_watchdog": 0}
             self._setup_groups()
             goal, pos = self._safe_goals(), None
             if self.gimbal_mode == "position":
@@ -537,6 +537,11 @@ class DynamixelHand:
             self._raw_last = raw[2][: self.n_spool].copy()
             self._turns = np.zeros(self.n_spool, dtype=np.int64)  # pulses turned since start-up (multi-turn)
             self._last = self._decode(raw)
+            # Bus Watchdog last: it runs from torque-on, and the read-back above is long silence for a motor
+            for dxl_id in hand.spool_ids if self.config.bus_watchdog else ():
+                self._write_item(dxl_id, "bus_watchdog", self.config.bus_watchdog)
+                if self._read_item(dxl_id, "bus_watchdog") != self.config.bus_watchdog:
+                    raise DynamixelError(f"{hand.role(dxl_id)}: bus_watchdog does not read back")
             self._last_write = time.monotonic()
         if self._watchdog is None:
             self._stop.clear()
