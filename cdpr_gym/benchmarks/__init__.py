@@ -1,0 +1,1 @@
+"""Benchmark scripts behind `cdpr bench` and `cdpr hw bench`."""

@@ -1,0 +1,151 @@
+"""`cdpr hw bench`: the Dynamixel driver's cycle (one hand: read state + write goal currents).
+
+Measured against a port (by default a freshly started emulator process on a pty): sustained cycle rate,
+software cost per cycle (CPU time of the calling thread, which excludes waiting for bytes), the fast-sync-read
+fallback, and lerobot's DynamixelMotorsBus reading the same three registers on the same kind of emulator.
+Beside them: the wire-time budget at the bus baud rate (computed from packet sizes; a pty has no wire time).
+Cases: {"case", "ours", "anchor", "unit", "ratio"}, ratio > 1 = better than the anchor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import statistics
+import time
+
+import numpy as np
+
+from cdpr_gym.master.device import HandCommand
+from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand
+from cdpr_gym.master.emulator import EmulatorProcess
+
+__all__ = ["wire_budget", "bench_hand", "bench_lerobot", "run_bench"]
+
+TARGET_RATE_HZ = 300.0
+TARGET_SOFTWARE_MS = 0.3
+
+
+def wire_budget(n_motors: int, baudrate: int, data_len: int = 10) -> dict:
+    """Bytes and ms on the wire per cycle (8N1: 10 bits per byte), without turnarounds or USB latency."""
+    ms_per_byte = 10_000.0 / baudrate
+    sync_read = (14 + n_motors) + n_motors * (11 + data_len)
+    fast_read = (14 + n_motors) + 8 + n_motors * (data_len + 4)
+    sync_write = 14 + n_motors * 3
+    return {
+        "baudrate": baudrate,
+        "motors": n_motors,
+        "sync_read_bytes": sync_read,
+        "fast_sync_read_bytes": fast_read,
+        "sync_write_bytes": sync_write,
+        "cycle_ms_sync_read": (sync_read + sync_write) * ms_per_byte,
+        "cycle_ms_fast_sync_read": (fast_read + sync_write) * ms_per_byte,
+        "max_rate_hz_fast_sync_read": 1000.0 / ((fast_read + sync_write) * ms_per_byte),
+    }
+
+
+def bench_hand(port: str, config: DynamixelConfig, cycles: int, fast: str = "auto") -> dict:
+    """Run `cycles` read+write cycles on the left hand's motors at `port`; timings per cycle."""
+    cfg = dataclasses.replace(config.with_ports(left=port), fast_sync_read=fast)
+    hand = DynamixelHand(cfg.hands["left"], cfg)
+    hand.start()
+    try:
+        cmd = HandCommand(tensions=np.full(hand.n_spool, 2.0))
+        for _ in range(50):  # warm up
+            hand.read()
+            hand.write(cmd)
+        cpu, wall, read_ms = [], [], []
+        t_start = time.perf_counter()
+        for _ in range(cycles):
+            c0, t0 = time.thread_time(), time.perf_counter()
+            hand.read()
+            t1 = time.perf_counter()
+            hand.write(cmd)
+            cpu.append((time.thread_time() - c0) * 1e3)
+            wall.append((time.perf_counter() - t0) * 1e3)
+            read_ms.append((t1 - t0) * 1e3)
+        total = time.perf_counter() - t_start
+        return {
+            "fast_sync_read": hand.fast,
+            "rate_hz": cycles / total,
+            "software_ms_median": statistics.median(cpu),
+            "software_ms_p99": float(np.percentile(cpu, 99)),
+            "cycle_ms_median": statistics.median(wall),
+            "cycle_ms_p99": float(np.percentile(wall, 99)),
+            "read_ms_median": statistics.median(read_ms),
+            "counters": dict(hand.counters),
+        }
+    finally:
+        hand.close()
+
+
+def bench_lerobot(n_motors: int, cycles: int) -> dict:
+    """lerobot's DynamixelMotorsBus: Present_Position, _Velocity, _Current by sync_read (one register each) on an
+    emulator of `n_motors` XL330-M077 (lerobot has no XC330-M181 entry; same table layout).
+    {"unavailable": why} when lerobot's motor bus cannot be imported."""
+    with EmulatorProcess({"motors": [{"id": i, "model": 1190} for i in range(1, n_motors + 1)]}) as emu:
+        try:
+            from lerobot.motors import Motor, MotorNormMode
+            from lerobot.motors.dynamixel import DynamixelMotorsBus
+
+            motors = {f"m{i}": Motor(i, "xl330-m077", MotorNormMode.RANGE_M100_100) for i in range(1, n_motors + 1)}
+            bus = DynamixelMotorsBus(emu.port, motors)  # needs lerobot's optional deepdiff dependency
+        except ImportError as exc:
+            return {"unavailable": str(exc)}
+        bus.connect()
+        try:
+            bus.set_baudrate(4_000_000)
+            bus.configure_motors()  # Return_Delay_Time 0
+            names = ("Present_Position", "Present_Velocity", "Present_Current")
+            for _ in range(20):
+                for name in names:
+                    bus.sync_read(name, normalize=False)
+            times = []
+            for _ in range(cycles):
+                t0 = time.perf_counter()
+                for name in names:
+                    bus.sync_read(name, normalize=False)
+                times.append((time.perf_counter() - t0) * 1e3)
+            return {"read_ms_median": statistics.median(times), "rate_hz": 1000.0 / statistics.mean(times)}
+        finally:
+            bus.disconnect(disable_torque=False)
+
+
+def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConfig | None = None,
+              anchor: bool = True) -> dict:
+    """The benchmark report: cases, wire budget, raw measurements."""
+    config = config or DynamixelConfig.default()
+    n = len(config.hands["left"].ids)
+    emu = EmulatorProcess() if port is None else None
+    try:
+        where = emu.port if emu is not None else port
+        ours = bench_hand(where, config, cycles)
+        fallback = bench_hand(where, config, max(200, cycles // 4), fast="off")
+    finally:
+        if emu is not None:
+            emu.close()
+    wire = wire_budget(n, config.baudrate)
+    cases = [
+        {"case": "cycle_rate_one_hand", "ours": ours["rate_hz"], "anchor": TARGET_RATE_HZ, "unit": "Hz",
+         "ratio": ours["rate_hz"] / TARGET_RATE_HZ},
+        {"case": "software_cost_per_cycle", "ours": ours["software_ms_median"], "anchor": TARGET_SOFTWARE_MS,
+         "unit": "ms", "ratio": TARGET_SOFTWARE_MS / ours["software_ms_median"]},
+        {"case": "cycle_rate_sync_read_fallback", "ours": fallback["rate_hz"], "anchor": TARGET_RATE_HZ,
+         "unit": "Hz", "ratio": fallback["rate_hz"] / TARGET_RATE_HZ},
+        {"case": "wire_time_per_cycle_4mbps", "ours": wire["cycle_ms_fast_sync_read"],
+         "anchor": 1000.0 / TARGET_RATE_HZ, "unit": "ms", "ratio": (1000.0 / TARGET_RATE_HZ) /
+         wire["cycle_ms_fast_sync_read"]},
+    ]
+    lerobot = bench_lerobot(n, max(100, cycles // 10)) if anchor else None
+    if lerobot is not None and "unavailable" not in lerobot:
+        cases.append({"case": "state_read_vs_lerobot_sync_read", "ours": ours["read_ms_median"],
+                      "anchor": lerobot["read_ms_median"], "unit": "ms",
+                      "ratio": lerobot["read_ms_median"] / ours["read_ms_median"]})
+    return {
+        "device": "emulator process on a pty (software cost only; no USB latency or wire time)" if emu is not None
+        else f"port {port}",
+        "cases": cases,
+        "wire_budget": wire,
+        "ours": ours,
+        "sync_read_fallback": fallback,
+        "lerobot": lerobot,
+    }

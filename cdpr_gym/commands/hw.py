@@ -1,0 +1,90 @@
+"""`cdpr hw`: Dynamixel hardware tools — scan a bus, serve the emulator, benchmark the driver cycle."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser) -> None:
+    sub = parser.add_subparsers(dest="action", required=True)
+    scan = sub.add_parser("scan", help="broadcast-ping a bus; list id, model number, model name, firmware")
+    scan.add_argument("--port", required=True, help="serial device, e.g. /dev/ttyUSB0 or an emulator pty")
+    scan.add_argument("--baud", type=int, default=4_000_000, help="baud rate (default 4000000)")
+    scan.add_argument("--json", type=Path, help="write the list of motors here")
+    emulate = sub.add_parser("emulate", help="serve an emulated bus on a pty; prints the pty path first")
+    emulate.add_argument("--config", type=Path, help="emulator YAML (default: one hand, ids 1-8 XL330, 9-13 XC330)")
+    bench = sub.add_parser("bench", help="driver cycle rate and software cost (default: against an emulator)")
+    bench.add_argument("--port", help="bus to measure (default: start an emulator process)")
+    bench.add_argument("--config", type=Path, help="driver YAML (default: the shipped dynamixel.yaml, left hand)")
+    bench.add_argument("--cycles", type=int, default=2000, help="measured cycles (default 2000)")
+    bench.add_argument("--no-anchor", action="store_true", help="skip the lerobot DynamixelMotorsBus anchor")
+    bench.add_argument("--json", type=Path, help="write the report here")
+
+
+def scan(port: str, baud: int) -> list[dict]:
+    """Motors answering a broadcast ping: [{id, model_number, model_name, firmware}]."""
+    from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler
+
+    from cdpr_gym.master.protocol import MODELS
+
+    handler = PortHandler(port)
+    try:
+        opened = handler.openPort() and handler.setBaudRate(baud)
+    except Exception as exc:  # pyserial: SerialException / OSError on a bad path
+        raise OSError(f"cannot open {port}: {exc}") from None
+    if not opened:
+        raise OSError(f"cannot open {port} at {baud} baud")
+    try:
+        found, result = PacketHandler(2.0).broadcastPing(handler)
+    finally:
+        handler.closePort()
+    if result != COMM_SUCCESS and not found:
+        return []
+    return [{"id": i, "model_number": model, "model_name": MODELS[model].name if model in MODELS else "unknown",
+             "firmware": fw} for i, (model, fw) in sorted(found.items())]
+
+
+def _write_json(path: Path | None, data) -> None:
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(data, indent=2))
+
+
+def run(args) -> int:
+    from cdpr_gym.core.geometry import ConfigError
+    from cdpr_gym.master.dynamixel import DynamixelError
+
+    try:
+        if args.action == "scan":
+            motors = scan(args.port, args.baud)
+            for m in motors:
+                print(f"id {m['id']:3d}  model {m['model_number']:5d}  {m['model_name']:<12} firmware {m['firmware']}")
+            if not motors:
+                print(f"no motor answered on {args.port} at {args.baud} baud", file=sys.stderr)
+            _write_json(args.json, motors)
+            return 0 if motors else 1
+        if args.action == "emulate":
+            from cdpr_gym.master.emulator import EmulatorConfig, serve_process
+
+            cfg = EmulatorConfig.from_yaml(args.config) if args.config else EmulatorConfig.default()
+            return serve_process(cfg)
+        from cdpr_gym.benchmarks.hw import run_bench
+        from cdpr_gym.master.dynamixel import DynamixelConfig
+
+        config = DynamixelConfig.from_yaml(args.config) if args.config else None
+        report = run_bench(args.port, args.cycles, config, anchor=not args.no_anchor)
+        print(report["device"])
+        for c in report["cases"]:
+            print(f"{c['case']:<34} ours {c['ours']:9.3f} {c['unit']:<3} anchor {c['anchor']:9.3f}  "
+                  f"ratio {c['ratio']:6.2f}")
+        w = report["wire_budget"]
+        print(f"wire budget at {w['baudrate']} baud, {w['motors']} motors: {w['cycle_ms_fast_sync_read']:.3f} ms "
+              f"(fast sync read + sync write), {w['cycle_ms_sync_read']:.3f} ms (sync read + sync write), "
+              "plus turnarounds and USB latency on hardware")
+        _write_json(args.json, report)
+        return 0
+    except (OSError, ConfigError, DynamixelError) as exc:
+        print(f"cdpr hw {args.action}: {exc}", file=sys.stderr)
+        return 2
