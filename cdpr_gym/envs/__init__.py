@@ -1,0 +1,55 @@
+"""Gymnasium envs of the bimanual follower, registered on import as cdpr_gym/<Task>-v0."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from cdpr_gym.envs.follower_env import FollowerEnv
+from cdpr_gym.envs.tasks import TASKS, Handover, PickPlace, Task, TubeSorting
+
+ENV_IDS = {
+    "pick_place": "cdpr_gym/PickPlace-v0",
+    "tube_sorting": "cdpr_gym/TubeSorting-v0",
+    "handover": "cdpr_gym/Handover-v0",
+}
+
+
+def resolve_task(name: str) -> str:
+    """Registered env id for a short task name (`pick_place`, `tube_sorting`, `handover`) or a full id."""
+    if name in ENV_IDS:
+        return ENV_IDS[name]
+    if name in ENV_IDS.values():
+        return name
+    choices = ", ".join([*ENV_IDS, *ENV_IDS.values()])
+    raise ValueError(f"task: unknown task {name!r}; choose from {choices}")
+
+
+def task_name(env_id: str) -> str:
+    """Short task name of a registered env id or short name."""
+    env_id = resolve_task(env_id)
+    return next(k for k, v in ENV_IDS.items() if v == env_id)
+
+
+def _register() -> None:
+    for short, env_id in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="cdpr_gym.envs.follower_env:FollowerEnv",
+                max_episode_steps=TASKS[short].max_episode_steps,
+                kwargs={"task": short},
+            )
+
+
+_register()
+
+__all__ = [
+    "ENV_IDS",
+    "FollowerEnv",
+    "Handover",
+    "PickPlace",
+    "Task",
+    "TubeSorting",
+    "resolve_task",
+    "task_name",
+]

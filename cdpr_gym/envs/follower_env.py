@@ -1,0 +1,377 @@
+"""Gymnasium env of the bimanual MuJoCo follower, driven by per-arm 8-D task-space targets.
+
+Action (16, float32) = left 8 ‖ right 8, each [x, y, z, roll, pitch, yaw, gripper, rail]: gripper-site position
+in the world frame (m), XYZ Euler angles (rad, R = Rx·Ry·Rz), gripper 0 = closed .. 1 = open, rail carriage
+position (m). Out-of-range values are clipped to the action box; wrong shapes and non-finite values raise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from cdpr_gym.envs.tasks import SIDES, TASKS, Task
+from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
+from cdpr_gym.follower.controller import ARM_JOINTS
+from cdpr_gym.follower.rotations import mat_to_euler_xyz, yaw_to_quat_wxyz
+
+OBS_TYPES = ("state", "pixels", "pixels_agent_pos")
+CAMERAS = ("head", "left_wrist", "right_wrist", "overview")
+ACTION_FIELDS = ("x", "y", "z", "roll", "pitch", "yaw", "gripper", "rail")
+# per-arm action bounds: reachable position box (m), Euler ranges (rad), gripper 0..1, rail (m)
+ARM_ACTION_LOW = np.array([-0.25, -0.65, 0.0, -np.pi, -np.pi / 2, -np.pi, 0.0, -0.15])
+ARM_ACTION_HIGH = np.array([0.45, 0.65, 0.6, np.pi, np.pi / 2, np.pi, 1.0, 0.15])
+HOME_POS = {"left": (0.0, 0.30, 0.22), "right": (0.0, -0.30, 0.22)}  # home gripper positions (m), pointing down
+PHYSICS_DT = 0.001  # s
+SETTLE_STEPS = 100  # physics steps run at reset so objects come to rest (0.1 s)
+HALT_ERROR = 0.01  # IK position error (m) above which an arm counts as halted short of its target
+
+
+class FollowerEnv(gym.Env):
+    """Bimanual follower env for one task (`pick_place`, `tube_sorting` or `handover`).
+
+    The head camera auto-tracks the midpoint of the two commanded gripper positions unless `head_tracking` is
+    False or `command_head()` holds it. Observation dict keys by `obs_type`: `state` → agent_pos +
+    environment_state; `pixels` → pixels; `pixels_agent_pos` → pixels + agent_pos.
+    `pixels` is a dict camera name → uint8 (H, W, 3).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+
+    def __init__(
+        self,
+        task: str | Task = "pick_place",
+        obs_type: str = "pixels_agent_pos",
+        render_mode: str | None = None,
+        cameras: Sequence[str] = ("head",),
+        image_size: tuple[int, int] = (480, 640),
+        control_dt: float = 0.02,
+        head_tracking: bool = True,
+        render_camera: str = "head",
+    ):
+        self.task = TASKS[task]() if isinstance(task, str) and task in TASKS else task
+        if not isinstance(self.task, Task):
+            raise ValueError(f"task: unknown task {task!r}; choose from {', '.join(TASKS)}")
+        if obs_type not in OBS_TYPES:
+            raise ValueError(f"obs_type: {obs_type!r} is not one of {', '.join(OBS_TYPES)}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.cameras = tuple(cameras)
+        for cam in (*self.cameras, render_camera):
+            if cam not in CAMERAS:
+                raise ValueError(f"cameras: unknown camera {cam!r}; choose from {', '.join(CAMERAS)}")
+        if "pixels" in obs_type and not self.cameras:
+            raise ValueError("cameras: obs_type with pixels needs at least one camera")
+        self.height, self.width = (int(v) for v in image_size)
+        if not (16 <= self.height <= 960 and 16 <= self.width <= 1280):
+            raise ValueError(f"image_size: (H, W) must lie within 16..960 × 16..1280, got {image_size}")
+        n_sub = round(control_dt / PHYSICS_DT)
+        if n_sub < 1 or abs(n_sub * PHYSICS_DT - control_dt) > 1e-9:
+            raise ValueError(f"control_dt: must be a positive multiple of {PHYSICS_DT} s, got {control_dt}")
+        self.obs_type = obs_type
+        self.render_mode = render_mode
+        self.render_camera = render_camera
+        self.control_dt = n_sub * PHYSICS_DT
+        self.n_substeps = n_sub
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
+        self.head_tracking = head_tracking
+        self._head_command = (0.0, 0.0)
+
+        self.model, self._xml = load_scene(self.task.scene)
+        self.model.opt.timestep = PHYSICS_DT
+        self.data = mujoco.MjData(self.model)
+        self._scratch = mujoco.MjData(self.model)
+        self.arms = [ArmController(self.model, side, self.control_dt) for side in SIDES]
+        self.head = HeadController(self.model, self.control_dt)
+        self._home_q = [
+            arm.solve(self._scratch, arm.posture, 0.0, np.array(HOME_POS[arm.side]), np.eye(3), 200)[0]
+            for arm in self.arms
+        ]
+        self._index_geoms()
+        self._obj_qadr = {o: self.model.jnt_qposadr[self.model.joint(o).id] for o in self.task.objects}
+        self._obj_dofadr = {o: self.model.jnt_dofadr[self.model.joint(o).id] for o in self.task.objects}
+        self._zone_mocap = {z: self.model.body_mocapid[self.model.body(z).id] for z in self.task.zones}
+
+        self.state_names = [f"{s}_{j}" for s in SIDES for j in ("rail", *ARM_JOINTS, "gripper")] + [
+            "head_pan",
+            "head_tilt",
+        ]
+        self.environment_state_names = [
+            f"{o}_{c}" for o in self.task.objects for c in ("x", "y", "z", "qw", "qx", "qy", "qz")
+        ] + [f"{z}_{c}" for z in self.task.zones for c in ("x", "y")]
+        self.action_names = [f"{s}_{f}" for s in SIDES for f in ACTION_FIELDS]
+        self._action_low = np.concatenate([ARM_ACTION_LOW, ARM_ACTION_LOW])
+        self._action_high = np.concatenate([ARM_ACTION_HIGH, ARM_ACTION_HIGH])
+        self.action_space = spaces.Box(
+            self._action_low.astype(np.float32), self._action_high.astype(np.float32), dtype=np.float32
+        )
+        self.observation_space = self._make_observation_space()
+        self._renderer: mujoco.Renderer | None = None
+        self._viewer = None
+        self._contacts: dict[str, dict[str, set[int]]] = {}
+        self._contact_force = np.zeros(2)
+        self._ik_error = np.zeros(2)
+
+    # ----------------------------------------------------------------- setup helpers
+    def _index_geoms(self) -> None:
+        m = self.model
+        side_of_body = np.full(m.nbody, -1)
+        for k, side in enumerate(SIDES):
+            root = m.body(f"{side}_carriage").id
+            for b in range(m.nbody):
+                a = b
+                while a > 0 and a != root:
+                    a = m.body_parentid[a]
+                if a == root:
+                    side_of_body[b] = k
+        self._geom_side = side_of_body[m.geom_bodyid]
+        self._pads = {m.geom(f"{s}_pad_{f}").id: (k, f) for k, s in enumerate(SIDES) for f in ("a", "b")}
+        self._object_geom = {o: m.geom(o).id for o in self.task.objects}
+
+    def _make_observation_space(self) -> spaces.Dict:
+        m = self.model
+        lo, hi = [], []
+        for arm in self.arms:
+            rail_lo, rail_hi = arm.rail_range
+            lo += [rail_lo, *arm.lower, 0.0]
+            hi += [rail_hi, *arm.upper, 1.0]
+        lo += [self.head.pan_range[0], self.head.tilt_range[0]]
+        hi += [self.head.pan_range[1], self.head.tilt_range[1]]
+        margin = np.array([0.02, *[0.1] * 6, 0.0] * 2 + [0.1, 0.1])
+        self._state_low = np.array(lo) - margin
+        self._state_high = np.array(hi) + margin
+        agent = spaces.Box(self._state_low, self._state_high, dtype=np.float64)
+        n_env = len(self.environment_state_names)
+        env_state = spaces.Box(-np.inf, np.inf, (n_env,), dtype=np.float64)
+        img = spaces.Box(0, 255, (self.height, self.width, 3), dtype=np.uint8)
+        pixels = spaces.Dict({c: img for c in self.cameras})
+        del m
+        if self.obs_type == "state":
+            return spaces.Dict({"agent_pos": agent, "environment_state": env_state})
+        if self.obs_type == "pixels":
+            return spaces.Dict({"pixels": pixels})
+        return spaces.Dict({"pixels": pixels, "agent_pos": agent})
+
+    # ----------------------------------------------------------------- helpers for tasks and experts
+    def set_object(self, name: str, pos: Sequence[float], yaw: float) -> None:
+        """Place a free object at a position (m) with a yaw (rad) about world z, at rest."""
+        a = self._obj_qadr[name]
+        self.data.qpos[a : a + 3] = pos
+        self.data.qpos[a + 3 : a + 7] = yaw_to_quat_wxyz(yaw)
+        self.data.qvel[self._obj_dofadr[name] : self._obj_dofadr[name] + 6] = 0.0
+
+    def set_zone(self, name: str, xy: Sequence[float]) -> None:
+        """Move a target zone to (x, y) (m) on the table."""
+        self.data.mocap_pos[self._zone_mocap[name]] = (xy[0], xy[1], 0.0)
+
+    def object_pos(self, name: str) -> np.ndarray:
+        """Object position (m, world)."""
+        a = self._obj_qadr[name]
+        return self.data.qpos[a : a + 3].copy()
+
+    def object_quat(self, name: str) -> np.ndarray:
+        """Object orientation quaternion (w, x, y, z)."""
+        a = self._obj_qadr[name]
+        return self.data.qpos[a + 3 : a + 7].copy()
+
+    def object_axis(self, name: str) -> np.ndarray:
+        """World direction of the object's local z axis."""
+        w, x, y, z = self.object_quat(name)
+        return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+    def object_vel(self, name: str) -> np.ndarray:
+        """Object linear velocity (m/s, world)."""
+        a = self._obj_dofadr[name]
+        return self.data.qvel[a : a + 3].copy()
+
+    def zone_pos(self, name: str) -> np.ndarray:
+        """Target zone centre (x, y) (m)."""
+        return self.data.mocap_pos[self._zone_mocap[name], :2].copy()
+
+    def touching(self, side: str, obj: str) -> bool:
+        """Whether any geom of the `side` arm touches the object."""
+        return self._object_geom[obj] in self._contacts[side]["any"]
+
+    def grasping(self, side: str, obj: str) -> bool:
+        """Whether both finger pads of the `side` gripper touch the object."""
+        g = self._object_geom[obj]
+        return g in self._contacts[side]["a"] and g in self._contacts[side]["b"]
+
+    def touched_by_any(self, obj: str) -> bool:
+        """Whether either arm touches the object."""
+        return any(self.touching(s, obj) for s in SIDES)
+
+    def gripper_pose(self, side: str) -> np.ndarray:
+        """Gripper-site pose [x, y, z, roll, pitch, yaw] (m, rad; XYZ Euler) of one arm, from the last physics step."""
+        site = self.arms[SIDES.index(side)].site
+        return np.concatenate([self.data.site_xpos[site], mat_to_euler_xyz(self.data.site_xmat[site])])
+
+    def home_target(self) -> np.ndarray:
+        """16-D action that holds both arms at their home pose (gripper open, rails centred)."""
+        return np.concatenate([[*HOME_POS[s], 0.0, 0.0, 0.0, 1.0, 0.0] for s in SIDES]).astype(np.float32)
+
+    def command_head(self, pan: float | None, tilt: float | None = None) -> None:
+        """Hold the head at pan/tilt (rad); `command_head(None)` returns to auto-tracking the grippers' midpoint."""
+        if pan is None:
+            self.head_tracking = True
+        else:
+            self.head_tracking = False
+            self._head_command = (float(pan), float(tilt or 0.0))
+
+    # ----------------------------------------------------------------- exact replay
+    def get_sim_state(self) -> np.ndarray:
+        """Full MuJoCo integration state (time, qpos, qvel, act, ctrl, mocap, userdata, warm start, ...)."""
+        sig = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, sig))
+        mujoco.mj_getState(self.model, self.data, state, sig)
+        return state
+
+    def set_sim_state(self, state: np.ndarray) -> None:
+        """Restore a state from `get_sim_state()` (the controller's targets are part of it, in ctrl)."""
+        sig = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (mujoco.mj_stateSize(self.model, sig),):
+            raise ValueError(f"state: expected shape ({mujoco.mj_stateSize(self.model, sig)},), got {state.shape}")
+        mujoco.mj_setState(self.model, self.data, state, sig)
+        mujoco.mj_forward(self.model, self.data)
+        self._read_contacts()
+
+    def model_hash(self) -> str:
+        """sha256 of the compiled model's MJCF text."""
+        return xml_hash(self._xml)
+
+    def model_xml(self) -> str:
+        """MJCF text of the compiled model (includes resolved)."""
+        return self._xml
+
+    # ----------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        for arm, q in zip(self.arms, self._home_q, strict=True):
+            arm.set_joints(d, 0.0, q, 1.0)
+        mid = np.mean([HOME_POS[s] for s in SIDES], axis=0)
+        self.head.set_angles(d, *self.head.aim_angles(mid))
+        self.task.reset(self, self.np_random)
+        mujoco.mj_step(m, d, SETTLE_STEPS)
+        self._read_contacts()
+        self._ik_error[:] = 0.0
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), self._info(False)
+
+    def _check_action(self, action) -> np.ndarray:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action: not a numeric array ({exc})") from None
+        if a.shape != (16,):
+            raise ValueError(f"action: expected shape (16,) = left 8 ‖ right 8, got {a.shape}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"action[{i}] ({self.action_names[i]}): must be finite, got {a[i]}")
+        return np.clip(a, self._action_low, self._action_high)
+
+    def step(self, action):
+        a = self._check_action(action)
+        m, d = self.model, self.data
+        for k, arm in enumerate(self.arms):
+            self._ik_error[k] = arm.command(d, self._scratch, a[8 * k : 8 * k + 8])
+        if self.head_tracking:  # aim at the midpoint of the commanded gripper positions
+            self.head.command(d, *self.head.aim_angles((a[0:3] + a[8:11]) / 2.0))
+        else:
+            self.head.command(d, *self._head_command)
+        mujoco.mj_step(m, d, self.n_substeps)
+        self._read_contacts()
+        reward, success = self.task.evaluate(self)
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), float(reward), bool(success), False, self._info(success)
+
+    def _read_contacts(self) -> None:
+        """Collect which object geoms each arm touches (any geom / pad a / pad b) and the pad normal forces (N)."""
+        m, d = self.model, self.data
+        touch = {s: {"any": set(), "a": set(), "b": set()} for s in SIDES}
+        self._contact_force[:] = 0.0
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            g1, g2 = d.contact.geom[i]
+            s1, s2 = self._geom_side[g1], self._geom_side[g2]
+            if s1 == s2:
+                continue
+            for g, other, s in ((g1, g2, s1), (g2, g1, s2)):
+                if s < 0:
+                    continue
+                side = SIDES[s]
+                touch[side]["any"].add(int(other))
+                pad = self._pads.get(int(g))
+                if pad is not None:
+                    touch[side][pad[1]].add(int(other))
+                    mujoco.mj_contactForce(m, d, i, wrench)
+                    self._contact_force[s] += abs(wrench[0])
+        self._contacts = touch
+
+    def _observation(self) -> dict:
+        obs = {}
+        if self.obs_type != "pixels":
+            parts = [arm.joint_state(self.data) for arm in self.arms] + [self.head.joint_state(self.data)]
+            state = np.concatenate(parts)
+            obs["agent_pos"] = np.clip(state, self._state_low, self._state_high)
+        if self.obs_type == "state":
+            obs["environment_state"] = self._environment_state()
+        else:
+            self._sync_kinematics()
+            obs["pixels"] = {c: self._render_camera(c) for c in self.cameras}
+        return obs
+
+    def _environment_state(self) -> np.ndarray:
+        parts = [self.data.qpos[a : a + 7] for a in self._obj_qadr.values()]
+        parts += [self.data.mocap_pos[i, :2] for i in self._zone_mocap.values()]
+        return np.concatenate(parts)
+
+    def _info(self, success: bool) -> dict:
+        return {
+            "is_success": bool(success),
+            "contact_force": self._contact_force.copy(),
+            "ik_error": self._ik_error.copy(),
+            "follower_halted": self._ik_error > HALT_ERROR,
+        }
+
+    # ----------------------------------------------------------------- rendering
+    def _sync_kinematics(self) -> None:
+        """Bring body and camera poses to the current qpos (mj_step leaves them one physics step behind)."""
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
+    def _render_camera(self, camera: str) -> np.ndarray:
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        self._renderer.update_scene(self.data, camera=camera)
+        return self._renderer.render()
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            self._sync_kinematics()
+            return self._render_camera(self.render_camera)
+        if self.render_mode == "human":
+            if self._viewer is None:
+                import mujoco.viewer
+
+                self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            self._viewer.sync()
+        return None
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None

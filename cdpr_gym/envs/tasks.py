@@ -1,0 +1,194 @@
+"""Task definitions of the follower envs: scene, object layout randomisation, staged reward and strict success.
+
+A task reads and writes the simulation only through the env's helpers (`FollowerEnv.object_pos`, `touching`,
+`grasping`, ...). Any memory a task needs across steps lives in `MjData.userdata`, so it is part of the
+saved simulation state.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from cdpr_gym.envs.follower_env import FollowerEnv
+
+SIDES = ("left", "right")
+
+
+class Task:
+    """Base task: `scene` names the MJCF under follower/assets, `objects` the free bodies reported in the
+    environment state (pose x, y, z, qw, qx, qy, qz), `zones` the target zones (x, y)."""
+
+    name = ""
+    scene = ""
+    instruction = ""
+    max_episode_steps = 0
+    objects: tuple[str, ...] = ()
+    zones: tuple[str, ...] = ()
+
+    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+        """Place objects and zones for a new episode."""
+        raise NotImplementedError
+
+    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
+        """Staged reward in [0, 1] and strict success for the current simulation state."""
+        raise NotImplementedError
+
+
+class PickPlace(Task):
+    """Each arm picks the cube on its side and places it on the zone of the same colour, then lets go."""
+
+    name = "pick_place"
+    scene = "pick_place"
+    instruction = (
+        "Put the red cube on the red zone with the left arm and the green cube on the green zone with the right arm."
+    )
+    max_episode_steps = 400
+    objects = ("cube_left", "cube_right")
+    zones = ("zone_left", "zone_right")
+    half = 0.02  # cube half size (m)
+    tolerance = 0.03  # cube centre to zone centre, xy (m)
+
+    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+        for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
+            cube = (rng.uniform(-0.02, 0.16), sign * rng.uniform(0.12, 0.24))
+            zone = (rng.uniform(-0.02, 0.16), sign * rng.uniform(0.36, 0.46))
+            env.set_object(f"cube_{side}", (*cube, self.half), rng.uniform(-np.pi / 4, np.pi / 4))
+            env.set_zone(f"zone_{side}", zone)
+
+    def placed(self, env: FollowerEnv, side: str) -> bool:
+        """Cube of `side` resting on its zone, within tolerance, still and touched by no gripper."""
+        cube = f"cube_{side}"
+        pos = env.object_pos(cube)
+        return (
+            np.linalg.norm(pos[:2] - env.zone_pos(f"zone_{side}")) < self.tolerance
+            and pos[2] < self.half + 0.006
+            and np.linalg.norm(env.object_vel(cube)) < 0.05
+            and not env.touched_by_any(cube)
+        )
+
+    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
+        stages = []
+        for side in SIDES:
+            cube = f"cube_{side}"
+            if self.placed(env, side):
+                stages.append(4)
+            elif env.grasping(side, cube):
+                stages.append(3 if env.object_pos(cube)[2] > self.half + 0.015 else 2)
+            else:
+                stages.append(1 if env.touching(side, cube) else 0)
+        return sum(stages) / 8.0, all(s == 4 for s in stages)
+
+
+class TubeSorting(Task):
+    """Four tubes (two red, two blue) go into the rack row of their colour; red row nearer the arms."""
+
+    name = "tube_sorting"
+    scene = "tube_sorting"
+    instruction = "Sort the tubes into the rack: red tubes in the front row, blue tubes in the back row."
+    max_episode_steps = 700
+    objects = ("tube_red_0", "tube_red_1", "tube_blue_0", "tube_blue_1")
+    half_height = 0.06  # tube half length (m)
+    rack_x = 0.15  # rack centre x (m)
+    rows = {"red": 0.115, "blue": 0.185}  # slot row centre x (m) by colour
+    columns = (0.105, 0.035, -0.035, -0.105)  # slot column centre y (m), left to right
+    wall_height = 0.05  # rack wall height (m)
+    floor = 0.002  # rack floor top (m)
+    tolerance = 0.03  # tube axis to slot centre, xy (m)
+
+    @staticmethod
+    def colour(tube: str) -> str:
+        """Colour of a tube, from its name."""
+        return tube.split("_")[1]
+
+    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+        spots = [(0.16, 1.0), (0.27, 1.0), (0.16, -1.0), (0.27, -1.0)]  # |y| (m), side sign
+        order = rng.permutation(len(self.objects))
+        for tube, k in zip(self.objects, order, strict=True):
+            y, sign = spots[k]
+            pos = (rng.uniform(-0.04, 0.04), sign * (y + rng.uniform(-0.02, 0.02)), self.half_height)
+            env.set_object(tube, pos, rng.uniform(-np.pi, np.pi))
+
+    def in_slot(self, env: FollowerEnv, tube: str) -> bool:
+        """Tube standing in a slot of its colour's row, down on the rack floor, released."""
+        pos = env.object_pos(tube)
+        row = self.rows[self.colour(tube)]
+        in_column = min(abs(pos[1] - c) for c in self.columns) < self.tolerance
+        upright = env.object_axis(tube)[2] > 0.85
+        return (
+            abs(pos[0] - row) < self.tolerance
+            and in_column
+            and pos[2] < self.floor + self.half_height + 0.01
+            and upright
+            and not env.touched_by_any(tube)
+        )
+
+    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
+        stages = []
+        for tube in self.objects:
+            if self.in_slot(env, tube):
+                stages.append(4)
+            elif any(env.grasping(s, tube) for s in SIDES):
+                lifted = env.object_pos(tube)[2] - self.half_height > self.wall_height
+                stages.append(3 if lifted else 2)
+            else:
+                stages.append(1 if env.touched_by_any(tube) else 0)
+        return sum(stages) / (4.0 * len(stages)), all(s == 4 for s in stages)
+
+
+class Handover(Task):
+    """The right arm picks the bar and hands it to the left arm, which places it on the zone and lets go.
+
+    Progress is kept in `MjData.userdata[0]` (highest stage reached): 1 right touched, 2 right lifted it,
+    3 both hold it in the air, 4 left holds it alone in the air (handed over), 5 placed.
+    """
+
+    name = "handover"
+    scene = "handover"
+    instruction = "Pick up the yellow bar with the right arm, hand it to the left arm and place it on the yellow zone."
+    max_episode_steps = 500
+    objects = ("bar",)
+    zones = ("zone_bar",)
+    half_height = 0.015  # bar half thickness (m)
+    tolerance = (0.03, 0.05)  # bar centre to zone centre, x and y (m)
+
+    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+        bar = (rng.uniform(0.0, 0.14), rng.uniform(-0.32, -0.22), self.half_height)
+        env.set_object("bar", bar, rng.uniform(-0.3, 0.3))
+        env.set_zone("zone_bar", (rng.uniform(0.0, 0.14), rng.uniform(0.24, 0.34)))
+
+    def placed(self, env: FollowerEnv) -> bool:
+        """Bar lying on the zone within tolerance, still and touched by no gripper."""
+        pos = env.object_pos("bar")
+        d = np.abs(pos[:2] - env.zone_pos("zone_bar"))
+        return (
+            d[0] < self.tolerance[0]
+            and d[1] < self.tolerance[1]
+            and pos[2] < self.half_height + 0.006
+            and np.linalg.norm(env.object_vel("bar")) < 0.05
+            and not env.touched_by_any("bar")
+        )
+
+    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
+        best = int(env.data.userdata[0])
+        in_air = env.object_pos("bar")[2] > self.half_height + 0.03
+        right, left = env.grasping("right", "bar"), env.grasping("left", "bar")
+        stage = 0
+        if best >= 4 and self.placed(env):
+            stage = 5
+        elif best >= 3 and left and in_air and not env.touching("right", "bar"):
+            stage = 4
+        elif best >= 2 and left and right and in_air:
+            stage = 3
+        elif right and in_air:
+            stage = 2
+        elif env.touching("right", "bar"):
+            stage = 1
+        best = max(best, stage)
+        env.data.userdata[0] = best
+        return best / 5.0, stage == 5
+
+
+TASKS: dict[str, type[Task]] = {t.name: t for t in (PickPlace, TubeSorting, Handover)}

@@ -1,0 +1,167 @@
+"""Task-space control of the follower: damped-least-squares differential IK per arm and the pan-tilt head aim.
+
+The controller keeps no state of its own: the last joint targets live in `MjData.ctrl`, so a restored
+MuJoCo state (qpos, qvel, ctrl, ...) restores the controller too.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from cdpr_gym.follower.rotations import euler_xyz_to_mat, rotation_error
+
+ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
+FINGER_OPEN = 0.04  # finger joint travel (m) at gripper command 1 (each finger)
+
+
+def _move_toward(current: float, target: float, max_step: float) -> float:
+    """`current` moved toward `target` by at most `max_step`."""
+    return current + float(np.clip(target - current, -max_step, max_step))
+
+
+class ArmController:
+    """DLS differential IK for one 8-DoF arm: rail carriage set directly, 6R arm solved for the 6-D pose.
+
+    `command()` maps the 8-D target [x, y, z, roll, pitch, yaw, gripper, rail] (m, rad, 0..1, m) to joint
+    position targets written into `data.ctrl`, respecting joint limits and joint-speed limits.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        side: str,
+        control_dt: float,
+        max_joint_speed: float = 2.5,
+        max_rail_speed: float = 0.5,
+        damping: float = 0.02,
+        rot_weight: float = 0.3,
+        iterations: int = 4,
+    ):
+        self.model = model
+        self.side = side
+        p = f"{side}_"
+        jid = [model.joint(p + j).id for j in ARM_JOINTS]
+        self.qadr = np.array([model.jnt_qposadr[j] for j in jid])
+        self.dofadr = np.array([model.jnt_dofadr[j] for j in jid])
+        self.lower = model.jnt_range[jid, 0].copy()
+        self.upper = model.jnt_range[jid, 1].copy()
+        rail = model.joint(p + "rail").id
+        self.rail_qadr = int(model.jnt_qposadr[rail])
+        self.rail_range = model.jnt_range[rail].copy()
+        self.finger_qadr = np.array([model.jnt_qposadr[model.joint(p + f).id] for f in ("finger_a", "finger_b")])
+        self.act_arm = np.array([model.actuator(p + j).id for j in ARM_JOINTS])
+        self.act_rail = model.actuator(p + "rail").id
+        self.act_fingers = np.array([model.actuator(p + f).id for f in ("finger_a", "finger_b")])
+        self.site = model.site(p + "gripper").id
+        self.control_dt = control_dt
+        self.max_joint_step = max_joint_speed * control_dt
+        self.max_rail_step = max_rail_speed * control_dt
+        self.damping = damping
+        self.rot_weight = rot_weight
+        self.iterations = iterations
+        self.posture = np.clip(np.array([0.0, 0.3, 0.9, 0.0, 0.4, 0.0]), self.lower, self.upper)
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+
+    def pose_error(self, scratch: mujoco.MjData, pos: np.ndarray, mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position error (m) and rotation-vector error (rad) of the gripper site in `scratch` vs a target."""
+        cur_p = scratch.site_xpos[self.site]
+        cur_r = scratch.site_xmat[self.site].reshape(3, 3)
+        return pos - cur_p, rotation_error(mat, cur_r)
+
+    def solve(
+        self, scratch: mujoco.MjData, q: np.ndarray, rail: float, pos: np.ndarray, mat: np.ndarray, iterations: int
+    ) -> tuple[np.ndarray, float]:
+        """Joint angles (rad) after up to `iterations` DLS steps from `q` toward the pose; and the remaining
+        position error (m). Uses `scratch` (an MjData of the same model) for kinematics only."""
+        m = self.model
+        q = q.copy()
+        eye6 = np.eye(6) * self.damping**2
+        err_norm = np.inf
+        for _ in range(iterations):
+            scratch.qpos[self.rail_qadr] = rail
+            scratch.qpos[self.qadr] = q
+            mujoco.mj_kinematics(m, scratch)
+            ep, er = self.pose_error(scratch, pos, mat)
+            err_norm = float(np.linalg.norm(ep))
+            if err_norm < 2e-4 and np.linalg.norm(er) < 2e-3:
+                break
+            mujoco.mj_comPos(m, scratch)
+            mujoco.mj_jacSite(m, scratch, self._jacp, self._jacr, self.site)
+            jac = np.vstack([self._jacp[:, self.dofadr], self.rot_weight * self._jacr[:, self.dofadr]])
+            err = np.concatenate([ep, self.rot_weight * er])
+            jjt = jac @ jac.T + eye6
+            dq = jac.T @ np.linalg.solve(jjt, err)
+            null = np.eye(6) - jac.T @ np.linalg.solve(jjt, jac)
+            dq += null @ (0.05 * (self.posture - q))
+            q = np.clip(q + np.clip(dq, -0.3, 0.3), self.lower, self.upper)
+        return q, err_norm
+
+    def command(self, data: mujoco.MjData, scratch: mujoco.MjData, target: np.ndarray) -> float:
+        """Write joint targets for the 8-D task-space `target` into `data.ctrl`; return the IK position error (m)."""
+        rail = float(np.clip(target[7], *self.rail_range))
+        rail = _move_toward(float(data.ctrl[self.act_rail]), rail, self.max_rail_step)
+        q0 = data.ctrl[self.act_arm].copy()
+        q, err = self.solve(scratch, q0, rail, target[:3], euler_xyz_to_mat(*target[3:6]), self.iterations)
+        q = q0 + np.clip(q - q0, -self.max_joint_step, self.max_joint_step)
+        data.ctrl[self.act_rail] = rail
+        data.ctrl[self.act_arm] = q
+        data.ctrl[self.act_fingers] = FINGER_OPEN * float(np.clip(target[6], 0.0, 1.0))
+        return err
+
+    def joint_state(self, data: mujoco.MjData) -> np.ndarray:
+        """Arm state, 8-D: [rail (m), j1..j6 (rad), gripper opening 0 = closed .. 1 = open]."""
+        grip = float(np.mean(data.qpos[self.finger_qadr])) / FINGER_OPEN
+        return np.concatenate([[data.qpos[self.rail_qadr]], data.qpos[self.qadr], [grip]])
+
+    def set_joints(self, data: mujoco.MjData, rail: float, q: np.ndarray, gripper: float) -> None:
+        """Place the arm at a joint configuration at rest, with matching actuator targets."""
+        data.qpos[self.rail_qadr] = rail
+        data.qpos[self.qadr] = q
+        data.qpos[self.finger_qadr] = FINGER_OPEN * gripper
+        data.ctrl[self.act_rail] = rail
+        data.ctrl[self.act_arm] = q
+        data.ctrl[self.act_fingers] = FINGER_OPEN * gripper
+
+
+class HeadController:
+    """Pan-tilt head: aims the `head` camera at a world point (rate-limited), or holds commanded angles (rad)."""
+
+    def __init__(self, model: mujoco.MjModel, control_dt: float, max_speed: float = 1.5):
+        self.model = model
+        self.act_pan = model.actuator("head_pan").id
+        self.act_tilt = model.actuator("head_tilt").id
+        self.qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in ("head_pan", "head_tilt")])
+        self.pan_range = model.actuator_ctrlrange[self.act_pan].copy()
+        self.tilt_range = model.actuator_ctrlrange[self.act_tilt].copy()
+        scratch = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, scratch)
+        self.origin = scratch.xpos[model.body("head_tilt").id].copy()
+        self.max_step = max_speed * control_dt
+
+    def aim_angles(self, point: np.ndarray) -> tuple[float, float]:
+        """Pan and tilt (rad) that point the camera at a world point (m); tilt > 0 looks down."""
+        d = np.asarray(point) - self.origin
+        pan = float(np.arctan2(d[1], d[0]))
+        tilt = float(np.arctan2(-d[2], np.hypot(d[0], d[1])))
+        return pan, tilt
+
+    def command(self, data: mujoco.MjData, pan: float, tilt: float) -> None:
+        """Move the pan/tilt targets toward the given angles (rad), rate-limited and clipped to range."""
+        pan = float(np.clip(pan, *self.pan_range))
+        tilt = float(np.clip(tilt, *self.tilt_range))
+        data.ctrl[self.act_pan] = _move_toward(float(data.ctrl[self.act_pan]), pan, self.max_step)
+        data.ctrl[self.act_tilt] = _move_toward(float(data.ctrl[self.act_tilt]), tilt, self.max_step)
+
+    def set_angles(self, data: mujoco.MjData, pan: float, tilt: float) -> None:
+        """Place the head at given angles at rest, with matching actuator targets."""
+        pan = float(np.clip(pan, *self.pan_range))
+        tilt = float(np.clip(tilt, *self.tilt_range))
+        data.qpos[self.qadr] = (pan, tilt)
+        data.ctrl[self.act_pan] = pan
+        data.ctrl[self.act_tilt] = tilt
+
+    def joint_state(self, data: mujoco.MjData) -> np.ndarray:
+        """Head state [pan, tilt] (rad)."""
+        return data.qpos[self.qadr].copy()
