@@ -1,0 +1,242 @@
+"""Operator model: a virtual hand holding each gimbal handle of the SimMaster.
+
+The hand pulls the handle toward a commanded hand target with a spring-damper (force at the control point via
+xfrc_applied, torque on the handle), and the fingers drive the trigger and rotation joints with joint PDs. The
+cable forces are felt as the reaction: `felt_force` = −(force the hand applies to the handle), N.
+
+A hand target is an 8-vector [x, y, z, rx, ry, rz, trigger, rotation]: handle position (m, world), handle
+orientation (XYZ Euler, rad, world) and the two finger joints (rad). Target sources: `sample(t) -> (x8, v8)`.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
+from cdpr_gym.master.inputs import KeyReader
+from cdpr_gym.master.sim import SimMaster
+
+__all__ = [
+    "Operator",
+    "HoldTarget",
+    "RateLimitedTarget",
+    "WaypointTrajectory",
+    "ReplayTrajectory",
+    "KeyboardTarget",
+    "hand_target_at",
+]
+
+
+def hand_target_at(master: SimMaster, side: str) -> np.ndarray:
+    """The hand target (8,) that matches where the handle and finger joints are now."""
+    pos, R = master.handle_pose(side)
+    q = master.true_gimbal(side)
+    return np.concatenate([pos, euler_from_rotation(R), q[3:5]])
+
+
+def _speed_limits(max_speed: float, max_ang_speed: float) -> np.ndarray:
+    return np.array([max_speed] * 3 + [max_ang_speed] * 5)
+
+
+class HoldTarget:
+    """A fixed hand target (8,)."""
+
+    def __init__(self, target: np.ndarray) -> None:
+        self.target = np.asarray(target, dtype=float).copy()
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        return self.target, np.zeros(8)
+
+
+class RateLimitedTarget:
+    """Moves toward a goal (8,) set at any time, at most max_speed m/s (position) and max_ang_speed rad/s
+    (orientation, fingers) per component; the online form of a waypoint trajectory."""
+
+    def __init__(self, start: np.ndarray, max_speed: float = 0.3, max_ang_speed: float = 2.0) -> None:
+        self.target = np.asarray(start, dtype=float).copy()
+        self.goal = self.target.copy()
+        self.limits = _speed_limits(max_speed, max_ang_speed)
+        self._t: float | None = None
+        self._v = np.zeros(8)
+
+    def set_goal(self, goal: np.ndarray) -> None:
+        """New goal (8,); NaN entries keep the current goal's value."""
+        goal = np.asarray(goal, dtype=float)
+        self.goal = np.where(np.isnan(goal), self.goal, goal)
+
+    def reached(self, tol: float = 1e-9) -> bool:
+        """Whether the moving target has arrived at the goal."""
+        return bool(np.all(np.abs(self.goal - self.target) <= tol))
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        dt = 0.0 if self._t is None else max(t - self._t, 0.0)
+        self._t = t
+        if dt > 0:
+            step = np.clip(self.goal - self.target, -self.limits * dt, self.limits * dt)
+            self.target = self.target + step
+            self._v = step / dt
+        return self.target, self._v
+
+
+class WaypointTrajectory:
+    """Scripted hand motion through waypoints (N, 8) with bounded speed: each segment is a quintic
+    (minimum-jerk) blend whose peak speed stays within max_speed (m/s) / max_ang_speed (rad/s); holds
+    (N,) s wait at each waypoint; starts at t0 s."""
+
+    def __init__(
+        self,
+        waypoints: np.ndarray,
+        max_speed: float = 0.2,
+        max_ang_speed: float = 1.5,
+        holds: np.ndarray | float = 0.0,
+        t0: float = 0.0,
+    ) -> None:
+        self.waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
+        if self.waypoints.shape[1] != 8:
+            raise ValueError(f"waypoints: expected shape (N, 8), got {self.waypoints.shape}")
+        lim = _speed_limits(max_speed, max_ang_speed)
+        n = len(self.waypoints)
+        holds = np.broadcast_to(np.asarray(holds, dtype=float), (n,))
+        # quintic blend: peak speed = 1.875 × distance / duration
+        wp = self.waypoints
+        durations = [float(np.max(1.875 * np.abs(b - a) / lim)) for a, b in zip(wp[:-1], wp[1:], strict=True)]
+        self.segments = []  # (start s, end s, a, b)
+        t = t0 + holds[0]
+        for k, d in enumerate(durations):
+            self.segments.append((t, t + d, self.waypoints[k], self.waypoints[k + 1]))
+            t += d + holds[k + 1]
+        self.t0 = t0
+        self.duration = t - t0
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        for start, end, a, b in self.segments:
+            if t < start:
+                return a, np.zeros(8)
+            if t < end:
+                s = (t - start) / (end - start)
+                blend = s**3 * (10 - 15 * s + 6 * s * s)
+                rate = 30 * s**2 * (1 - s) ** 2 / (end - start)
+                return a + blend * (b - a), rate * (b - a)
+        return self.waypoints[-1], np.zeros(8)
+
+
+class ReplayTrajectory:
+    """Replay of recorded hand motion: times (N,) s and targets (N, 8), linearly interpolated (held outside),
+    shifted to start at t0 s."""
+
+    def __init__(self, times: np.ndarray, targets: np.ndarray, t0: float = 0.0) -> None:
+        self.times = np.asarray(times, dtype=float) - float(np.asarray(times, dtype=float)[0]) + t0
+        self.targets = np.asarray(targets, dtype=float)
+        if self.targets.shape != (len(self.times), 8):
+            raise ValueError(f"targets: expected shape ({len(self.times)}, 8), got {self.targets.shape}")
+        if np.any(np.diff(self.times) <= 0):
+            raise ValueError("times: must be strictly increasing")
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        k = int(np.searchsorted(self.times, t, side="right"))
+        if k == 0:
+            return self.targets[0], np.zeros(8)
+        if k >= len(self.times):
+            return self.targets[-1], np.zeros(8)
+        t0, t1 = self.times[k - 1], self.times[k]
+        v = (self.targets[k] - self.targets[k - 1]) / (t1 - t0)
+        return self.targets[k - 1] + (t - t0) * v, v
+
+
+class KeyboardTarget:
+    """Jog the hand target from the keyboard: w/s ±x, a/d ±y, e/c ±z by `step` m per key, u/j i/k o/l
+    ±roll/pitch/yaw and t/g trigger, y/h rotation by `ang_step` rad, smoothed by a RateLimitedTarget.
+    keys: a KeyReader, or any object with keys() (e.g. a KeyboardButtons' leftovers)."""
+
+    KEYMAP = {"w": (0, 1), "s": (0, -1), "a": (1, 1), "d": (1, -1), "e": (2, 1), "c": (2, -1),
+              "u": (3, 1), "j": (3, -1), "i": (4, 1), "k": (4, -1), "o": (5, 1), "l": (5, -1),
+              "t": (6, 1), "g": (6, -1), "y": (7, 1), "h": (7, -1)}
+
+    def __init__(self, start: np.ndarray, keys=None, step: float = 0.01, ang_step: float = 0.05) -> None:
+        self.keys = keys if keys is not None else KeyReader()
+        self.smooth = RateLimitedTarget(start)
+        self.steps = np.array([step] * 3 + [ang_step] * 5)
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        for key in self.keys.keys():
+            if key in self.KEYMAP:
+                i, sign = self.KEYMAP[key]
+                goal = self.smooth.goal.copy()
+                goal[i] += sign * self.steps[i]
+                self.smooth.set_goal(goal)
+        return self.smooth.sample(t)
+
+
+class Operator:
+    """The virtual hand on one side's handle of a SimMaster, registered as a pre-step hook.
+
+    kp N/m, kd N·s/m: hand translational stiffness/damping; kr N·m/rad, dr N·m·s/rad: wrist; finger_kp
+    N·m/rad, finger_kd N·m·s/rad: trigger and rotation joints. source: a target source (default: hold the
+    handle where it is). After each step, `force`/`torque` hold what the hand applied (N, N·m, world).
+    """
+
+    def __init__(
+        self,
+        master: SimMaster,
+        side: str,
+        source=None,
+        kp: float = 300.0,
+        kd: float = 20.0,
+        kr: float = 0.3,
+        dr: float = 0.006,
+        finger_kp: float = 0.05,
+        finger_kd: float = 1e-3,
+    ) -> None:
+        self.master, self.side = master, side
+        self.kp, self.kd, self.kr, self.dr = kp, kd, kr, dr
+        self.finger_kp, self.finger_kd = finger_kp, finger_kd
+        self.source = source if source is not None else HoldTarget(hand_target_at(master, side))
+        h = master.hand(side)
+        self._body = h.handle
+        self._mocap = h.mocap
+        self._finger_dof = h.gimbal_dof[3:5]
+        self._finger_qpos = h.gimbal_qpos[3:5]
+        self._vel = np.zeros(6)
+        self._quat_t = np.empty(4)
+        self._quat_h = np.empty(4)
+        self._err = np.empty(3)
+        self.target = self.source.sample(master.time)[0].copy()
+        self.force = np.zeros(3)
+        self.torque = np.zeros(3)
+        master.pre_step.append(self.apply)
+
+    @property
+    def felt_force(self) -> np.ndarray:
+        """Force the handle pushes on the hand, N (the haptic feedback the operator feels)."""
+        return -self.force
+
+    def detach(self) -> None:
+        """Stop applying hand forces (the operator lets go)."""
+        if self.apply in self.master.pre_step:
+            self.master.pre_step.remove(self.apply)
+        self.master.data.xfrc_applied[self._body] = 0.0
+        self.master.data.qfrc_applied[self._finger_dof] = 0.0
+
+    def apply(self, master: SimMaster) -> None:
+        """Spring-damper wrench toward the current target (a SimMaster pre-step hook)."""
+        d, m = master.data, master.model
+        x, v = self.source.sample(d.time)
+        self.target = x
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, self._body, self._vel, 0)
+        pos = d.xpos[self._body]
+        f = self.kp * (x[:3] - pos) + self.kd * (v[:3] - self._vel[3:6])
+        R_t = rotation_xyz(x[3:6])
+        mujoco.mju_mat2Quat(self._quat_t, R_t.reshape(9))
+        mujoco.mju_mat2Quat(self._quat_h, d.xmat[self._body])
+        mujoco.mju_subQuat(self._err, self._quat_t, self._quat_h)  # in the handle frame
+        err_world = d.xmat[self._body].reshape(3, 3) @ self._err
+        # Euler-rate target velocity → world angular velocity is second order here; damp toward zero spin.
+        tau = self.kr * err_world - self.dr * self._vel[0:3]
+        self.force, self.torque = f, tau
+        # xfrc_applied acts at the body's COM: move the force to the control point (body origin).
+        d.xfrc_applied[self._body, 0:3] = f
+        d.xfrc_applied[self._body, 3:6] = tau + np.cross(pos - d.xipos[self._body], f)
+        qf, qfd = d.qpos[self._finger_qpos], d.qvel[self._finger_dof]
+        d.qfrc_applied[self._finger_dof] = self.finger_kp * (x[6:8] - qf) + self.finger_kd * (v[6:8] - qfd)
+        d.mocap_pos[self._mocap] = x[:3]
