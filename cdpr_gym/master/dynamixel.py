@@ -313,12 +313,12 @@ class HandCalibration:
 
 
 def load_calibration(path: str | Path) -> dict[str, HandCalibration]:
-    """Read a calibration YAML ({side: {l0, gimbal_offsets}}) written by `cdpr calibrate`."""
+    """Read a calibration YAML ({side: {l0, gimbal_offsets}}, other keys ignored) written by `cdpr calibrate`."""
     data = yaml.safe_load(Path(path).read_text())
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping side -> {{l0, gimbal_offsets}}")
     out = {}
-    for side, d in data.items():
+    for side, d in ((s, data[s]) for s in ("left", "right") if s in data):
         for key, n in (("l0", None), ("gimbal_offsets", len(GIMBAL_JOINTS))):
             arr = np.asarray((d or {}).get(key, []), dtype=float)
             if arr.ndim != 1 or (n is not None and arr.shape != (n,)) or not arr.size or not np.all(np.isfinite(arr)):
