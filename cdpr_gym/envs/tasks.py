@@ -148,7 +148,7 @@ class Handover(Task):
     name = "handover"
     scene = "handover"
     instruction = "Pick up the yellow bar with the right arm, hand it to the left arm and place it on the yellow zone."
-    max_episode_steps = 500
+    max_episode_steps = 650
     objects = ("bar",)
     zones = ("zone_bar",)
     half_height = 0.015  # bar half thickness (m)

@@ -1,0 +1,62 @@
+"""`cdpr experts`: run a task's scripted expert for N episodes and report its success rate (JSON)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--episodes", type=int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed")
+    parser.add_argument("--direct", action="store_true", help="feed the expert's targets straight to the env")
+    parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate} here")
+
+
+def run(args: argparse.Namespace) -> int:
+    from cdpr_gym.envs import resolve_task, task_name
+
+    try:
+        task = task_name(resolve_task(args.task))
+    except ValueError as exc:
+        print(f"cdpr experts: {exc}", file=sys.stderr)
+        return 2
+    if args.episodes < 1:
+        print("cdpr experts: --episodes must be at least 1", file=sys.stderr)
+        return 2
+    if args.direct:
+        from tqdm import tqdm
+
+        from policies.experts import run_direct
+
+        with tqdm(total=args.episodes, desc=f"{task} (direct)", unit="ep") as bar:
+            wins = []
+
+            def progress(_ep: int, success: bool) -> None:
+                wins.append(success)
+                bar.set_postfix(success=f"{sum(wins)}/{len(wins)}")
+                bar.update(1)
+
+            results = run_direct(task, args.episodes, args.seed, progress)
+    else:
+        try:
+            from policies.master_experts import run_through_master
+        except ImportError:
+            print("cdpr experts: through-master experts need the simulated master; use --direct", file=sys.stderr)
+            return 2
+        results = run_through_master(task, args.episodes, args.seed)
+    successes = int(sum(bool(r) for r in results))
+    report = {
+        "task": task,
+        "episodes": len(results),
+        "successes": successes,
+        "success_rate": successes / len(results),
+    }
+    print(json.dumps(report))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    return 0
