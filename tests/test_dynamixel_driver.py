@@ -171,7 +171,7 @@ def test_multi_turn_tracking(emu):
 
 
 def test_packet_loss_keeps_loop_running():
-    with emulator(faults={"drop_rate": 0.05}, seed=3) as emu:
+    with emulator(faults={"drop_rate": 0.05, "corrupt_rate": 0.02}, seed=3) as emu:
         hand = started(emu.port, retries=0)
         try:
             held = 0
@@ -186,7 +186,8 @@ def test_packet_loss_keeps_loop_running():
                 hand.write(HandCommand(tensions=np.full(8, 2.0)))
             assert held > 0 and hand.counters["read_failures"] == held
             assert hand.counters["read_ok"] == 250 - held and hand.fault is None
-            assert emu.control("state")["stats"]["dropped"] > 0
+            stats = emu.control("state")["stats"]
+            assert stats["dropped"] > 0 and stats["corrupted"] > 0
         finally:
             hand.close()
 

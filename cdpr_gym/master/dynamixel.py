@@ -684,7 +684,10 @@ class DynamixelHand:
         self.safe = True
 
     def command_currents(self, cmd: HandCommand) -> tuple[list[int], list[int] | None]:
-        """The goal currents (signed mA, spools then gimbal) and gimbal goal positions (pulses) for `cmd`."""
+        """The goal currents (signed mA, spools then gimbal) and gimbal goal positions (pulses) for `cmd`.
+
+        Position mode without gimbal_goal holds the last read joint angles; current mode without gimbal_current: 0.
+        """
         n = self.n_spool
         tensions = np.asarray(cmd.tensions, dtype=float)
         if tensions.shape != (n,):
@@ -697,7 +700,7 @@ class DynamixelHand:
         goal += [0] * len(self.hand.joints)
         if cmd.gimbal_mode == "position":
             goal[n:] = self._gimbal_position_current().tolist()
-            target = np.zeros(5) if cmd.gimbal_goal is None else np.asarray(cmd.gimbal_goal, dtype=float)
+            target = self._last.gimbal if cmd.gimbal_goal is None else np.asarray(cmd.gimbal_goal, dtype=float)
             pulses = self.joint_signs * (target + self.offsets) * (PULSES_PER_REV / (2.0 * math.pi))
             return goal, [int(round(p)) for p in pulses]
         gc = np.zeros(5) if cmd.gimbal_current is None else np.nan_to_num(np.asarray(cmd.gimbal_current, float))
@@ -739,11 +742,14 @@ class DynamixelHand:
 
     # ------------------------------------------------------------------ watchdog, shutdown
     def _watch(self) -> None:
-        """Host watchdog: no write() for host_watchdog_ms → safe state, re-sent each period while stalled."""
+        """Host watchdog: no write() for host_watchdog_ms → safe state, re-sent each period while stalled.
+
+        After a fault (write() refused) it keeps re-sending the safe state, which also feeds the bus watchdog.
+        """
         period = self.config.host_watchdog_ms / 1000.0
         stalled = False
         while not self._stop.wait(min(0.01, period / 5)):
-            if self.fault is not None or self.port is None:
+            if self.port is None:
                 continue
             late = time.monotonic() - self._last_write > period
             if late and (not stalled or time.monotonic() - self._safe_sent > period):
