@@ -369,7 +369,11 @@ def test_bad_config_names_field(path, value, field):
 @pytest.mark.hardware
 def test_hardware_scan_and_cycle():
     """On real U2D2s (the ports in the shipped config): start, read, write pretension, close."""
-    master = DynamixelMaster()
+    cfg = DynamixelConfig.default()
+    absent = [h.port for h in cfg.hands.values() if not Path(h.port).exists()]
+    if absent:
+        pytest.skip(f"no Dynamixel bus at {', '.join(absent)}")
+    master = DynamixelMaster(cfg)
     try:
         left, right = master.read()
         assert left.ok and right.ok

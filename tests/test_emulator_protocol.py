@@ -2,6 +2,7 @@
 
 import struct
 import time
+from pathlib import Path
 
 import pytest
 from dynamixel_sdk import (
@@ -159,6 +160,25 @@ def test_status_return_level_and_reboot(sdk):
     assert ph.read1ByteTxRx(port, 6, 70) == (0x20, COMM_SUCCESS, 0x80)  # alert bit, overload
     assert ph.reboot(port, 6) == (COMM_SUCCESS, 0x80)
     assert ph.read1ByteTxRx(port, 6, 70) == (0, COMM_SUCCESS, 0)
+
+
+def test_mode_switch_side_effects_and_one_turn_reset(sdk):
+    emu, port, ph = sdk
+    ph.write1ByteTxRx(port, 10, 64, 0)
+    ph.write1ByteTxRx(port, 10, 11, 0)
+    emu.control("set_position", id=10, position=3 * 4096 + 500)
+    assert ph.read4ByteTxRx(port, 10, 132)[0] == 3 * 4096 + 500  # multi-turn while not in mode 3
+    assert ph.write1ByteTxRx(port, 10, 11, 3) == (COMM_SUCCESS, 0)
+    assert ph.read2ByteTxRx(port, 10, 102)[0] == 2352  # a mode switch resets Goal Current to Current Limit
+    ph.write4ByteTxRx(port, 10, 116, 500)
+    assert ph.write1ByteTxRx(port, 10, 64, 1) == (COMM_SUCCESS, 0)
+    assert ph.read4ByteTxRx(port, 10, 132)[0] == 500  # torque on in position mode: within one turn
+    ph.write1ByteTxRx(port, 10, 64, 0)
+
+
+def test_shipped_emulator_config_is_the_default():
+    path = Path(__file__).parent.parent / "cdpr_gym/config/dynamixel_emulator.yaml"
+    assert EmulatorConfig.from_yaml(path) == EmulatorConfig.default()
 
 
 def test_emulator_in_process_thread():
