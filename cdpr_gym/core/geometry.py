@@ -167,6 +167,8 @@ class CdprGeometry:
         if extra:
             raise ConfigError(f"{p}.{extra[0]}: unknown field (known: {', '.join(sorted(known))})")
         anchors = _array(data, "anchors", (None, 3), p)
+        if anchors.shape[0] < 6:
+            raise ConfigError(f"{p}.anchors: need at least 6 cables for a 6-DoF platform, got {anchors.shape[0]}")
         return cls(
             name=name,
             anchors=anchors,

@@ -19,6 +19,7 @@ __all__ = [
     "unit_vectors",
     "structure_matrix",
     "length_jacobian",
+    "euler_from_rotation",
 ]
 
 
@@ -97,3 +98,12 @@ def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
     E = euler_rate_matrix(pose[..., 3:6])
     Wt = np.swapaxes(W, -1, -2)
     return -np.concatenate([Wt[..., 0:3], Wt[..., 3:6] @ E], axis=-1)
+
+
+def euler_from_rotation(R: np.ndarray) -> np.ndarray:
+    """XYZ Euler angles (..., 3) rad of R = Rx·Ry·Rz (..., 3, 3); ry in [−π/2, π/2]."""
+    R = np.asarray(R, dtype=float)
+    ry = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
+    rx = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
+    rz = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    return np.stack([rx, ry, rz], axis=-1)

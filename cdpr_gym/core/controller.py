@@ -1,0 +1,140 @@
+"""The master control loop shared by the simulated and the real master, one cycle per call:
+cable lengths → FK → fixture test → clutch/mapping → haptic + gravity wrench → tension distribution.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cdpr_gym.core.calibration import l0_from_home
+from cdpr_gym.core.fk import ForwardKinematics
+from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.haptics import EllipsoidFixture, VirtualFixture, gravity_wrench
+from cdpr_gym.core.kinematics import structure_matrix
+from cdpr_gym.core.mapping import HandMapping
+from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
+
+__all__ = ["HandOutput", "HandController", "DualOutput", "DualController"]
+
+
+@dataclasses.dataclass
+class HandOutput:
+    """One hand's cycle. pose (6,) FK pose (last good one when FK failed); X_m, X_s (8,); wrench (6,) the
+    cables' target wrench; tensions (m,) N; currents (m,) A (clipped to the motor limit)."""
+
+    pose: np.ndarray
+    fk_converged: bool
+    fk_residual: float
+    X_m: np.ndarray
+    X_s: np.ndarray
+    inside: bool
+    engaged: bool
+    halted: bool
+    wrench: np.ndarray
+    tensions: np.ndarray
+    currents: np.ndarray
+    tension_feasible: bool
+
+
+class HandController:
+    """One hand: geometry, l0 (m,) (default: Δl = 0 at the home pose), fixture (default: the geometry's
+    ellipsoid at home), mapping, FK. `external_force` (3,) N (e.g. follower contact) is added to the haptics."""
+
+    def __init__(
+        self,
+        geometry: CdprGeometry,
+        mapping: HandMapping,
+        l0: np.ndarray | None = None,
+        fixture: VirtualFixture | None = None,
+        fk: ForwardKinematics | None = None,
+        gravity_compensation: bool = True,
+    ) -> None:
+        self.geometry = geometry
+        self.mapping = mapping
+        self.l0 = l0_from_home(geometry) if l0 is None else np.asarray(l0, dtype=float).copy()
+        if self.l0.shape != (geometry.m,) or not np.all(np.isfinite(self.l0)):
+            raise ValueError(f"controller.l0: expected {geometry.m} finite lengths, got {self.l0.shape}")
+        self.fixture = fixture if fixture is not None else EllipsoidFixture(geometry.home_pose[:3], geometry.fixture_radii)
+        self.fk = fk if fk is not None else ForwardKinematics(geometry)
+        self.gravity_compensation = gravity_compensation
+        self.external_force = np.zeros(3)
+        self.pose: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the warm start and disengage."""
+        self.pose = None
+        self.mapping.reset()
+        self.external_force = np.zeros(3)
+
+    def cycle(self, delta_l: np.ndarray, gimbal: np.ndarray, engage: bool, t: float) -> HandOutput:
+        """One control cycle from Δl (m,) m, gimbal joints (5,) rad, clutch engaged?, time t (s)."""
+        g = self.geometry
+        res = self.fk.solve(self.l0 + np.asarray(delta_l, dtype=float), self.pose)
+        if res.converged:
+            self.pose = res.pose
+        pose = self.pose if self.pose is not None else self.fk.coarse_start
+        q_t = pose[:3]
+        inside = self.fixture.contains(q_t)
+        mo = self.mapping.update(q_t, gimbal, engage, inside and res.converged)
+        wrench = gravity_wrench(g, pose) if self.gravity_compensation else np.zeros(6)
+        wrench[:3] += self.fixture.force(q_t, t) + self.external_force
+        td = distribute_tensions(structure_matrix(g, pose), wrench, g.f_min, g.f_max)
+        return HandOutput(
+            pose=pose.copy(),
+            fk_converged=res.converged,
+            fk_residual=res.residual,
+            X_m=mo.X_m,
+            X_s=mo.X_s,
+            inside=inside,
+            engaged=mo.engaged,
+            halted=mo.halted,
+            wrench=wrench,
+            tensions=td.tensions,
+            currents=tensions_to_currents(td.tensions, g),
+            tension_feasible=td.feasible,
+        )
+
+
+@dataclasses.dataclass
+class DualOutput:
+    """Both hands' cycle: action (16,) = left X_s ‖ right X_s, and each hand's output."""
+
+    action: np.ndarray
+    left: HandOutput
+    right: HandOutput
+
+
+class DualController:
+    """Left and right HandController driven by a MasterDevice's readings; clutch from the 'clutch' button
+    (pressed = disengaged, released = engaged)."""
+
+    def __init__(self, left: HandController, right: HandController) -> None:
+        self.left, self.right = left, right
+
+    def reset(self) -> None:
+        self.left.reset()
+        self.right.reset()
+
+    def cycle(self, readings: tuple, t: float | None = None) -> DualOutput:
+        """readings: (left, right) HandReading; t defaults to the left reading's timestamp (s)."""
+        rl, rr = readings
+        t = rl.timestamp if t is None else t
+        lo = self.left.cycle(rl.delta_l, rl.gimbal, not rl.buttons.get("clutch", False), t)
+        ro = self.right.cycle(rr.delta_l, rr.gimbal, not rr.buttons.get("clutch", False), t)
+        return DualOutput(np.concatenate([lo.X_s, ro.X_s]), lo, ro)
+
+    def set_follower_targets(self, action: np.ndarray) -> None:
+        """Align both mappings with a follower action (16,) (e.g. the env's pose after reset)."""
+        a = np.asarray(action, dtype=float)
+        self.left.mapping.set_follower_target(a[:8])
+        self.right.mapping.set_follower_target(a[8:])
+
+    def notify_follower(self, contact_force: np.ndarray | None = None) -> None:
+        """Follower feedback: contact forces (2, 3) N (left, right) rendered on the handles (master frame)."""
+        if contact_force is not None:
+            f = np.asarray(contact_force, dtype=float).reshape(2, 3)
+            self.left.external_force = self.left.mapping.rotation.T @ f[0]
+            self.right.external_force = self.right.mapping.rotation.T @ f[1]
+

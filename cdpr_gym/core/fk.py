@@ -1,0 +1,320 @@
+"""Forward kinematics: the platform pose from cable lengths by bounded Levenberg–Marquardt.
+
+min_q ‖l − l_q(q)‖²  s.t.  q_min ≤ q ≤ q_max, with l = l0 + Δl, analytic Jacobian dl/dq, projected
+(box-constrained) LM steps. Start: the previous pose (warm) or the paper's coarse start (workspace centre,
+zero orientation). From a coarse start plain LM can land in a wrong local minimum (e.g. roll flipped, mm
+off, small but non-zero residual); the solver then restarts from other orientation seeds and never reports
+`converged` while the residual stays above the expected measurement noise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+from scipy.linalg import lapack
+
+from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.kinematics import cable_vectors, euler_rate_matrix
+
+__all__ = ["ForwardKinematics", "FkResult", "FkBatchResult"]
+
+_posv = lapack.get_lapack_funcs("posv", dtype=np.float64)  # Cholesky solve of the 6×6 normal equations
+
+
+@dataclasses.dataclass
+class FkResult:
+    """One solve. pose (6,) m/rad; residual: RMS length residual, m; restarts: extra seeds tried."""
+
+    pose: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+    restarts: int = 0
+
+
+@dataclasses.dataclass
+class FkBatchResult:
+    """A batch of N solves: pose (N, 6), converged (N,), iterations (N,), residual (N,) m RMS."""
+
+    pose: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+    residual: np.ndarray
+
+
+def _orientation_seeds(step: float) -> np.ndarray:
+    """Orientation restart seeds: each axis and each pair at ±step, rad."""
+    seeds = []
+    for k in (1, 2):
+        for axes in itertools.combinations(range(3), k):
+            for signs in itertools.product((-1.0, 1.0), repeat=k):
+                s = np.zeros(3)
+                s[list(axes)] = np.array(signs) * step
+                seeds.append(s)
+    return np.array(seeds)
+
+
+class ForwardKinematics:
+    """Bounded LM forward kinematics for one CDPR.
+
+    tol: stop when the step is below tol (m / rad). residual_tol: largest RMS length residual (m) that
+    counts as converged (default: 3 encoder counts, the expected noise level). translation_only: solve
+    x, y, z with the orientation held at `orientation` (rad, default zero).
+    """
+
+    def __init__(
+        self,
+        geometry: CdprGeometry,
+        tol: float = 1e-10,
+        max_iterations: int = 50,
+        residual_tol: float | None = None,
+        translation_only: bool = False,
+        orientation: np.ndarray | None = None,
+        restart_step: float = 0.35,
+    ) -> None:
+        self.geometry = geometry
+        self.tol = float(tol)
+        self.max_iterations = int(max_iterations)
+        self.residual_tol = float(3.0 * geometry.encoder_resolution if residual_tol is None else residual_tol)
+        self.translation_only = bool(translation_only)
+        self.orientation = np.zeros(3) if orientation is None else np.asarray(orientation, dtype=float).copy()
+        self.lower = geometry.pose_lower.copy()
+        self.upper = geometry.pose_upper.copy()
+        self.coarse_start = np.concatenate([geometry.home_pose[:3], np.zeros(3)])
+        self.seeds = _orientation_seeds(restart_step)
+        self._A = np.ascontiguousarray(geometry.anchors)
+        self._B = np.ascontiguousarray(geometry.attachments)
+        m = geometry.m
+        skew = np.zeros((m, 3, m, 3))  # block-diagonal [B_i]× so that (B × v) = skew_B · v.ravel()
+        for i, (x, y, z) in enumerate(self._B):
+            skew[i, :, i, :] = ((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0))
+        self._skew_B = skew.reshape(3 * m, 3 * m)
+        # l_i² = c_i + K_i·[|p|², p, Rᵀp, vec(R)]: one matmul per residual evaluation (hot path)
+        ab9 = np.einsum("ij,ik->ijk", self._A, self._B).reshape(m, 9)
+        self._K = np.hstack([np.ones((m, 1)), -2.0 * self._A, 2.0 * self._B, -2.0 * ab9])
+        self._c = (self._A**2).sum(1) + (self._B**2).sum(1)
+        self.reuse_radius = 2e-3  # m / rad: reuse a cached Jacobian (chord steps) this close to its pose
+        self._cache: tuple[np.ndarray, np.ndarray] | None = None  # (pose of J, (JᵀJ)⁻¹Jᵀ)
+        self._n = 3 if translation_only else 6
+
+    # ------------------------------------------------------------ single pose
+    def _evaluate(self, q: np.ndarray, l_meas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Length residual r = l_q(q) − l (m,) and Jacobian dl/dq (m, n), with few numpy calls (hot path)."""
+        a, b, c = q[3], q[4], q[5]
+        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+        R = np.array(
+            (cb * cc, -cb * sc, sb, ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
+             sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb)
+        ).reshape(3, 3)
+        ab = self._B @ R.T + (q[:3] - self._A)
+        length = np.sqrt((ab * ab).sum(1))
+        n = ab / length[:, None]  # dl/dq_t
+        if self.translation_only:
+            return length - l_meas, n
+        # dl_i/dθ = (R·B_i × n_i)ᵀ·E = (B_i × Rᵀn_i)ᵀ·E_body, E_body = Rᵀ·E (XYZ Euler, body rates)
+        e_body = np.array((cb * cc, sc, 0.0, -cb * sc, cc, 0.0, sb, 0.0, 1.0)).reshape(3, 3)
+        bxm = (self._skew_B @ (n @ R).ravel()).reshape(-1, 3)
+        J = np.empty((n.shape[0], 6))
+        J[:, :3] = n
+        J[:, 3:] = bxm @ e_body
+        return length - l_meas, J
+
+    def _residual(self, q: np.ndarray, l_meas: np.ndarray) -> np.ndarray:
+        """Length residual only, from the squared-length expansion (one matmul)."""
+        x, y, z, a, b, c = q.tolist()
+        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+        r00, r01, r02 = cb * cc, -cb * sc, sb
+        r10, r11, r12 = ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb
+        r20, r21, r22 = sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb
+        v = np.array(
+            (x * x + y * y + z * z, x, y, z,
+             r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z,
+             r00, r01, r02, r10, r11, r12, r20, r21, r22)
+        )
+        return np.sqrt(self._c + self._K @ v) - l_meas
+
+    def _remember(self, q: np.ndarray, J: np.ndarray) -> None:
+        A = J.T @ J
+        A.flat[:: self._n + 1] *= 1.0 + 1e-12
+        _, pinv, info = _posv(A, J.T)
+        self._cache = (q.copy(), pinv) if info == 0 else None
+
+    def _chord(self, l_meas: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float, int] | None:
+        """Gauss–Newton steps with the cached Jacobian (the λ → 0 end of LM); None when they stall."""
+        n = self._n
+        cache = self._cache
+        if cache is None or float(np.abs(cache[0][:n] - q0[:n]).max()) > self.reuse_radius:
+            return None
+        pinv = cache[1]
+        lo, hi = self.lower, self.upper
+        q = np.minimum(np.maximum(q0, lo), hi) if n == 6 else q0.copy()
+        r = self._residual(q, l_meas)
+        cost = float(r @ r)
+        last = math.inf
+        tol = self.tol
+        for it in range(1, 9):
+            x = pinv @ r
+            size = max(map(abs, x.tolist()))
+            if size < tol:
+                q[:n] -= x
+                return q, cost, it
+            if size > 0.25 * last:  # not contracting fast enough: let LM take over
+                return None
+            if n == 6:
+                qn = np.minimum(np.maximum(q - x, lo), hi)
+            else:
+                qn = q.copy()
+                qn[:3] = np.minimum(np.maximum(q[:3] - x, lo[:3]), hi[:3])
+            rn = self._residual(qn, l_meas)
+            cn = float(rn @ rn)
+            if cn > cost:
+                return None
+            q, r, cost, last = qn, rn, cn, size
+        return None
+
+    def _lm(self, l_meas: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float, int]:
+        """Projected LM from q0; returns (pose, cost = Σr² (m²), iterations)."""
+        n = self._n
+        lo, hi = self.lower[:n], self.upper[:n]
+        q = q0.copy()
+        q[:n] = np.minimum(np.maximum(q[:n], lo), hi)
+        r, J = self._evaluate(q, l_meas)
+        cost = float(r @ r)
+        lam = 1e-6
+        tol = self.tol
+        it = 0
+        fast = self._chord(l_meas, q)
+        if fast is not None:
+            return fast
+        while it < self.max_iterations and lam < 1e10:
+            it += 1
+            A = J.T @ J
+            A.flat[:: n + 1] *= 1.0 + lam
+            _, x, info = _posv(A, J.T @ r)
+            if info != 0:
+                lam = max(lam, 1e-9) * 10.0
+                continue
+            qn = q.copy()
+            qn[:n] = np.minimum(np.maximum(q[:n] - x, lo), hi)
+            if float(np.abs(x).max()) < tol:
+                self._remember(qn, J)
+                return qn, cost, it  # the remaining change is below tol: accept without re-evaluating
+            rn, Jn = self._evaluate(qn, l_meas)
+            cn = float(rn @ rn)
+            if cn <= cost:
+                stuck = float(np.abs(qn[:n] - q[:n]).max()) < tol  # the step was clipped away by a bound
+                q, r, J, cost = qn, rn, Jn, cn
+                lam = max(lam * 0.1, 1e-12)
+                if stuck:
+                    break
+            else:
+                lam *= 10.0
+        self._remember(q, J)
+        return q, cost, it
+
+    def solve(self, lengths: np.ndarray, initial: np.ndarray | None = None) -> FkResult:
+        """Pose from absolute cable lengths (m,) m. initial: warm-start pose (6,); None → coarse start.
+
+        Never raises on a bad solve: NaN lengths or a wrong minimum give converged=False.
+        """
+        l_meas = np.asarray(lengths, dtype=float)
+        m = self.geometry.m
+        start = self.coarse_start if initial is None else np.asarray(initial, dtype=float)
+        if l_meas.shape != (m,) or not np.all(np.isfinite(l_meas)) or not np.all(np.isfinite(start)):
+            return FkResult(np.array(start, dtype=float).reshape(-1)[:6].copy() if np.size(start) == 6
+                            else self.coarse_start.copy(), False, 0, math.inf)
+        q0 = start.copy()
+        if self.translation_only:
+            q0[3:] = self.orientation
+        q, cost, iters = self._lm(l_meas, q0)
+        rms = math.sqrt(cost / m)
+        restarts = 0
+        if rms > self.residual_tol and not self.translation_only:
+            # Wrong basin: restart from orientation seeds around the best position found so far.
+            best = (cost, q)
+            for seed in self.seeds:
+                restarts += 1
+                qs = np.concatenate([best[1][:3], seed])
+                qr, cr, ir = self._lm(l_meas, qs)
+                iters += ir
+                if cr < best[0]:
+                    best = (cr, qr)
+                if math.sqrt(best[0] / m) <= self.residual_tol:
+                    break
+            cost, q = best
+            rms = math.sqrt(cost / m)
+        return FkResult(q, bool(rms <= self.residual_tol), iters, rms, restarts)
+
+    # ------------------------------------------------------------------ batch
+    def solve_batch(self, lengths: np.ndarray, initial: np.ndarray | None = None) -> FkBatchResult:
+        """Vectorised LM over N length vectors (N, m); initial (N, 6) or None (coarse start).
+
+        Poses whose residual stays above residual_tol are re-solved one by one with restarts.
+        """
+        L = np.atleast_2d(np.asarray(lengths, dtype=float))
+        N, m = L.shape
+        n = self._n
+        q = np.tile(self.coarse_start, (N, 1)) if initial is None else np.array(initial, dtype=float).reshape(N, 6)
+        if self.translation_only:
+            q[:, 3:] = self.orientation
+        bad = ~np.all(np.isfinite(L), axis=1) | ~np.all(np.isfinite(q), axis=1)
+        Ls = np.where(bad[:, None], 1.0, L)
+        qs = np.where(bad[:, None], self.coarse_start, q)
+        qs[:, :n] = np.clip(qs[:, :n], self.lower[:n], self.upper[:n])
+
+        def resid_jac(qq, ll):
+            ab = cable_vectors(self.geometry, qq)
+            ln = np.linalg.norm(ab, axis=-1)
+            nn = ab / ln[..., None]
+            if n == 3:
+                return ln - ll, nn
+            rb = ab - qq[:, None, :3] + self._A
+            Jo = np.cross(rb, nn) @ euler_rate_matrix(qq[:, 3:])
+            return ln - ll, np.concatenate([nn, Jo], axis=-1)
+
+        r, J = resid_jac(qs, Ls)
+        cost = np.einsum("ij,ij->i", r, r)
+        lam = np.full(N, 1e-3)
+        iters = np.zeros(N, dtype=int)
+        active = ~bad
+        eye = np.eye(n)
+        for _ in range(self.max_iterations * 4):
+            if not active.any():
+                break
+            idx = np.flatnonzero(active)
+            Ja, ra = J[idx], r[idx]
+            A = np.einsum("nij,nik->njk", Ja, Ja)
+            g = np.einsum("nij,ni->nj", Ja, ra)
+            D = np.einsum("nii->ni", A) + 1e-12
+            step = np.linalg.solve(A + lam[idx, None, None] * D[:, :, None] * eye, -g[..., None])[..., 0]
+            qn = qs[idx].copy()
+            qn[:, :n] = np.clip(qn[:, :n] + step, self.lower[:n], self.upper[:n])
+            rn, Jn = resid_jac(qn, Ls[idx])
+            cn = np.einsum("ij,ij->i", rn, rn)
+            ok = cn <= cost[idx]
+            acc = idx[ok]
+            dq = np.einsum("ij,ij->i", qn[ok, :n] - qs[acc, :n], qn[ok, :n] - qs[acc, :n])
+            qs[acc], r[acc], J[acc], cost[acc] = qn[ok], rn[ok], Jn[ok], cn[ok]
+            lam[acc] = np.maximum(lam[acc] * 0.1, 1e-12)
+            lam[idx[~ok]] *= 10.0
+            iters[acc] += 1
+            done = np.zeros(N, dtype=bool)
+            done[acc[(dq < self.tol**2) | (cn[ok] < 1e-30)]] = True
+            done[idx[~ok][lam[idx[~ok]] > 1e12]] = True
+            done[iters >= self.max_iterations] = True
+            active &= ~done
+        rms = np.sqrt(cost / m)
+        rms[bad] = np.inf
+        for i in np.flatnonzero(~bad & (rms > self.residual_tol)):
+            res = self.solve(L[i], qs[i])
+            if res.residual < rms[i]:
+                qs[i], rms[i] = res.pose, res.residual
+            iters[i] += res.iterations
+        return FkBatchResult(qs, rms <= self.residual_tol, iters, rms)
+
+    def __repr__(self) -> str:
+        return f"ForwardKinematics({self.geometry.name!r}, tol={self.tol}, residual_tol={self.residual_tol:.2e})"
+

@@ -1,0 +1,139 @@
+"""Clutch and master→follower mapping (the paper's eqs. for X_m and X_s), per hand and for both hands.
+
+Per hand: X_m = [q_t − q_t0, q_m] (8,) and the follower target
+X_s = [x_o + s·R_mf·(q_t − q_t0), orientation, gripper, redundant] (8,), where the gimbal's roll/pitch/yaw map
+1:1 through the fixed master→follower frame rotation R_mf, the trigger (rad) maps to the gripper opening
+(0 closed … 1 open) and the rotation joint (rad) to the redundant joint (m). Engaging latches q_t0 at the
+current handle position and x_o at the current follower target, so the follower never jumps. While the handle
+is outside the fixture (or FK failed) the follower target is held; on return x_o is re-latched, again without
+a jump.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
+
+__all__ = ["HandMapping", "MappingOutput", "DualMapping"]
+
+
+@dataclasses.dataclass
+class MappingOutput:
+    """X_m (8,), X_s (8,) follower target, engaged (clutch closed), halted (target held this cycle)."""
+
+    X_m: np.ndarray
+    X_s: np.ndarray
+    engaged: bool
+    halted: bool
+
+
+class HandMapping:
+    """One hand's clutch and mapping.
+
+    scale: translation scaling s (follower m per master m). rotation: R_mf (3, 3). follower_home (8,): the
+    follower target before the first engage. orientation_offset (3,) rad: follower orientation at gimbal zero
+    (XYZ Euler). trigger_open/trigger_closed: trigger angles (rad) of gripper 1 and 0. redundant_gain (m/rad),
+    redundant_offset (m), redundant_range (lo, hi) m.
+    """
+
+    def __init__(
+        self,
+        follower_home: np.ndarray,
+        scale: float = 1.0,
+        rotation: np.ndarray | None = None,
+        orientation_offset: np.ndarray | None = None,
+        trigger_open: float = 0.0,
+        trigger_closed: float = 0.6,
+        redundant_gain: float = 0.1,
+        redundant_offset: float = 0.0,
+        redundant_range: tuple[float, float] = (-np.inf, np.inf),
+    ) -> None:
+        home = np.asarray(follower_home, dtype=float)
+        if home.shape != (8,) or not np.all(np.isfinite(home)):
+            raise ValueError(f"mapping.follower_home: expected 8 finite values, got {home.shape}")
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"mapping.scale: must be > 0, got {scale}")
+        self.scale = float(scale)
+        self.rotation = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+        if self.rotation.shape != (3, 3) or not np.allclose(self.rotation @ self.rotation.T, np.eye(3), atol=1e-9):
+            raise ValueError("mapping.rotation: must be a 3×3 rotation matrix")
+        offset = home[3:6] if orientation_offset is None else np.asarray(orientation_offset, dtype=float)
+        self.orientation_offset = rotation_xyz(offset)
+        if trigger_open == trigger_closed:
+            raise ValueError("mapping.trigger_closed: must differ from trigger_open")
+        self.trigger_open, self.trigger_closed = float(trigger_open), float(trigger_closed)
+        self.redundant_gain, self.redundant_offset = float(redundant_gain), float(redundant_offset)
+        self.redundant_range = tuple(map(float, redundant_range))
+        self.home = home.copy()
+        self.reset()
+
+    def reset(self) -> None:
+        """Disengaged, follower target at follower_home."""
+        self.engaged = False
+        self.q_t0 = np.zeros(3)
+        self.x_o = self.home[:3].copy()
+        self.X_s = self.home.copy()
+        self._holding = False
+
+    def follower_orientation(self, gimbal_rpy: np.ndarray) -> np.ndarray:
+        """Follower XYZ Euler angles (3,) rad for gimbal roll, pitch, yaw (rad), 1:1 through R_mf."""
+        Rg = rotation_xyz(gimbal_rpy)
+        return euler_from_rotation(self.rotation @ Rg @ self.rotation.T @ self.orientation_offset)
+
+    def gripper(self, trigger: float) -> float:
+        """Gripper opening 0 (closed) … 1 (open) for a trigger angle, rad."""
+        g = (trigger - self.trigger_closed) / (self.trigger_open - self.trigger_closed)
+        return float(min(1.0, max(0.0, g)))
+
+    def redundant(self, rotation: float) -> float:
+        """Redundant joint target (m) for the gimbal rotation joint angle (rad)."""
+        lo, hi = self.redundant_range
+        return float(min(hi, max(lo, self.redundant_offset + self.redundant_gain * rotation)))
+
+    def update(self, q_t: np.ndarray, q_m: np.ndarray, engage: bool, inside: bool = True) -> MappingOutput:
+        """One cycle: handle position q_t (3,) m, gimbal q_m (5,) rad, clutch state, fixture test."""
+        q_t = np.asarray(q_t, dtype=float)
+        q_m = np.asarray(q_m, dtype=float)
+        if engage and not self.engaged:  # re-latch: no jump
+            self.q_t0 = q_t.copy()
+            self.x_o = self.X_s[:3].copy()
+            self._holding = False
+        self.engaged = bool(engage)
+        X_m = np.concatenate([q_t - self.q_t0, q_m])
+        halted = not (self.engaged and inside)
+        if halted:
+            self._holding = True
+            return MappingOutput(X_m, self.X_s.copy(), self.engaged, True)
+        offset = self.scale * (self.rotation @ (q_t - self.q_t0))
+        if self._holding:  # back inside after a hold: continue from the held target
+            self.x_o = self.X_s[:3] - offset
+            self._holding = False
+        X_s = np.empty(8)
+        X_s[:3] = self.x_o + offset
+        X_s[3:6] = self.follower_orientation(q_m[:3])
+        X_s[6] = self.gripper(q_m[3])
+        X_s[7] = self.redundant(q_m[4])
+        self.X_s = X_s
+        return MappingOutput(X_m, X_s.copy(), True, False)
+
+    def set_follower_target(self, X_s: np.ndarray) -> None:
+        """Align with a follower target (8,) while disengaged (e.g. after an env reset)."""
+        self.X_s = np.asarray(X_s, dtype=float).copy()
+        self.x_o = self.X_s[:3].copy()
+        self._holding = self.engaged
+
+
+class DualMapping:
+    """Left and right HandMapping → the 16-D follower action (left 8 ‖ right 8)."""
+
+    def __init__(self, left: HandMapping, right: HandMapping) -> None:
+        self.left, self.right = left, right
+
+    def update(self, left: tuple, right: tuple) -> tuple[np.ndarray, MappingOutput, MappingOutput]:
+        """left/right: (q_t, q_m, engage, inside) per hand → (action (16,), left output, right output)."""
+        lo = self.left.update(*left)
+        ro = self.right.update(*right)
+        return np.concatenate([lo.X_s, ro.X_s]), lo, ro
