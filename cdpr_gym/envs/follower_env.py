@@ -7,6 +7,8 @@ position (m). Out-of-range values are clipped to the action box; wrong shapes an
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -29,6 +31,11 @@ HOME_POS = {"left": (0.0, 0.30, 0.22), "right": (0.0, -0.30, 0.22)}  # home grip
 PHYSICS_DT = 0.001  # s
 SETTLE_STEPS = 100  # physics steps run at reset so objects come to rest (0.1 s)
 HALT_ERROR = 0.01  # IK position error (m) above which an arm counts as halted short of its target
+
+
+def _has_display() -> bool:
+    """Whether an interactive viewer window can open (macOS, or an X11 / Wayland display)."""
+    return sys.platform == "darwin" or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 class FollowerEnv(gym.Env):
@@ -112,6 +119,7 @@ class FollowerEnv(gym.Env):
         self.observation_space = self._make_observation_space()
         self._renderer: mujoco.Renderer | None = None
         self._viewer = None
+        self._warned_headless = False
         self._contacts: dict[str, dict[str, set[int]]] = {}
         self._contact_force = np.zeros(2)
         self._ik_error = np.zeros(2)
@@ -362,6 +370,11 @@ class FollowerEnv(gym.Env):
             return self._render_camera(self.render_camera)
         if self.render_mode == "human":
             if self._viewer is None:
+                if not _has_display():
+                    if not self._warned_headless:
+                        gym.logger.warn("render_mode='human' needs a display (DISPLAY unset); not showing a viewer")
+                        self._warned_headless = True
+                    return None
                 import mujoco.viewer
 
                 self._viewer = mujoco.viewer.launch_passive(self.model, self.data)

@@ -1,0 +1,181 @@
+"""Follower envs: Gymnasium API compliance, seeded determinism, exact state replay, bad input, experts."""
+
+import importlib.util
+import json
+from argparse import Namespace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from cdpr_gym.envs import ENV_IDS, resolve_task
+from policies.experts import make_expert
+
+SMALL = (96, 128)
+
+
+def make(task, **kwargs):
+    kwargs.setdefault("image_size", SMALL)
+    return gym.make(resolve_task(task), **kwargs)
+
+
+@pytest.mark.parametrize("env_id", list(ENV_IDS.values()))
+def test_check_env_passes(env_id):
+    env = gym.make(env_id, obs_type="pixels_agent_pos", image_size=SMALL, render_mode="rgb_array")
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+def test_check_env_state_obs():
+    env = make("pick_place", obs_type="state")
+    check_env(env.unwrapped)
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    assert obs["agent_pos"].shape == (len(u.state_names),) == (18,)
+    assert obs["environment_state"].shape == (len(u.environment_state_names),)
+    assert u.state_names[:8] == ["left_rail", "left_j1", "left_j2", "left_j3", "left_j4", "left_j5", "left_j6",
+                                 "left_gripper"]
+    assert u.action_names[8] == "right_x" and env.action_space.shape == (16,)
+    assert env.action_space.dtype == np.float32
+
+
+def test_resolve_task_names():
+    assert resolve_task("pick_place") == "cdpr_gym/PickPlace-v0"
+    assert resolve_task("cdpr_gym/Handover-v0") == "cdpr_gym/Handover-v0"
+    assert resolve_task("tube_sorting") == "cdpr_gym/TubeSorting-v0"
+    with pytest.raises(ValueError, match="unknown task"):
+        resolve_task("stack")
+
+
+def _rollout(env, seed, steps=8):
+    obs, _ = env.reset(seed=seed)
+    frames = [obs]
+    for k in range(steps):
+        action = env.unwrapped.home_target()
+        action[0] += 0.01 * k  # left gripper forward
+        action[14] = 0.3  # right gripper closing
+        frames.append(env.step(action)[0])
+    return frames
+
+
+def test_same_seed_same_observations_and_images():
+    env_a = make("tube_sorting", cameras=("head", "left_wrist"))
+    env_b = make("tube_sorting", cameras=("head", "left_wrist"))
+    for fa, fb in zip(_rollout(env_a, 7), _rollout(env_b, 7), strict=True):
+        np.testing.assert_array_equal(fa["agent_pos"], fb["agent_pos"])
+        for cam in ("head", "left_wrist"):
+            assert fa["pixels"][cam].shape == (*SMALL, 3)
+            np.testing.assert_array_equal(fa["pixels"][cam], fb["pixels"][cam])
+    other = _rollout(env_b, 8, steps=0)[0]
+    assert not np.array_equal(other["pixels"]["head"], _rollout(env_a, 7, steps=0)[0]["pixels"]["head"])
+
+
+def test_different_seeds_move_objects():
+    env = make("pick_place", obs_type="state")
+    s0 = env.reset(seed=0)[0]["environment_state"]
+    s1 = env.reset(seed=1)[0]["environment_state"]
+    assert np.abs(s0 - s1).max() > 0.01
+
+
+def test_sim_state_round_trip_replays_exactly():
+    env = make("handover", obs_type="state")
+    u = env.unwrapped
+    env.reset(seed=3)
+    state = u.get_sim_state()
+    actions = [u.home_target() + np.float32(0.002 * k) for k in range(6)]
+    first = [env.step(a)[0]["agent_pos"] for a in actions]
+    u.set_sim_state(state)
+    second = [env.step(a)[0]["agent_pos"] for a in actions]
+    np.testing.assert_array_equal(np.array(first), np.array(second))
+    with pytest.raises(ValueError, match="state"):
+        u.set_sim_state(state[:-1])
+
+
+def test_model_hash_identifies_scene():
+    a, b = make("pick_place", obs_type="state").unwrapped, make("pick_place", obs_type="state").unwrapped
+    c = make("handover", obs_type="state").unwrapped
+    assert a.model_hash() == b.model_hash() != c.model_hash()
+    assert len(a.model_hash()) == 64 and "left_finger_a" in a.model_xml()
+
+
+def test_bad_actions_raise_naming_the_field():
+    env = make("pick_place", obs_type="state")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(16,\)"):
+        env.step(np.zeros(15))
+    bad = env.unwrapped.home_target()
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match="left_roll"):
+        env.step(bad)
+    bad = env.unwrapped.home_target()
+    bad[15] = np.inf
+    with pytest.raises(ValueError, match="right_rail"):
+        env.step(bad)
+    with pytest.raises(ValueError, match="action"):
+        env.step(["a"] * 16)
+
+
+def test_bad_constructor_arguments_raise():
+    with pytest.raises(ValueError, match="cameras"):
+        make("pick_place", cameras=("nose",))
+    with pytest.raises(ValueError, match="obs_type"):
+        make("pick_place", obs_type="rgb")
+    with pytest.raises(ValueError, match="control_dt"):
+        make("pick_place", control_dt=0.0125)
+
+
+def test_head_tracks_and_can_be_commanded():
+    env = make("pick_place", obs_type="state")
+    u = env.unwrapped
+    env.reset(seed=0)
+    target = u.home_target()
+    target[1] = target[9] = -0.3  # both grippers to the right
+    for _ in range(40):
+        obs = env.step(target)[0]
+    assert obs["agent_pos"][16] < -0.2  # pan turned toward -y
+    u.command_head(0.3, 0.5)
+    for _ in range(40):
+        obs = env.step(target)[0]
+    np.testing.assert_allclose(obs["agent_pos"][16:18], [0.3, 0.5], atol=0.02)
+
+
+@pytest.mark.parametrize(("task", "seeds"), [("pick_place", (0, 11)), ("tube_sorting", (5, 22)), ("handover", (1, 30))])
+def test_expert_direct_succeeds(task, seeds):
+    env = make(task, obs_type="state")
+    expert = make_expert(task)
+    for seed in seeds:
+        expert.reset(seed)
+        obs, info = env.reset(seed=seed)
+        assert not info["is_success"]
+        prev = expert.act(obs)
+        max_speed = 0.0
+        while True:
+            obs, reward, terminated, truncated, info = env.step(prev)
+            target = expert.act(obs)
+            max_speed = max(max_speed, np.linalg.norm(target[:3] - prev[:3]) / 0.02,
+                            np.linalg.norm(target[8:11] - prev[8:11]) / 0.02)
+            prev = target
+            if terminated or truncated:
+                break
+        assert info["is_success"] and terminated and reward == 1.0, (task, seed)
+        assert max_speed <= 0.3
+
+
+def test_cli_experts_direct_writes_json(tmp_path):
+    from cdpr_gym.commands import experts
+
+    out = tmp_path / "r.json"
+    args = Namespace(task="pick_place", episodes=1, seed=0, direct=True, json=out)
+    assert experts.run(args) == 0
+    report = json.loads(out.read_text())
+    assert report == {"task": "pick_place", "episodes": 1, "successes": 1, "success_rate": 1.0}
+    assert experts.run(Namespace(task="nope", episodes=1, seed=0, direct=True, json=None)) == 2
+
+
+@pytest.mark.skipif(importlib.util.find_spec("policies.master_experts") is not None, reason="master experts exist")
+def test_cli_experts_without_master_exits_2(capsys):
+    from cdpr_gym.commands import experts
+
+    assert experts.run(Namespace(task="pick_place", episodes=1, seed=0, direct=False, json=None)) == 2
+    assert "use --direct" in capsys.readouterr().err
