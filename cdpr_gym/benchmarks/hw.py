@@ -2,9 +2,10 @@
 
 Measured against a port (by default a freshly started emulator process on a pty): sustained cycle rate,
 software cost per cycle (CPU time of the calling thread, which excludes waiting for bytes), the fast-sync-read
-fallback, and lerobot's DynamixelMotorsBus reading the same three registers on the same kind of emulator.
-Beside them: the wire-time budget at the bus baud rate (computed from packet sizes; a pty has no wire time).
-Cases: {"case", "ours", "anchor", "unit", "ratio"}, ratio > 1 = better than the anchor.
+fallback, both hands through DynamixelMaster (emulators only), and lerobot's DynamixelMotorsBus reading the
+same three registers on the same kind of emulator. Beside them: the wire-time budget at the bus baud rate
+(computed from packet sizes; a pty has no wire time). Cases: {"case", "ours", "anchor", "unit", "ratio"},
+ratio > 1 = better than the anchor.
 """
 
 from __future__ import annotations
@@ -16,10 +17,10 @@ import time
 import numpy as np
 
 from cdpr_gym.master.device import HandCommand
-from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand
+from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, DynamixelMaster
 from cdpr_gym.master.emulator import EmulatorProcess
 
-__all__ = ["wire_budget", "bench_hand", "bench_lerobot", "run_bench"]
+__all__ = ["wire_budget", "bench_hand", "bench_master", "bench_lerobot", "run_bench"]
 
 TARGET_RATE_HZ = 300.0
 TARGET_SOFTWARE_MS = 0.3
@@ -78,6 +79,25 @@ def bench_hand(port: str, config: DynamixelConfig, cycles: int, fast: str = "aut
         hand.close()
 
 
+def bench_master(config: DynamixelConfig, cycles: int) -> dict:
+    """Both hands through DynamixelMaster (buses in parallel), each on its own emulator process: cycles per s."""
+    with EmulatorProcess() as left, EmulatorProcess() as right:
+        master = DynamixelMaster(dataclasses.replace(config, calibration=None).with_ports(left=left.port,
+                                                                                          right=right.port))
+        try:
+            cmd = HandCommand(tensions=np.full(len(config.hands["left"].spool_ids), 2.0))
+            for _ in range(50):
+                master.read()
+                master.write(cmd, cmd)
+            t0 = time.perf_counter()
+            for _ in range(cycles):
+                master.read()
+                master.write(cmd, cmd)
+            return {"rate_hz": cycles / (time.perf_counter() - t0)}
+        finally:
+            master.close()
+
+
 def bench_lerobot(n_motors: int, cycles: int) -> dict:
     """lerobot's DynamixelMotorsBus: Present_Position, _Velocity, _Current by sync_read (one register each) on an
     emulator of `n_motors` XL330-M077 (lerobot has no XC330-M181 entry; same table layout).
@@ -123,6 +143,7 @@ def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConf
     finally:
         if emu is not None:
             emu.close()
+    both = bench_master(config, max(200, cycles // 4)) if port is None else None
     wire = wire_budget(n, config.baudrate)
     cases = [
         {"case": "cycle_rate_one_hand", "ours": ours["rate_hz"], "anchor": TARGET_RATE_HZ, "unit": "Hz",
@@ -135,6 +156,9 @@ def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConf
          "anchor": 1000.0 / TARGET_RATE_HZ, "unit": "ms", "ratio": (1000.0 / TARGET_RATE_HZ) /
          wire["cycle_ms_fast_sync_read"]},
     ]
+    if both is not None:
+        cases.append({"case": "cycle_rate_per_hand_two_hands", "ours": both["rate_hz"], "anchor": TARGET_RATE_HZ,
+                      "unit": "Hz", "ratio": both["rate_hz"] / TARGET_RATE_HZ})
     lerobot = bench_lerobot(n, max(100, cycles // 10)) if anchor else None
     if lerobot is not None and "unavailable" not in lerobot:
         cases.append({"case": "state_read_vs_lerobot_sync_read", "ours": ours["read_ms_median"],
@@ -147,5 +171,6 @@ def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConf
         "wire_budget": wire,
         "ours": ours,
         "sync_read_fallback": fallback,
+        "two_hands": both,
         "lerobot": lerobot,
     }

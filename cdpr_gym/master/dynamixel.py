@@ -17,6 +17,7 @@ import struct
 import threading
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -794,7 +795,10 @@ class DynamixelHand:
 
 
 class DynamixelMaster:
-    """Both hands on Dynamixel buses, as a MasterDevice. calibration: YAML path (default: config.calibration)."""
+    """Both hands on Dynamixel buses, as a MasterDevice. calibration: YAML path (default: config.calibration).
+
+    read()/write() drive the two buses in parallel (the right hand on a worker thread); call them from one thread.
+    """
 
     def __init__(self, config: DynamixelConfig | str | Path | None = None, calibration: str | Path | None = None):
         if config is None:
@@ -807,6 +811,7 @@ class DynamixelMaster:
         self.config = config
         path = calibration or config.calibration
         self.calibration = load_calibration(path) if path else {}
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dxl-right")  # the buses run in parallel
         self.hands = {}
         for side in ("left", "right"):
             cal = self.calibration.get(side)
@@ -823,23 +828,29 @@ class DynamixelMaster:
         """Calibrated cable lengths at delta_l = 0 per side (None without a calibration)."""
         return {s: (c.l0 if (c := self.calibration.get(s)) else None) for s in ("left", "right")}
 
-    def _both(self, fn):
-        out = []
+    def _both(self, fn) -> tuple:
+        """fn(hand) for left (this thread) and right (the worker) at once; on a fault both hands go safe."""
+        future = self._pool.submit(fn, self.hands["right"])
+        out, faults = {}, []
         try:
-            for side in ("left", "right"):
-                out.append(fn(self.hands[side]))
-        except DynamixelFault:
+            out["left"] = fn(self.hands["left"])
+        except DynamixelFault as exc:
+            faults.append(exc)
+        try:
+            out["right"] = future.result()
+        except DynamixelFault as exc:
+            faults.append(exc)
+        if faults:
             for hand in self.hands.values():
                 if hand.fault is None and hand.port is not None:
                     with hand._lock:
                         hand._apply_safe()
-            raise
-        return out
+            raise faults[0]
+        return out["left"], out["right"]
 
     def read(self) -> tuple[HandReading, HandReading]:
         """(left, right) readings; a fault on one hand puts the other safe too and raises DynamixelFault."""
-        left, right = self._both(lambda h: h.read())
-        return left, right
+        return self._both(DynamixelHand.read)
 
     def write(self, left: HandCommand, right: HandCommand) -> None:
         """Send both hands' commands."""
@@ -853,3 +864,4 @@ class DynamixelMaster:
                 hand.close()
             except Exception as exc:  # close the other hand even if this bus is gone
                 warnings.warn(f"{hand.hand.side}: close failed: {exc}", stacklevel=2)
+        self._pool.shutdown(wait=True)

@@ -299,13 +299,14 @@ class Emulator:
         self.rng = random.Random(config.seed)
         self.parser = PacketParser()
         self.stats = {"packets": 0, "replies": 0, "dropped": 0, "corrupted": 0, "sync_writes": 0,
-                      "rejected_writes": 0}
+                      "rejected_writes": 0, "overflow": 0}
         self.max_goal_current = {i: 0 for i in self.ids}  # largest |Goal Current| accepted, mA
         self.log: list[list] = []  # unicast/bulk writes: [id, item name, value, error]
         for i, bits in config.hardware_error.items():
             self._hardware_error(i, bits)
         self.master_fd, self.slave_fd = os.openpty()
         tty.setraw(self.slave_fd)
+        os.set_blocking(self.master_fd, False)  # a reply to a client that stopped reading must not block
         self.port = os.ttyname(self.slave_fd)
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -384,7 +385,12 @@ class Emulator:
         delay = (m.get("return_delay_time") * 2e-6 if m is not None else 0.0) + self.config.latency_ms / 1000.0
         if delay > 0:
             time.sleep(delay)
-        os.write(self.master_fd, pkt)
+        try:
+            sent = os.write(self.master_fd, pkt)
+        except BlockingIOError:  # nobody reads the pty and its buffer is full: the reply is lost
+            sent = 0
+        if sent < len(pkt):
+            self.stats["overflow"] += 1
         self.stats["replies"] += 1
 
     def _reply_level(self, m: EmulatedMotor, inst: int) -> bool:
@@ -555,7 +561,7 @@ class Emulator:
                 if self.master_fd in ready:
                     try:
                         data = os.read(self.master_fd, 4096)
-                    except OSError:
+                    except OSError:  # BlockingIOError (spurious wake-up) or EIO
                         data = b""
                     for pkt in self.parser.feed(data):
                         self.handle(pkt)
