@@ -140,9 +140,10 @@ def test_signed_goal_current_sync_read_and_bulk(sdk):
     breader = GroupBulkRead(port, ph)
     breader.addParam(3, 102, 2)
     breader.addParam(4, 64, 1)
-    assert breader.txRxPacket() == COMM_SUCCESS
-    assert struct.unpack("<h", struct.pack("<H", breader.getData(3, 102, 2)))[0] == -50
-    assert breader.getData(4, 64, 1) == 1
+    for read in (breader.txRxPacket, breader.fastBulkRead):
+        assert read() == COMM_SUCCESS
+        assert struct.unpack("<h", struct.pack("<H", breader.getData(3, 102, 2)))[0] == -50
+        assert breader.getData(4, 64, 1) == 1
     for dxl_id in (3, 4):
         ph.write1ByteTxRx(port, dxl_id, 64, 0)
 

@@ -812,6 +812,10 @@ class DynamixelMaster:
         path = calibration or config.calibration
         self.calibration = load_calibration(path) if path else {}
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dxl-right")  # the buses run in parallel
+        for side, cal in self.calibration.items():
+            if cal.l0.shape != (len(config.hands[side].spool_ids),):
+                raise ConfigError(f"{path}: {side}.l0: {cal.l0.size} lengths for {len(config.hands[side].spool_ids)} "
+                                  "spools")
         self.hands = {}
         for side in ("left", "right"):
             cal = self.calibration.get(side)

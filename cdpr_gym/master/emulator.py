@@ -70,7 +70,12 @@ class Plant(Protocol):
     mode — Operating Mode (0 current, 1 velocity, 3 position, 4 extended position, 5 current-based position,
     16 PWM); goal_position rad in the same frame as the returned positions; torque_on bool.
     Optional: set_position(i, rad) lets the `set_position` control command move motor i (tests, scripted hands).
-    A HIL plant maps spool angles to cable lengths and goal currents to cable tensions.
+
+    A HIL plant binds these to a simulated master. With the driver's conventions (dynamixel.yaml): spool i's
+    angle θ_i = θ_i0 + direction_i·(l_i − l_i0)/spool_radius and its cable tension
+    T_i = max(0, −direction_i·I_i)·torque_constant/spool_radius (I_i = goal_current in mode 0); gimbal joint j's
+    motor angle = sign_j·(q_j + offset_j). step() runs on the serving thread every loop turn (at least every
+    physics_dt) and before each batch of received packets is answered.
     """
 
     def step(
