@@ -605,6 +605,8 @@ class DynamixelHand:
         """Latest reading; on a failed bus read the last good one with ok=False. Raises DynamixelFault."""
         if self.fault is not None:
             raise self.fault
+        if self.port is None:
+            raise DynamixelError(f"{self.hand.side}: read() before start() (or after close())")
         t0 = time.perf_counter()
         budget = self.config.cycle_budget_ms / 1000.0
         with self._lock:
@@ -713,6 +715,8 @@ class DynamixelHand:
         """Send `cmd`: tensions → spool goal currents (never negative pull, never above the limit)."""
         if self.fault is not None:
             raise self.fault
+        if self.port is None:
+            raise DynamixelError(f"{self.hand.side}: write() before start() (or after close())")
         if cmd.gimbal_mode not in ("current", "position"):
             raise ValueError(f"{self.hand.side}: gimbal_mode: expected current or position, got {cmd.gimbal_mode!r}")
         goal, pos = self.command_currents(cmd)
