@@ -354,6 +354,8 @@ def test_master_device_two_hands_and_pedal():
         (("safe_state",), "float", r"dynamixel\.safe_state"),
         (("baudrate",), 4_500_000, r"dynamixel\.baudrate"),
         (("hands", "left", "spools", "radius"), 0.01, r"hands\.left\.spools\.radius: unknown field"),
+        (("hands", "left", "spools", "spool_radius"), 0.01, r"spools\.spool_radius: 0.01 differs from geometry"),
+        (("hands", "left", "geometry"), "/nope.yaml", r"hands\.left\.geometry: cannot load"),
     ],
 )
 def test_bad_config_names_field(path, value, field):

@@ -19,9 +19,9 @@ hands:
     spools:
       ids: [1, 2, 3, 4, 5, 6, 7, 8]
       directions: [1, 1, 1, 1, -1, -1, -1, -1]   # +1: positive motor rotation pays cable out
-      spool_radius: 0.0085
+      spool_radius: 0.0085   # m; spool values default to (and must match) the geometry's
       torque_constant: 0.146
-      current_limit: 1.47  # A, <= 1.75 (XL330-M077 max)
+      current_limit: 1.47  # A, <= the geometry's current_limit and 1.75 (XL330-M077 max)
     gimbal:
       mode: current        # start-up mode: current (backdrivable) | position (current-based position, mode 5)
       position_current: 0.4  # A, current bound in position mode
@@ -42,7 +42,7 @@ hands:
     spools:
       ids: [1, 2, 3, 4, 5, 6, 7, 8]
       directions: [1, 1, 1, 1, -1, -1, -1, -1]
-      spool_radius: 0.0085
+      spool_radius: 0.0085   # m; spool values default to (and must match) the geometry's
       torque_constant: 0.146
       current_limit: 1.47
     gimbal:

@@ -258,9 +258,21 @@ def _hand_from_dict(side: str, data, prefix: str) -> HandConfig:
     if not isinstance(dirs, list) or len(dirs) != len(ids):
         raise ConfigError(f"{prefix}.spools.directions: expected {len(ids)} entries of +1/-1, got {dirs!r}")
     dirs = tuple(_sign(x, f"{prefix}.spools.directions[{k}]") for k, x in enumerate(dirs))
-    radius = sp.number("spool_radius", positive=True)
-    kt = sp.number("torque_constant", positive=True)
-    limit = sp.number("current_limit", positive=True, high=MODELS[SPOOL_MODEL].max_current / 1000)
+    try:
+        geo = CdprGeometry.default(geometry) if geometry in ("left", "right") else CdprGeometry.from_yaml(geometry)
+    except (ConfigError, OSError) as exc:
+        raise ConfigError(f"{prefix}.geometry: cannot load {geometry!r} ({exc})") from None
+    # default to the geometry's motor values; when given they must agree (the core and driver share them)
+    radius = sp.number("spool_radius", geo.spool_radius, positive=True)
+    kt = sp.number("torque_constant", geo.torque_constant, positive=True)
+    limit = sp.number("current_limit", geo.current_limit, positive=True, high=MODELS[SPOOL_MODEL].max_current / 1000)
+    for key, value in (("spool_radius", radius), ("torque_constant", kt)):
+        if not math.isclose(value, getattr(geo, key), rel_tol=1e-9):
+            raise ConfigError(f"{prefix}.spools.{key}: {value} differs from geometry {geometry!r} "
+                              f"{key} {getattr(geo, key)}")
+    if limit > geo.current_limit * (1 + 1e-9):
+        raise ConfigError(f"{prefix}.spools.current_limit: {limit} A above geometry {geometry!r} current_limit "
+                          f"{geo.current_limit} A")
     sp.done()
     gb = _Fields(v.get("gimbal", required=True), f"{prefix}.gimbal")
     mode = gb.choice("mode", ("current", "position"), "current")
