@@ -211,6 +211,22 @@ def test_missing_motor_ends_in_safe_state_naming_it(emu):
         hand.close()
 
 
+def test_reply_latency_within_and_beyond_the_timeout(emu):
+    hand = started(emu.port)  # packet timeout: wire time + 2·3 ms + 2 ms
+    try:
+        emu.control("fault", latency_ms=2.0)
+        assert all(hand.read().ok for _ in range(5))
+        emu.control("fault", latency_ms=30.0)  # beyond the timeout: the read and its retry both time out
+        r = hand.read()
+        assert not r.ok and hand.counters["read_failures"] == 1 and hand.counters["retries"] == 1
+        emu.control("fault", latency_ms=0.0)
+        time.sleep(0.1)  # late replies arrive; the next transmit flushes them
+        assert hand.read().ok
+    finally:
+        emu.control("fault", latency_ms=0.0)
+        hand.close()
+
+
 def test_hardware_error_reported_and_recovered(emu):
     hand = started(emu.port, status_every=5)
     try:
