@@ -181,8 +181,9 @@ class PickPlaceExpert(ScriptedExpert):
 
 
 class TubeSortingExpert(ScriptedExpert):
-    """Each arm sorts the two tubes on its side, outer tube first, into its half of the rack (outer column
-    first), in the row of the tube's colour; fingers close along x so neighbouring tubes stay clear."""
+    """Each arm sorts the two tubes on its side into its half of the rack, in the row of the tube's colour: the
+    inner tube into the inner column first, so the carried tube never passes over a placed one; fingers close
+    along x so neighbouring tubes stay clear."""
 
     task = "tube_sorting"
     grasp_dz = 0.03  # gripper site above the tube centre at grasp (m)
@@ -194,9 +195,9 @@ class TubeSortingExpert(ScriptedExpert):
         yaw = np.pi / 2
         per_arm = []
         for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
-            tubes = sorted((o for o in t.objects if np.sign(scene[o][1]) == sign), key=lambda o: -abs(scene[o][1]))
+            tubes = sorted((o for o in t.objects if np.sign(scene[o][1]) == sign), key=lambda o: abs(scene[o][1]))
             columns = [c for c in t.columns if np.sign(c) == sign]
-            columns.sort(key=lambda c: -abs(c))
+            columns.sort(key=abs)
             goals = []
             carry = self.carry_z + self.carry_lift
             for tube, col in zip(tubes, columns, strict=True):
