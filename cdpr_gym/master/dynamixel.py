@@ -759,7 +759,7 @@ class DynamixelHand:
 
     # ------------------------------------------------------------------ watchdog, shutdown
     def _watch(self) -> None:
-        """Host watchdog: no write() for host_watchdog_ms → safe state, re-sent each period while stalled.
+        """Host watchdog: no write() for host_watchdog_ms → safe state, re-sent every half period while stalled.
 
         After a fault (write() refused) it keeps re-sending the safe state, which also feeds the bus watchdog.
         """
@@ -769,7 +769,7 @@ class DynamixelHand:
             if self.port is None:
                 continue
             late = time.monotonic() - self._last_write > period
-            if late and (not stalled or time.monotonic() - self._safe_sent > period):
+            if late and (not stalled or time.monotonic() - self._safe_sent > period / 2):
                 with self._lock:
                     if time.monotonic() - self._last_write > period:
                         self._apply_safe()
