@@ -17,7 +17,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from cdpr_gym.core.geometry import CdprGeometry
-from cdpr_gym.core.kinematics import cable_vectors, euler_rate_matrix
+from cdpr_gym.core.kinematics import cable_vectors, cross, euler_rate_matrix
 
 __all__ = ["ForwardKinematics", "FkResult", "FkBatchResult"]
 
@@ -143,22 +143,27 @@ class ForwardKinematics:
         self._cache = (q.copy(), pinv) if info == 0 else None
 
     def _chord(self, l_meas: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float, int] | None:
-        """Gauss–Newton steps with the cached Jacobian (the λ → 0 end of LM); None when they stall."""
+        """Gauss–Newton steps (the λ → 0 end of LM) with a Jacobian evaluated at most once: the cached one when
+        it is within `reuse_radius` of q0, else a fresh one at q0. None when the steps stop contracting."""
         n = self._n
-        cache = self._cache
-        if cache is None or float(np.abs(cache[0][:n] - q0[:n]).max()) > self.reuse_radius:
-            return None
-        pinv = cache[1]
         lo, hi = self.lower, self.upper
         q = np.minimum(np.maximum(q0, lo), hi) if n == 6 else q0.copy()
-        r = self._residual(q, l_meas)
+        cache = self._cache
+        if cache is None or float(np.abs(cache[0][:n] - q[:n]).max()) > self.reuse_radius:
+            r, J = self._evaluate(q, l_meas)
+            self._remember(q, J)
+            if self._cache is None:
+                return None
+        else:
+            r = self._residual(q, l_meas)
+        pinv = self._cache[1]
         cost = float(r @ r)
         last = math.inf
         tol = self.tol
         for it in range(1, 9):
             x = pinv @ r
             size = max(map(abs, x.tolist()))
-            if size < tol:
+            if size < tol or (it > 1 and size * size < tol * last):  # this step or (linear rate) the next is < tol
                 q[:n] -= x
                 return q, cost, it
             if size > 0.25 * last:  # not contracting fast enough: let LM take over
@@ -177,6 +182,9 @@ class ForwardKinematics:
 
     def _lm(self, l_meas: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float, int]:
         """Projected LM from q0; returns (pose, cost = Σr² (m²), iterations)."""
+        fast = self._chord(l_meas, q0)
+        if fast is not None:
+            return fast
         n = self._n
         lo, hi = self.lower[:n], self.upper[:n]
         q = q0.copy()
@@ -186,9 +194,6 @@ class ForwardKinematics:
         lam = 1e-6
         tol = self.tol
         it = 0
-        fast = self._chord(l_meas, q)
-        if fast is not None:
-            return fast
         while it < self.max_iterations and lam < 1e10:
             it += 1
             A = J.T @ J
@@ -222,11 +227,13 @@ class ForwardKinematics:
         """
         l_meas = np.asarray(lengths, dtype=float)
         m = self.geometry.m
-        start = self.coarse_start if initial is None else np.asarray(initial, dtype=float)
-        if l_meas.shape != (m,) or not np.all(np.isfinite(l_meas)) or not np.all(np.isfinite(start)):
-            return FkResult(np.array(start, dtype=float).reshape(-1)[:6].copy() if np.size(start) == 6
-                            else self.coarse_start.copy(), False, 0, math.inf)
-        q0 = start.copy()
+        q0 = self.coarse_start.copy() if initial is None else np.array(initial, dtype=float)
+        if q0.shape != (6,) or not math.isfinite(q0.sum()):
+            q0 = self.coarse_start.copy()
+            if initial is not None:
+                return FkResult(q0, False, 0, math.inf)
+        if l_meas.shape != (m,) or not math.isfinite(l_meas.sum()):
+            return FkResult(q0, False, 0, math.inf)
         if self.translation_only:
             q0[3:] = self.orientation
         q, cost, iters = self._lm(l_meas, q0)
@@ -237,8 +244,7 @@ class ForwardKinematics:
             best = (cost, q)
             for seed in self.seeds:
                 restarts += 1
-                qs = np.concatenate([best[1][:3], seed])
-                qr, cr, ir = self._lm(l_meas, qs)
+                qr, cr, ir = self._lm(l_meas, np.concatenate([best[1][:3], seed]))
                 iters += ir
                 if cr < best[0]:
                     best = (cr, qr)
@@ -246,7 +252,7 @@ class ForwardKinematics:
                     break
             cost, q = best
             rms = math.sqrt(cost / m)
-        return FkResult(q, bool(rms <= self.residual_tol), iters, rms, restarts)
+        return FkResult(q, rms <= self.residual_tol, iters, rms, restarts)
 
     # ------------------------------------------------------------------ batch
     def solve_batch(self, lengths: np.ndarray, initial: np.ndarray | None = None) -> FkBatchResult:
@@ -272,7 +278,7 @@ class ForwardKinematics:
             if n == 3:
                 return ln - ll, nn
             rb = ab - qq[:, None, :3] + self._A
-            Jo = np.cross(rb, nn) @ euler_rate_matrix(qq[:, 3:])
+            Jo = cross(rb, nn) @ euler_rate_matrix(qq[:, 3:])
             return ln - ll, np.concatenate([nn, Jo], axis=-1)
 
         r, J = resid_jac(qs, Ls)

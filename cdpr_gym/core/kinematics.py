@@ -7,6 +7,8 @@ Every function accepts one pose (6,) or a batch (N, 6) and keeps that leading sh
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cdpr_gym.core.geometry import CdprGeometry
@@ -20,12 +22,20 @@ __all__ = [
     "structure_matrix",
     "length_jacobian",
     "euler_from_rotation",
+    "cross",
 ]
 
 
 def rotation_xyz(angles: np.ndarray) -> np.ndarray:
     """Rotation matrix R = Rx(a)·Ry(b)·Rz(c) for Euler angles (..., 3) rad → (..., 3, 3)."""
     angles = np.asarray(angles, dtype=float)
+    if angles.shape == (3,):  # one pose: scalar trig is much cheaper than array ops (hot path)
+        a, b, c = angles.tolist()
+        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+        return np.array(
+            (cb * cc, -cb * sc, sb, ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
+             sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb)
+        ).reshape(3, 3)
     ca, cb, cc = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
     sa, sb, sc = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
     R = np.empty(angles.shape[:-1] + (3, 3))
@@ -56,6 +66,15 @@ def euler_rate_matrix(angles: np.ndarray) -> np.ndarray:
     return E
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (3); several times faster than np.cross on small arrays."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def _rotated_attachments(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
     """R·B_i in world axes, (..., m, 3)."""
     R = rotation_xyz(pose[..., 3:6])
@@ -82,10 +101,13 @@ def unit_vectors(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
 def structure_matrix(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
     """W (..., 6, m), column i = [u_i; (R·B_i) × u_i]: the cable wrench on the platform is W·f."""
     pose = np.asarray(pose, dtype=float)
-    rb = _rotated_attachments(geometry, pose)
+    if pose.shape == (6,):
+        rb = geometry.attachments @ rotation_xyz(pose[3:]).T
+    else:
+        rb = _rotated_attachments(geometry, pose)
     ab = pose[..., None, 0:3] + rb - geometry.anchors
     u = -ab / np.linalg.norm(ab, axis=-1, keepdims=True)
-    return np.swapaxes(np.concatenate([u, np.cross(rb, u)], axis=-1), -1, -2)
+    return np.swapaxes(np.concatenate([u, cross(rb, u)], axis=-1), -1, -2)
 
 
 def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
@@ -103,6 +125,9 @@ def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
 def euler_from_rotation(R: np.ndarray) -> np.ndarray:
     """XYZ Euler angles (..., 3) rad of R = Rx·Ry·Rz (..., 3, 3); ry in [−π/2, π/2]."""
     R = np.asarray(R, dtype=float)
+    if R.shape == (3, 3):
+        return np.array((math.atan2(-R[1, 2], R[2, 2]), math.asin(min(1.0, max(-1.0, R[0, 2]))),
+                         math.atan2(-R[0, 1], R[0, 0])))
     ry = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
     rx = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
     rz = np.arctan2(-R[..., 0, 1], R[..., 0, 0])

@@ -2,8 +2,10 @@
 
 Improved closed form (Pott, CK 2013; CASPR `id_cf_icfm`): f = f_m + W⁺(w − W·f_m); while a tension is out of
 bounds, fix the most violating cable at its bound, move its wrench to the right-hand side and re-solve with the
-rest (≤ m − 6 reductions). When that fails, a bounded least-squares fallback returns the feasible tensions whose
-wrench is nearest to w, and says whether w itself was reached.
+rest (≤ m − 6 reductions). When that fails (w outside the available wrench set, or the closed form gives up),
+a bounded least-squares fallback returns tensions within the bounds whose wrench is nearest to w — NNLS on
+f − f_min with cables that exceed f_max fixed there and the rest re-solved (exact while no upper bound is
+active, near-nearest otherwise) — and says whether w itself was reached.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import dataclasses
 
 import numpy as np
 from scipy.linalg import lapack
-from scipy.optimize import lsq_linear
+from scipy.optimize import nnls
 
 from cdpr_gym.core.geometry import CdprGeometry
 
@@ -33,32 +35,29 @@ class TensionResult:
 
 
 def _closed_form(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> np.ndarray | None:
-    m = W.shape[1]
-    rank = W.shape[0]
-    free = np.ones(m, dtype=bool)
+    rank, m = W.shape
     f = np.empty(m)
-    rhs = w.astype(float).copy()
-    f_m = 0.5 * (lo + hi)
-    for _ in range(m - rank + 1):
-        Wf = W[:, free]
-        _, y, info = _posv(Wf @ Wf.T, rhs - Wf @ f_m[free])
+    idx = np.arange(m)  # cables still free
+    Wf, rhs, f_m, lo_f, hi_f = W, w, 0.5 * (lo + hi), lo, hi
+    while True:
+        _, y, info = _posv(Wf @ Wf.T, rhs - Wf @ f_m)
         if info != 0:
             return None
-        f_free = f_m[free] + Wf.T @ y
-        below = lo[free] - f_free
-        above = f_free - hi[free]
+        f_free = f_m + Wf.T @ y
+        below = lo_f - f_free
+        above = f_free - hi_f
         viol = np.maximum(below, above)
-        k = int(np.argmax(viol))
+        k = int(viol.argmax())
         if viol[k] <= tol:
-            f[free] = np.minimum(np.maximum(f_free, lo[free]), hi[free])
+            f[idx] = np.minimum(np.maximum(f_free, lo_f), hi_f)
             return f
-        if free.sum() <= rank:
+        if len(idx) <= rank:
             return None
-        idx = np.flatnonzero(free)[k]
-        f[idx] = lo[idx] if below[k] > above[k] else hi[idx]
-        rhs -= W[:, idx] * f[idx]
-        free[idx] = False
-    return None
+        i = idx[k]
+        f[i] = lo[i] if below[k] > above[k] else hi[i]
+        rhs = rhs - W[:, i] * f[i]
+        keep = np.arange(len(idx)) != k
+        idx, Wf, f_m, lo_f, hi_f = idx[keep], Wf[:, keep], f_m[keep], lo_f[keep], hi_f[keep]
 
 
 def distribute_tensions(
@@ -77,8 +76,8 @@ def distribute_tensions(
     if W.ndim != 2 or W.shape[0] != 6 or w.shape != (6,):
         raise ValueError(f"distribute_tensions: W must be (6, m) and wrench (6,), got {W.shape} and {w.shape}")
     m = W.shape[1]
-    lo = np.broadcast_to(np.asarray(f_min, dtype=float), (m,))
-    hi = np.broadcast_to(np.asarray(f_max, dtype=float), (m,))
+    lo = np.full(m, f_min, dtype=float) if np.isscalar(f_min) else np.asarray(f_min, dtype=float)
+    hi = np.full(m, f_max, dtype=float) if np.isscalar(f_max) else np.asarray(f_max, dtype=float)
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
         f = lo.copy()
         return TensionResult(f, False, float("inf"), "invalid")
@@ -87,20 +86,42 @@ def distribute_tensions(
         err = float(np.linalg.norm(W @ f - w))
         if err <= wrench_tol * max(1.0, float(np.abs(w).max())):
             return TensionResult(f, True, err, "closed_form")
-    # Nearest feasible: min ‖W f − w‖² + ε‖f − f_m‖² within bounds (ε keeps the answer unique).
-    eps = 1e-6
-    A = np.vstack([W, np.sqrt(eps) * np.eye(m)])
-    b = np.concatenate([w, np.sqrt(eps) * 0.5 * (lo + hi)])
-    sol = lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-12)
-    f = np.minimum(np.maximum(sol.x, lo), hi)
+    f = _nearest_feasible(W, w, lo, hi)
     err = float(np.linalg.norm(W @ f - w))
     return TensionResult(f, err <= 1e-3 * max(1.0, float(np.abs(w).max())), err, "least_squares")
 
 
+def _nearest_feasible(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """min ‖W f − w‖² + ε‖f − f_mid‖² over lo ≤ f ≤ hi (ε keeps the answer unique), by NNLS on f − lo with
+    cables above hi fixed at hi."""
+    m = W.shape[1]
+    f = lo.copy()
+    free = np.ones(m, dtype=bool)
+    s_eps = np.sqrt(eps)
+    mid = 0.5 * (lo + hi)
+    for _ in range(m):
+        Wf = W[:, free]
+        k = int(free.sum())
+        A = np.vstack([Wf, s_eps * np.eye(k)])
+        rhs = w - W[:, ~free] @ f[~free] - Wf @ lo[free]
+        b = np.concatenate([rhs, s_eps * (mid[free] - lo[free])])
+        x, _ = nnls(A, b, maxiter=50 * m)
+        f[free] = lo[free] + x
+        over = free & (f > hi)
+        if not over.any():
+            break
+        f[over] = hi[over]
+        free &= ~over
+        if not free.any():
+            break
+    return np.minimum(np.maximum(f, lo), hi)
+
+
 def tensions_to_currents(tensions: np.ndarray, geometry: CdprGeometry) -> np.ndarray:
     """Spool motor currents (A) for cable tensions (N): I = f·r/k_t, always clipped to [0, current_limit]."""
-    f = np.nan_to_num(np.asarray(tensions, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-    return np.clip(f * geometry.spool_radius / geometry.torque_constant, 0.0, geometry.current_limit)
+    f = np.asarray(tensions, dtype=float)
+    i = np.where(f > 0.0, f * (geometry.spool_radius / geometry.torque_constant), 0.0)  # NaN, −inf → 0 A
+    return np.where(np.isfinite(i), np.minimum(i, geometry.current_limit), 0.0)
 
 
 def currents_to_tensions(currents: np.ndarray, geometry: CdprGeometry) -> np.ndarray:
