@@ -307,23 +307,24 @@ class FollowerEnv(gym.Env):
         m, d = self.model, self.data
         touch = {s: {"any": set(), "a": set(), "b": set()} for s in SIDES}
         self._contact_force[:] = 0.0
+        self._contacts = touch
+        if d.ncon == 0:
+            return
+        geoms = d.contact.geom[: d.ncon]
+        sides = self._geom_side[geoms]
         wrench = np.zeros(6)
-        for i in range(d.ncon):
-            g1, g2 = d.contact.geom[i]
-            s1, s2 = self._geom_side[g1], self._geom_side[g2]
-            if s1 == s2:
-                continue
-            for g, other, s in ((g1, g2, s1), (g2, g1, s2)):
+        for i in np.flatnonzero(sides[:, 0] != sides[:, 1]):
+            for j in (0, 1):
+                s, g, other = sides[i, j], int(geoms[i, j]), int(geoms[i, 1 - j])
                 if s < 0:
                     continue
                 side = SIDES[s]
-                touch[side]["any"].add(int(other))
-                pad = self._pads.get(int(g))
+                touch[side]["any"].add(other)
+                pad = self._pads.get(g)
                 if pad is not None:
-                    touch[side][pad[1]].add(int(other))
-                    mujoco.mj_contactForce(m, d, i, wrench)
+                    touch[side][pad[1]].add(other)
+                    mujoco.mj_contactForce(m, d, int(i), wrench)
                     self._contact_force[s] += abs(wrench[0])
-        self._contacts = touch
 
     def _observation(self) -> dict:
         obs = {}

@@ -17,7 +17,7 @@ FINGER_OPEN = 0.04  # finger joint travel (m) at gripper command 1 (each finger)
 
 def _move_toward(current: float, target: float, max_step: float) -> float:
     """`current` moved toward `target` by at most `max_step`."""
-    return current + float(np.clip(target - current, -max_step, max_step))
+    return current + min(max(target - current, -max_step), max_step)
 
 
 class ArmController:
@@ -91,23 +91,23 @@ class ArmController:
             mujoco.mj_jacSite(m, scratch, self._jacp, self._jacr, self.site)
             jac = np.vstack([self._jacp[:, self.dofadr], self.rot_weight * self._jacr[:, self.dofadr]])
             err = np.concatenate([ep, self.rot_weight * er])
-            jjt = jac @ jac.T + eye6
-            dq = jac.T @ np.linalg.solve(jjt, err)
-            null = np.eye(6) - jac.T @ np.linalg.solve(jjt, jac)
+            sol = np.linalg.solve(jac @ jac.T + eye6, np.column_stack([err, jac]))
+            dq = jac.T @ sol[:, 0]
+            null = np.eye(6) - jac.T @ sol[:, 1:]
             dq += null @ (0.05 * (self.posture - q))
             q = np.clip(q + np.clip(dq, -0.3, 0.3), self.lower, self.upper)
         return q, err_norm
 
     def command(self, data: mujoco.MjData, scratch: mujoco.MjData, target: np.ndarray) -> float:
         """Write joint targets for the 8-D task-space `target` into `data.ctrl`; return the IK position error (m)."""
-        rail = float(np.clip(target[7], *self.rail_range))
+        rail = min(max(float(target[7]), self.rail_range[0]), self.rail_range[1])
         rail = _move_toward(float(data.ctrl[self.act_rail]), rail, self.max_rail_step)
         q0 = data.ctrl[self.act_arm].copy()
         q, err = self.solve(scratch, q0, rail, target[:3], euler_xyz_to_mat(*target[3:6]), self.iterations)
         q = q0 + np.clip(q - q0, -self.max_joint_step, self.max_joint_step)
         data.ctrl[self.act_rail] = rail
         data.ctrl[self.act_arm] = q
-        data.ctrl[self.act_fingers] = FINGER_OPEN * float(np.clip(target[6], 0.0, 1.0))
+        data.ctrl[self.act_fingers] = FINGER_OPEN * min(max(float(target[6]), 0.0), 1.0)
         return err
 
     def joint_state(self, data: mujoco.MjData) -> np.ndarray:

@@ -30,7 +30,7 @@
   </asset>
   <default>
     <default class="arm">
-      <joint type="hinge" damping="2.0" armature="0.05" frictionloss="0.02"/>
+      <joint type="hinge" damping="2.0" armature="0.05"/>
       <default class="wrist">
         <joint damping="0.5" armature="0.01"/>
       </default>
