@@ -56,7 +56,9 @@ class HandController:
         self.l0 = l0_from_home(geometry) if l0 is None else np.asarray(l0, dtype=float).copy()
         if self.l0.shape != (geometry.m,) or not np.all(np.isfinite(self.l0)):
             raise ValueError(f"controller.l0: expected {geometry.m} finite lengths, got {self.l0.shape}")
-        self.fixture = fixture if fixture is not None else EllipsoidFixture(geometry.home_pose[:3], geometry.fixture_radii)
+        if fixture is None:
+            fixture = EllipsoidFixture(geometry.home_pose[:3], geometry.fixture_radii)
+        self.fixture = fixture
         self.fk = fk if fk is not None else ForwardKinematics(geometry)
         self.gravity_compensation = gravity_compensation
         self.external_force = np.zeros(3)

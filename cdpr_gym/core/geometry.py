@@ -114,7 +114,9 @@ class CdprGeometry:
         if m < 6:
             raise ConfigError(f"{p}.anchors: need at least 6 cables for a 6-DoF platform, got {m}")
         if self.attachments.shape != (m, 3):
-            raise ConfigError(f"{p}.attachments: expected shape ({m}, 3) to match anchors, got {self.attachments.shape}")
+            raise ConfigError(
+                f"{p}.attachments: expected shape ({m}, 3) to match anchors, got {self.attachments.shape}"
+            )
         for field in ("pose_lower", "pose_upper", "home_pose"):
             if getattr(self, field).shape != (6,):
                 raise ConfigError(f"{p}.{field}: expected shape (6,), got {getattr(self, field).shape}")
@@ -156,7 +158,7 @@ class CdprGeometry:
 
     # -------------------------------------------------------------------- YAML
     @classmethod
-    def from_dict(cls, data: dict, prefix: str | None = None) -> "CdprGeometry":
+    def from_dict(cls, data: dict, prefix: str | None = None) -> CdprGeometry:
         """Build from a plain dict (as in YAML); errors name the field as `<name>.<field>`."""
         if not isinstance(data, dict):
             raise ConfigError(f"{prefix or 'geometry'}: expected a mapping, got {type(data).__name__}")
@@ -196,7 +198,7 @@ class CdprGeometry:
         return out
 
     @classmethod
-    def from_yaml(cls, path: str | Path) -> "CdprGeometry":
+    def from_yaml(cls, path: str | Path) -> CdprGeometry:
         """Load a geometry YAML file."""
         path = Path(path)
         try:
@@ -209,12 +211,12 @@ class CdprGeometry:
         """Write this geometry as YAML."""
         Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None))
 
-    def replace(self, **changes: Any) -> "CdprGeometry":
+    def replace(self, **changes: Any) -> CdprGeometry:
         """A validated copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def default(cls, side: str = "left") -> "CdprGeometry":
+    def default(cls, side: str = "left") -> CdprGeometry:
         """The shipped geometry of the paper-sized device: side 'left' or 'right'."""
         if side not in ("left", "right"):
             raise ConfigError(f"side: expected 'left' or 'right', got {side!r}")

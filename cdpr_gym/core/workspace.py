@@ -106,10 +106,15 @@ def analyse_workspace(
     spacing: float = 0.02,
     haptic_force: float = 5.0,
     orientation_range: float = np.deg2rad(15.0),
-    orientation_samples: int = 3,
-    orientation_spacing: float | None = None,
+    orientation_samples: int = 2,
+    progress: bool = False,
 ) -> WorkspaceResult:
-    """Sample the box pose_lower..pose_upper at `spacing` (m) and test wrench feasibility (see module doc)."""
+    """Sample the box pose_lower..pose_upper at `spacing` (m) and test wrench feasibility (see module doc).
+
+    haptic_force: largest fixture force (N) to render anywhere; the orientation workspace tries a grid of
+    orientation_samples per axis over ±orientation_range (rad)."""
+    from tqdm import tqdm
+
     lo, hi = geometry.pose_lower[:3], geometry.pose_upper[:3]
     axes = [np.arange(lo[k] + spacing / 2, hi[k], spacing) for k in range(3)]
     points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -118,7 +123,8 @@ def analyse_workspace(
     # orientation workspace: any sampled orientation (3^k grid within ±range) is feasible
     orient = zero.copy()
     angles = np.linspace(-orientation_range, orientation_range, orientation_samples)
-    for o in itertools.product(angles, repeat=3):
+    grid = list(itertools.product(angles, repeat=3))
+    for o in tqdm(grid, desc=f"{geometry.name} orientations", disable=not progress, leave=False):
         o = np.array(o)
         if not np.any(o):
             continue
@@ -162,7 +168,8 @@ def plot_workspace(result: WorkspaceResult, geometry: CdprGeometry, path: str) -
             near = np.argmin(np.abs(result.points[:, k] - c[k]))
             sl = np.isclose(result.points[:, k], result.points[near, k])
         p = result.points[sl]
-        ax.scatter(p[result.orientation[sl], i], p[result.orientation[sl], j], s=6, c="#b9d7ea", label="orientation WFW")
+        ax.scatter(p[result.orientation[sl], i], p[result.orientation[sl], j], s=6, c="#b9d7ea",
+                   label="orientation WFW")
         ax.scatter(p[result.zero_orientation[sl], i], p[result.zero_orientation[sl], j], s=6, c="#2e86c1",
                    label="zero-orientation WFW")
         ax.plot(c[i] + r[i] * np.cos(t), c[j] + r[j] * np.sin(t), "r-", lw=2, label="virtual fixture")

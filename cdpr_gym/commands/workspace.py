@@ -1,0 +1,49 @@
+"""`cdpr workspace`: wrench-feasible workspace of the default (or a given) geometry, PNG plots and a summary."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--side", choices=["left", "right", "both"], default="both")
+    parser.add_argument("--geometry", type=Path, default=None, help="geometry YAML instead of the shipped default")
+    parser.add_argument("--spacing", type=float, default=0.03, help="grid spacing, m")
+    parser.add_argument("--haptic-force", type=float, default=5.0, help="largest fixture force to render, N")
+    parser.add_argument("--orientation-deg", type=float, default=15.0, help="orientation workspace range, deg")
+    parser.add_argument("--out", type=Path, default=Path("out/workspace"), help="folder for the PNG plots")
+    parser.add_argument("--json", type=Path, default=None, help="write the summary here")
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from cdpr_gym.core import CdprGeometry
+    from cdpr_gym.core.workspace import analyse_workspace, plot_workspace
+
+    if args.spacing <= 0 or args.haptic_force < 0:
+        raise SystemExit("cdpr workspace: --spacing must be > 0 and --haptic-force ≥ 0")
+    if args.geometry:
+        geometries = [CdprGeometry.from_yaml(args.geometry)]
+    else:
+        sides = ["left", "right"] if args.side == "both" else [args.side]
+        geometries = [CdprGeometry.default(s) for s in sides]
+    args.out.mkdir(parents=True, exist_ok=True)
+    summary = {}
+    for g in geometries:
+        res = analyse_workspace(g, spacing=args.spacing, haptic_force=args.haptic_force,
+                                orientation_range=np.deg2rad(args.orientation_deg), progress=True)
+        png = args.out / f"{g.name}_workspace.png"
+        plot_workspace(res, g, str(png))
+        s = res.summary()
+        s.update(fixture_litres=round(float(4 / 3 * np.pi * np.prod(g.fixture_radii) * 1000), 2),
+                 haptic_force_N=args.haptic_force, plot=str(png))
+        summary[g.name] = s
+        print(f"{g.name}: zero-orientation WFW {s['zero_orientation_litres']} L, orientation WFW "
+              f"{s['orientation_litres']} L, fixture {s['fixture_litres']} L inside: {s['fixture_inside']} "
+              f"(scale margin {s['fixture_scale_margin']:+.0%}), plot {png}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2))
+    return 0
