@@ -22,6 +22,7 @@ from cdpr_gym.master.dynamixel import (
     DynamixelMaster,
 )
 from cdpr_gym.master.emulator import EmulatorProcess
+from cdpr_gym.master.protocol import build_status
 
 BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
 SPOOLS = list(range(1, 9))
@@ -225,6 +226,24 @@ def test_reply_latency_within_and_beyond_the_timeout(emu):
     finally:
         emu.control("fault", latency_ms=0.0)
         hand.close()
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_stray_reply_and_garbage_are_not_taken_as_state(fast):
+    with emulator(fast_sync_read=fast) as emu:
+        hand = started(emu.port)
+        try:
+            assert hand.fast == fast
+            r0 = hand.read()
+            # a late 1-byte status from motor 1 arrives just before the state reply: that attempt fails, the retry reads
+            emu.control("fault", prepend=build_status(1, 0, b"\x07").hex())
+            r = hand.read()
+            assert r.ok and hand.counters["stray_replies"] == 1 and hand.counters["retries"] == 1
+            assert np.array_equal(r.spool_counts, r0.spool_counts)
+            emu.control("fault", prepend="00ff12fffffd00")  # line noise before the header is skipped
+            assert hand.read().ok and hand.counters["retries"] == 1
+        finally:
+            hand.close()
 
 
 def test_hardware_error_reported_and_recovered(emu):

@@ -429,8 +429,8 @@ class DynamixelHand:
         self.firmware: dict[int, int] = {}
         self.hardware_errors: dict[int, list[str]] = {}
         self.counters = {"cycles": 0, "read_ok": 0, "read_failures": 0, "retries": 0, "writes": 0,
-                         "port_busy_cleared": 0, "watchdog_trips": 0, "bus_watchdog_rearmed": 0,
-                         "mode_switches": 0}
+                         "port_busy_cleared": 0, "stray_replies": 0, "watchdog_trips": 0,
+                         "bus_watchdog_rearmed": 0, "mode_switches": 0}
         self.fault: DynamixelFault | None = None
         self.safe = False
         self._lock = threading.RLock()
@@ -581,21 +581,39 @@ class DynamixelHand:
             return
         ok = 0
         for _ in range(3):
-            self._clear_busy()
-            ok += self.reader.fastSyncRead() == COMM_SUCCESS
+            ok += self._group_read(self.reader, STATE_LEN, fast=True) is not None
         self.fast = ok >= 2 or (mode == "on" and ok > 0)
         if mode == "on" and not self.fast:
             raise DynamixelError(f"{self.hand.side}: fast sync read configured on, but the motors do not answer it")
 
     # ------------------------------------------------------------------ cycle
-    def _read_raw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """One group read: (current mA, velocity units, position pulses), or None on failure."""
+    def _group_read(self, group, length: int, fast: bool = False) -> list[bytes] | None:
+        """One group sync read: each motor's `length` bytes (self.ids order), or None on failure.
+
+        A stray status packet (a late reply to an earlier, timed-out request) can pass the SDK's checks with the
+        wrong length; the SDK then raises IndexError or returns short data. Both count as a failed read.
+        """
         self._clear_busy()
-        result = self.reader.fastSyncRead() if self.fast else self.reader.txRxPacket()
+        try:
+            result = group.fastSyncRead() if fast else group.txRxPacket()
+        except IndexError:
+            self.port.is_using = False
+            self.counters["stray_replies"] += 1
+            return None
         if result != COMM_SUCCESS:
             return None
-        data = self.reader.data_dict
-        block = np.frombuffer(b"".join([bytes(data[i]) for i in self.ids]), dtype=_STATE)
+        chunks = [bytes(group.data_dict[i]) for i in self.ids]
+        if any(len(c) != length for c in chunks):
+            self.counters["stray_replies"] += 1
+            return None
+        return chunks
+
+    def _read_raw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """One state read: (current mA, velocity units, position pulses), or None on failure."""
+        chunks = self._group_read(self.reader, STATE_LEN, self.fast)
+        if chunks is None:
+            return None
+        block = np.frombuffer(b"".join(chunks), dtype=_STATE)
         return (block["current"].astype(np.int64), block["velocity"].astype(np.int64),
                 block["position"].astype(np.int64))
 
@@ -644,15 +662,14 @@ class DynamixelHand:
 
     def _check_status(self) -> None:
         """Read Hardware Error Status and Bus Watchdog of every motor; fault on a hardware error."""
-        self._clear_busy()
-        if self.status_reader.txRxPacket() != COMM_SUCCESS:
+        chunks = self._group_read(self.status_reader, _STATUS_LEN)
+        if chunks is None:
             return  # the state read already counts bus failures
         errors = {}
-        for k, dxl_id in enumerate(self.ids):
-            data = self.status_reader.data_dict[dxl_id]
+        for k, (dxl_id, data) in enumerate(zip(self.ids, chunks, strict=True)):
             if data[0]:
                 errors[dxl_id] = decode_hw_error(data[0]) or [f"0x{data[0]:02x}"]
-            if k < self.n_spool and self.config.bus_watchdog and struct.unpack("b", bytes(data[28:29]))[0] == -1:
+            if k < self.n_spool and self.config.bus_watchdog and struct.unpack("b", data[28:29])[0] == -1:
                 self._write_item(dxl_id, "bus_watchdog", 0)
                 self._write_item(dxl_id, "bus_watchdog", self.config.bus_watchdog)
                 self.counters["bus_watchdog_rearmed"] += 1

@@ -307,6 +307,7 @@ class Emulator:
                       "rejected_writes": 0, "overflow": 0}
         self.max_goal_current = {i: 0 for i in self.ids}  # largest |Goal Current| accepted, mA
         self.log: list[list] = []  # unicast/bulk writes: [id, item name, value, error]
+        self.prepend = b""  # bytes sent just before the next reply (garbage, a stray packet)
         for i, bits in config.hardware_error.items():
             self._hardware_error(i, bits)
         self.master_fd, self.slave_fd = os.openpty()
@@ -390,6 +391,7 @@ class Emulator:
         delay = (m.get("return_delay_time") * 2e-6 if m is not None else 0.0) + self.config.latency_ms / 1000.0
         if delay > 0:
             time.sleep(delay)
+        pkt, self.prepend = self.prepend + pkt, b""
         try:
             sent = os.write(self.master_fd, pkt)
         except BlockingIOError:  # nobody reads the pty and its buffer is full: the reply is lost
@@ -519,7 +521,8 @@ class Emulator:
 
         state: per-motor items + stats + max_goal_current. log: the write log (and clear=True empties it).
         set_position {id, position}: put a motor's Present Position (pulses) there, at rest.
-        fault {id?, missing?, hardware_error?, drop_rate?, corrupt_rate?, latency_ms?}: change faults live.
+        fault {id?, missing?, hardware_error?, drop_rate?, corrupt_rate?, latency_ms?, prepend?}: change faults
+        live; prepend (hex) is sent once, just before the next reply (garbage, a stray status packet).
         """
         with self._lock:
             name = cmd
@@ -551,6 +554,8 @@ class Emulator:
                 for key in ("drop_rate", "corrupt_rate", "latency_ms"):
                     if key in kw:
                         setattr(self.config, key, float(kw[key]))
+                if "prepend" in kw:
+                    self.prepend = bytes.fromhex(kw["prepend"])
                 return {"ok": True}
             return {"error": f"unknown command {name!r}"}
 
