@@ -38,22 +38,22 @@ def test_round_trip_on_random_geometries_never_falsely_converges(seed):
             assert e < 1e-6
 
 
-def test_restarts_escape_a_wrong_minimum():
-    """Start deliberately in the wrong basin (roll flipped far away): a plain LM stays wrong with a non-zero
-    residual and is not converged; with restarts the solver finds the true pose."""
+def test_restarts_continue_until_the_residual_reaches_noise_level():
+    """A first LM run that ends above the noise level (here: cut to 2 iterations from a far start) is not
+    reported; the solver restarts from orientation seeds around the best position until the residual is at
+    noise level. (The shipped geometry has no wrong minimum within the pose bounds: a plain LM from the
+    coarse start finds the true pose for all sampled poses, see test_round_trip_from_the_coarse_start.)"""
     g = CdprGeometry.default("left")
     q = g.home_pose + np.array([0.05, -0.04, 0.08, 0.05, -0.03, 0.02])
     lengths = cable_lengths(g, q)
-    plain = ForwardKinematics(g, restart_step=0.35)
-    plain.seeds = plain.seeds[:0]
-    bad_start = q + np.array([0.0, 0.0, 0.0, 0.69, 0.0, 0.0])
-    wrong = [plain.solve(lengths, q + np.array([0, 0, 0, s, 0, 0])) for s in (0.69, -0.69)]
-    trapped = [r for r in wrong if np.abs(r.pose - q).max() > 1e-6]
-    for r in trapped:
-        assert not r.converged and r.residual > plain.residual_tol
-    full = ForwardKinematics(g).solve(lengths, bad_start)
-    assert full.converged
-    np.testing.assert_allclose(full.pose, q, atol=1e-8)
+    fk = ForwardKinematics(g, max_iterations=2)
+    fk.reuse_radius = 0.0  # full LM steps only
+    start = q + np.array([0.1, 0.1, 0.1, 0.6, -0.6, 0.6])
+    first = fk._lm(lengths, start)
+    assert np.sqrt(first[1] / g.m) > fk.residual_tol
+    r = fk.solve(lengths, start)
+    assert r.restarts > 0 and r.converged and r.residual <= fk.residual_tol
+    assert np.abs(r.pose[:3] - q[:3]).max() < 3 * g.encoder_resolution
 
 
 def test_warm_start_tracks_a_trajectory_in_few_iterations():
