@@ -123,12 +123,13 @@ def test_signed_goal_current_sync_read_and_bulk(sdk):
     for dxl_id in (3, 4):
         ph.write1ByteTxRx(port, dxl_id, 9, 0)
         ph.write1ByteTxRx(port, dxl_id, 11, 0)
+        ph.write2ByteTxRx(port, dxl_id, 102, 0)  # the mode switch left Goal Current at Current Limit
         ph.write1ByteTxRx(port, dxl_id, 64, 1)
     bulk = GroupBulkWrite(port, ph)
     bulk.addParam(3, 102, 2, list(struct.pack("<h", -50)))
     bulk.addParam(4, 102, 2, list(struct.pack("<h", 50)))
     assert bulk.txPacket() == COMM_SUCCESS
-    time.sleep(0.05)  # let the emulated motors respond
+    time.sleep(0.1)  # let the emulated motors respond
     group = GroupSyncRead(port, ph, 126, 10)
     for dxl_id in (3, 4):
         group.addParam(dxl_id)
