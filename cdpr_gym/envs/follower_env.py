@@ -18,7 +18,7 @@ from gymnasium import spaces
 
 from cdpr_gym.envs.tasks import SIDES, TASKS, Task
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
-from cdpr_gym.follower.controller import ARM_JOINTS
+from cdpr_gym.follower.controller import ARM_JOINTS, FINGER_OPEN, command_arms
 from cdpr_gym.follower.rotations import mat_to_euler_xyz, yaw_to_quat_wxyz
 
 OBS_TYPES = ("state", "pixels", "pixels_agent_pos")
@@ -99,6 +99,12 @@ class FollowerEnv(gym.Env):
             for arm in self.arms
         ]
         self._index_geoms()
+        # agent state = qpos at these addresses, gripper entries replaced by the mean finger opening
+        self._state_qadr = np.concatenate(
+            [np.r_[arm.rail_qadr, arm.qadr, arm.finger_qadr[0]] for arm in self.arms] + [self.head.qadr]
+        )
+        self._gripper_idx = np.array([7, 15])
+        self._finger_qadr = np.array([arm.finger_qadr for arm in self.arms])
         self._obj_qadr = {o: self.model.jnt_qposadr[self.model.joint(o).id] for o in self.task.objects}
         self._obj_dofadr = {o: self.model.jnt_dofadr[self.model.joint(o).id] for o in self.task.objects}
         self._zone_mocap = {z: self.model.body_mocapid[self.model.body(z).id] for z in self.task.zones}
@@ -289,8 +295,7 @@ class FollowerEnv(gym.Env):
     def step(self, action):
         a = self._check_action(action)
         m, d = self.model, self.data
-        for k, arm in enumerate(self.arms):
-            self._ik_error[k] = arm.command(d, self._scratch, a[8 * k : 8 * k + 8])
+        self._ik_error[:] = command_arms(self.arms, d, self._scratch, a)
         if self.head_tracking:  # aim at the midpoint of the commanded gripper positions
             self.head.command(d, *self.head.aim_angles((a[0:3] + a[8:11]) / 2.0))
         else:
@@ -329,8 +334,9 @@ class FollowerEnv(gym.Env):
     def _observation(self) -> dict:
         obs = {}
         if self.obs_type != "pixels":
-            parts = [arm.joint_state(self.data) for arm in self.arms] + [self.head.joint_state(self.data)]
-            state = np.concatenate(parts)
+            qpos = self.data.qpos
+            state = qpos[self._state_qadr]
+            state[self._gripper_idx] = qpos[self._finger_qadr].mean(axis=1) / FINGER_OPEN
             obs["agent_pos"] = np.clip(state, self._state_low, self._state_high)
         if self.obs_type == "state":
             obs["environment_state"] = self._environment_state()

@@ -36,7 +36,7 @@ class ArmController:
         max_rail_speed: float = 0.5,
         damping: float = 0.02,
         rot_weight: float = 0.3,
-        iterations: int = 4,
+        iterations: int = 3,
     ):
         self.model = model
         self.side = side
@@ -57,10 +57,10 @@ class ArmController:
         self.control_dt = control_dt
         self.max_joint_step = max_joint_speed * control_dt
         self.max_rail_step = max_rail_speed * control_dt
-        self.damping = damping
         self.rot_weight = rot_weight
         self.iterations = iterations
         self.posture = np.clip(np.array([0.0, 0.3, 0.9, 0.0, 0.4, 0.0]), self.lower, self.upper)
+        self._damp = np.eye(6) * damping**2
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
 
@@ -70,45 +70,58 @@ class ArmController:
         cur_r = scratch.site_xmat[self.site].reshape(3, 3)
         return pos - cur_p, rotation_error(mat, cur_r)
 
+    def set_kinematics(self, scratch: mujoco.MjData, q: np.ndarray, rail: float) -> None:
+        """Write this arm's joint angles (rad) and rail (m) into `scratch.qpos` (kinematics computed by the caller)."""
+        scratch.qpos[self.rail_qadr] = rail
+        scratch.qpos[self.qadr] = q
+
+    def dls_step(
+        self, scratch: mujoco.MjData, q: np.ndarray, pos: np.ndarray, mat: np.ndarray
+    ) -> tuple[np.ndarray, float, bool]:
+        """One DLS step from the kinematics in `scratch` (computed at `q`, incl. mj_comPos): the new joint angles
+        (rad, within limits), the position error (m) before the step, and whether the pose was already reached."""
+        ep, er = self.pose_error(scratch, pos, mat)
+        err_norm = float(np.linalg.norm(ep))
+        if err_norm < 2e-4 and np.linalg.norm(er) < 2e-3:
+            return q, err_norm, True
+        mujoco.mj_jacSite(self.model, scratch, self._jacp, self._jacr, self.site)
+        jac = np.vstack([self._jacp[:, self.dofadr], self.rot_weight * self._jacr[:, self.dofadr]])
+        err = np.concatenate([ep, self.rot_weight * er])
+        sol = np.linalg.solve(jac @ jac.T + self._damp, np.column_stack([err, jac]))
+        dq = jac.T @ sol[:, 0]
+        null = np.eye(6) - jac.T @ sol[:, 1:]
+        dq += null @ (0.05 * (self.posture - q))
+        return np.clip(q + np.clip(dq, -0.3, 0.3), self.lower, self.upper), err_norm, False
+
     def solve(
         self, scratch: mujoco.MjData, q: np.ndarray, rail: float, pos: np.ndarray, mat: np.ndarray, iterations: int
     ) -> tuple[np.ndarray, float]:
         """Joint angles (rad) after up to `iterations` DLS steps from `q` toward the pose; and the remaining
         position error (m). Uses `scratch` (an MjData of the same model) for kinematics only."""
-        m = self.model
-        q = q.copy()
-        eye6 = np.eye(6) * self.damping**2
-        err_norm = np.inf
+        err = np.inf
         for _ in range(iterations):
-            scratch.qpos[self.rail_qadr] = rail
-            scratch.qpos[self.qadr] = q
-            mujoco.mj_kinematics(m, scratch)
-            ep, er = self.pose_error(scratch, pos, mat)
-            err_norm = float(np.linalg.norm(ep))
-            if err_norm < 2e-4 and np.linalg.norm(er) < 2e-3:
+            self.set_kinematics(scratch, q, rail)
+            mujoco.mj_kinematics(self.model, scratch)
+            mujoco.mj_comPos(self.model, scratch)
+            q, err, done = self.dls_step(scratch, q, pos, mat)
+            if done:
                 break
-            mujoco.mj_comPos(m, scratch)
-            mujoco.mj_jacSite(m, scratch, self._jacp, self._jacr, self.site)
-            jac = np.vstack([self._jacp[:, self.dofadr], self.rot_weight * self._jacr[:, self.dofadr]])
-            err = np.concatenate([ep, self.rot_weight * er])
-            sol = np.linalg.solve(jac @ jac.T + eye6, np.column_stack([err, jac]))
-            dq = jac.T @ sol[:, 0]
-            null = np.eye(6) - jac.T @ sol[:, 1:]
-            dq += null @ (0.05 * (self.posture - q))
-            q = np.clip(q + np.clip(dq, -0.3, 0.3), self.lower, self.upper)
-        return q, err_norm
+        return q, err
+
+    def rail_command(self, data: mujoco.MjData, target: float) -> float:
+        """Next rail target (m): toward `target` within travel, rate-limited."""
+        rail = min(max(float(target), self.rail_range[0]), self.rail_range[1])
+        return _move_toward(float(data.ctrl[self.act_rail]), rail, self.max_rail_step)
+
+    def apply(self, data: mujoco.MjData, q0: np.ndarray, q: np.ndarray, rail: float, gripper: float) -> None:
+        """Write the rail, joint (rate-limited from `q0`) and finger targets into `data.ctrl`."""
+        data.ctrl[self.act_rail] = rail
+        data.ctrl[self.act_arm] = q0 + np.clip(q - q0, -self.max_joint_step, self.max_joint_step)
+        data.ctrl[self.act_fingers] = FINGER_OPEN * min(max(float(gripper), 0.0), 1.0)
 
     def command(self, data: mujoco.MjData, scratch: mujoco.MjData, target: np.ndarray) -> float:
         """Write joint targets for the 8-D task-space `target` into `data.ctrl`; return the IK position error (m)."""
-        rail = min(max(float(target[7]), self.rail_range[0]), self.rail_range[1])
-        rail = _move_toward(float(data.ctrl[self.act_rail]), rail, self.max_rail_step)
-        q0 = data.ctrl[self.act_arm].copy()
-        q, err = self.solve(scratch, q0, rail, target[:3], euler_xyz_to_mat(*target[3:6]), self.iterations)
-        q = q0 + np.clip(q - q0, -self.max_joint_step, self.max_joint_step)
-        data.ctrl[self.act_rail] = rail
-        data.ctrl[self.act_arm] = q
-        data.ctrl[self.act_fingers] = FINGER_OPEN * min(max(float(target[6]), 0.0), 1.0)
-        return err
+        return float(command_arms([self], data, scratch, target)[0])
 
     def joint_state(self, data: mujoco.MjData) -> np.ndarray:
         """Arm state, 8-D: [rail (m), j1..j6 (rad), gripper opening 0 = closed .. 1 = open]."""
@@ -123,6 +136,37 @@ class ArmController:
         data.ctrl[self.act_rail] = rail
         data.ctrl[self.act_arm] = q
         data.ctrl[self.act_fingers] = FINGER_OPEN * gripper
+
+
+def command_arms(
+    arms: list[ArmController], data: mujoco.MjData, scratch: mujoco.MjData, targets: np.ndarray
+) -> np.ndarray:
+    """Write joint targets for each arm's 8-D target (`targets` = arm 0's 8 ‖ arm 1's 8 ...) into `data.ctrl`,
+    all arms sharing one kinematics pass per DLS iteration; returns each arm's IK position error (m)."""
+    model = arms[0].model
+    goals = [targets[8 * k : 8 * k + 8] for k in range(len(arms))]
+    rails = [arm.rail_command(data, g[7]) for arm, g in zip(arms, goals, strict=True)]
+    q0 = [data.ctrl[arm.act_arm].copy() for arm in arms]
+    mats = [euler_xyz_to_mat(*g[3:6]) for g in goals]
+    qs = list(q0)
+    errs = np.full(len(arms), np.inf)
+    active = list(range(len(arms)))
+    for _ in range(max(arm.iterations for arm in arms)):
+        for k in active:
+            arms[k].set_kinematics(scratch, qs[k], rails[k])
+        mujoco.mj_kinematics(model, scratch)
+        mujoco.mj_comPos(model, scratch)
+        still = []
+        for k in active:
+            qs[k], errs[k], done = arms[k].dls_step(scratch, qs[k], goals[k][:3], mats[k])
+            if not done:
+                still.append(k)
+        active = still
+        if not active:
+            break
+    for k, arm in enumerate(arms):
+        arm.apply(data, q0[k], qs[k], rails[k], goals[k][6])
+    return errs
 
 
 class HeadController:

@@ -9,7 +9,7 @@
   </option>
   <visual>
     <global offwidth="1280" offheight="960" azimuth="180" elevation="-30"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="1024" offsamples="0"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <map znear="0.01"/>
   </visual>
@@ -17,7 +17,7 @@
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.45 0.55 0.65" rgb2="0.1 0.12 0.15" width="256" height="256"/>
     <texture name="floor" type="2d" builtin="checker" rgb1="0.28 0.30 0.33" rgb2="0.22 0.24 0.27" width="256" height="256"/>
     <texture name="wood" type="2d" builtin="flat" rgb1="0.62 0.50 0.36" width="64" height="64" mark="random" markrgb="0.58 0.46 0.33" random="0.2"/>
-    <material name="floor" texture="floor" texrepeat="8 8" reflectance="0.05"/>
+    <material name="floor" texture="floor" texrepeat="8 8"/>
     <material name="table" texture="wood" texrepeat="4 4" rgba="0.95 0.92 0.88 1"/>
     <material name="metal" rgba="0.55 0.57 0.6 1" specular="0.6" shininess="0.6"/>
     <material name="dark" rgba="0.18 0.19 0.21 1" specular="0.3"/>
