@@ -12,7 +12,9 @@ driving the master could follow it.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -20,7 +22,7 @@ from cdpr_gym.envs import FollowerEnv, task_name
 from cdpr_gym.envs.follower_env import HOME_POS
 from cdpr_gym.envs.tasks import SIDES, TASKS, TubeSorting
 
-RAIL_CENTRE = {"left": 0.30, "right": -0.30}  # rail centre y (m) of each arm's carriage
+RAIL_CENTRE = MappingProxyType({"left": 0.30, "right": -0.30})  # rail centre y (m) of each arm's carriage
 RAIL_LIMIT = 0.15  # carriage travel either side of the rail centre (m)
 GRIPPER_OPEN, GRIPPER_CLOSED = 1.0, 0.0
 
@@ -271,7 +273,9 @@ class HandoverExpert(ScriptedExpert):
         ]
 
 
-EXPERTS: dict[str, type[ScriptedExpert]] = {e.task: e for e in (PickPlaceExpert, TubeSortingExpert, HandoverExpert)}
+EXPERTS: Mapping[str, type[ScriptedExpert]] = MappingProxyType(
+    {e.task: e for e in (PickPlaceExpert, TubeSortingExpert, HandoverExpert)}
+)
 
 
 def make_expert(task: str, **kwargs) -> ScriptedExpert:

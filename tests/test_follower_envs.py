@@ -71,6 +71,12 @@ def test_same_seed_same_observations_and_images():
     assert not np.array_equal(other["pixels"]["head"], _rollout(env_a, 7, steps=0)[0]["pixels"]["head"])
 
 
+def test_rendering_does_not_change_the_physics():
+    with_images = [f["agent_pos"] for f in _rollout(make("handover", obs_type="pixels_agent_pos"), 4)]
+    state_only = [f["agent_pos"] for f in _rollout(make("handover", obs_type="state"), 4)]
+    np.testing.assert_array_equal(np.array(with_images), np.array(state_only))
+
+
 def test_different_seeds_move_objects():
     env = make("pick_place", obs_type="state")
     s0 = env.reset(seed=0)[0]["environment_state"]

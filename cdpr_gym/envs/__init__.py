@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import gymnasium as gym
 
 from cdpr_gym.envs.follower_env import FollowerEnv
 from cdpr_gym.envs.tasks import TASKS, Handover, PickPlace, Task, TubeSorting
 
-ENV_IDS = {
-    "pick_place": "cdpr_gym/PickPlace-v0",
-    "tube_sorting": "cdpr_gym/TubeSorting-v0",
-    "handover": "cdpr_gym/Handover-v0",
-}
+ENV_IDS = MappingProxyType(
+    {
+        "pick_place": "cdpr_gym/PickPlace-v0",
+        "tube_sorting": "cdpr_gym/TubeSorting-v0",
+        "handover": "cdpr_gym/Handover-v0",
+    }
+)
 
 
 def resolve_task(name: str) -> str:

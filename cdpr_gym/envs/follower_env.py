@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Sequence
+from types import MappingProxyType
 
 import gymnasium as gym
 import mujoco
@@ -27,7 +28,9 @@ ACTION_FIELDS = ("x", "y", "z", "roll", "pitch", "yaw", "gripper", "rail")
 # per-arm action bounds: reachable position box (m), Euler ranges (rad), gripper 0..1, rail (m)
 ARM_ACTION_LOW = np.array([-0.25, -0.65, 0.0, -np.pi, -np.pi / 2, -np.pi, 0.0, -0.15])
 ARM_ACTION_HIGH = np.array([0.45, 0.65, 0.6, np.pi, np.pi / 2, np.pi, 1.0, 0.15])
-HOME_POS = {"left": (0.0, 0.30, 0.22), "right": (0.0, -0.30, 0.22)}  # home gripper positions (m), pointing down
+ARM_ACTION_LOW.flags.writeable = ARM_ACTION_HIGH.flags.writeable = False
+# home gripper positions (m), pointing down
+HOME_POS = MappingProxyType({"left": (0.0, 0.30, 0.22), "right": (0.0, -0.30, 0.22)})
 PHYSICS_DT = 0.001  # s
 SETTLE_STEPS = 100  # physics steps run at reset so objects come to rest (0.1 s)
 HALT_ERROR = 0.01  # IK position error (m) above which an arm counts as halted short of its target

@@ -7,6 +7,8 @@ saved simulation state.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -92,7 +94,7 @@ class TubeSorting(Task):
     objects = ("tube_red_0", "tube_red_1", "tube_blue_0", "tube_blue_1")
     half_height = 0.06  # tube half length (m)
     rack_x = 0.15  # rack centre x (m)
-    rows = {"red": 0.115, "blue": 0.185}  # slot row centre x (m) by colour
+    rows = MappingProxyType({"red": 0.115, "blue": 0.185})  # slot row centre x (m) by colour
     columns = (0.105, 0.035, -0.035, -0.105)  # slot column centre y (m), left to right
     wall_height = 0.05  # rack wall height (m)
     floor = 0.002  # rack floor top (m)
@@ -191,4 +193,4 @@ class Handover(Task):
         return best / 5.0, stage == 5
 
 
-TASKS: dict[str, type[Task]] = {t.name: t for t in (PickPlace, TubeSorting, Handover)}
+TASKS: Mapping[str, type[Task]] = MappingProxyType({t.name: t for t in (PickPlace, TubeSorting, Handover)})
