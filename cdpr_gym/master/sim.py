@@ -147,6 +147,7 @@ def build_mjcf(
     spec: GimbalSpec,
     cable_damping: float,
     spool_armature: float,
+    cable_friction: float,
     timestep: float,
 ) -> str:
     """MJCF text of the dual master (both hands in one model)."""
@@ -157,7 +158,7 @@ def build_mjcf(
         for i in range(g.m):
             tendons.append(
                 f'<spatial name="{side}_cable{i}" width="0.0012" rgba="0.95 0.95 0.9 1" '
-                f'damping="{cable_damping:.6g}" armature="{spool_armature:.6g}">'
+                f'damping="{cable_damping:.6g}" armature="{spool_armature:.6g}" frictionloss="{cable_friction:.6g}">'
                 f'<site site="{side}_anchor{i}"/><site site="{side}_attach{i}"/></spatial>'
             )
             # gear -1: a positive ctrl (tension, N) shortens the cable, i.e. the winch can only pull.
@@ -174,6 +175,7 @@ def build_mjcf(
     return "\n".join(
         [
             '<mujoco model="dual_cdpr_master">',
+            '<compiler angle="radian" autolimits="true"/>',
             f'<option timestep="{timestep:.6g}" gravity="0 0 -9.81" integrator="implicitfast">',
             '<flag contact="disable"/></option>',
             '<visual><global offwidth="640" offheight="480"/></visual>',
@@ -223,8 +225,9 @@ class SimMaster:
     geometries: (left, right) CdprGeometry the controller uses (nominal); default CdprGeometry.default(side).
     anchor_error: m, each true anchor coordinate differs from the nominal one by U(−e, e) (calibration error).
     encoder_noise: std of additive spool-encoder noise, counts. buttons: per-hand button sources with
-    `poll(t) -> dict` (cdpr_gym.master.inputs), default all released. cable_damping N·s/m and spool_armature kg:
-    the winch's viscous friction and reflected rotor inertia per cable. seed: for anchor error and noise.
+    `poll(t) -> dict` (cdpr_gym.master.inputs), default all released. cable_damping N·s/m, cable_friction N
+    (Coulomb) and spool_armature kg: the geared winch's residual viscous and dry friction and reflected rotor
+    inertia per cable. seed: for anchor error and noise.
     Hooks in `pre_step` (callables(master)) run before every physics step (the operator model uses one).
     """
 
@@ -237,6 +240,7 @@ class SimMaster:
         gimbal: GimbalSpec | None = None,
         cable_damping: float = 0.3,
         spool_armature: float = 0.02,
+        cable_friction: float = 0.3,
         timestep: float = 1e-3,
         seed: int | None = None,
     ) -> None:
@@ -256,7 +260,7 @@ class SimMaster:
         #: the geometry the physics really has (true anchors); the controller sees `geometry`.
         self.true_geometry = {s: g.replace(anchors=self.true_anchors[s]) for s, g in self.geometry.items()}
         self.xml = build_mjcf(self.geometry, self.true_anchors, self.gimbal_spec, cable_damping, spool_armature,
-                              timestep)
+                              cable_friction, timestep)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._hands = {s: _Hand(self.model, s, g.m) for s, g in self.geometry.items()}

@@ -1,0 +1,194 @@
+"""The dual master as the action source of a follower env.
+
+Between two env steps the MasterAgent runs the master loop: for the simulated master, `env_dt / timestep`
+physics substeps at 1 kHz with the shared core loop (DualController: FK → clutch/mapping → fixture →
+tensions) every `control_every` substeps; for a device without `step()` (the real master), the same loop paced
+by the wall clock. It yields the 16-D follower action (left 8 ‖ right 8), optionally through a master→follower
+link delay (fixed + uniform jitter, s), and feeds follower events back to the master for haptics.
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+
+import numpy as np
+
+from cdpr_gym.core.controller import DualController, DualOutput, HandController, HandOutput
+from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.kinematics import structure_matrix
+from cdpr_gym.core.mapping import HandMapping
+from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
+from cdpr_gym.master.device import HandCommand, MasterDevice
+
+__all__ = ["MasterAgent", "make_controller", "OrientationHoldController", "R_MASTER_TO_FOLLOWER"]
+
+#: Master → follower frame rotation: the operator faces the master's +y; master −x (left) → follower +y (left),
+#: master +y (away from the operator) → follower +x (forward), z up in both.
+R_MASTER_TO_FOLLOWER = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+class OrientationHoldController(HandController):
+    """A core HandController whose cable wrench also holds the platform at zero orientation.
+
+    With tensions re-balanced at every FK pose the platform's orientation is neutral (no stiffness at all), and
+    the free gimbal passes no wrist torque to it, so it drifts until the wrench leaves the feasible set. This adds
+    τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles, rad; k N·m/rad, d N·m·s/rad) to the core's wrench and re-distributes
+    the tensions with the core. Meant to move into the core controller.
+    """
+
+    def __init__(self, *args, k: float = 1.0, d: float = 0.03, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.k, self.d = float(k), float(d)
+        self._prev: tuple[float, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        super().reset()
+        self._prev = None
+
+    def cycle(self, delta_l: np.ndarray, gimbal: np.ndarray, engage: bool, t: float) -> HandOutput:
+        out = super().cycle(delta_l, gimbal, engage, t)
+        theta = out.pose[3:6]
+        rate = np.zeros(3)
+        if self._prev is not None and t > self._prev[0]:
+            rate = (theta - self._prev[1]) / (t - self._prev[0])
+        self._prev = (t, theta.copy())
+        g = self.geometry
+        out.wrench = out.wrench.copy()
+        out.wrench[3:6] += -self.k * theta - self.d * rate
+        td = distribute_tensions(structure_matrix(g, out.pose), out.wrench, g.f_min, g.f_max)
+        out.tensions, out.tension_feasible = td.tensions, td.feasible
+        out.currents = tensions_to_currents(td.tensions, g)
+        return out
+
+
+def make_controller(
+    geometries: tuple[CdprGeometry, CdprGeometry],
+    follower_home: np.ndarray,
+    scale: float = 1.0,
+    rotation: np.ndarray | None = None,
+    l0: tuple[np.ndarray, np.ndarray] | None = None,
+    orientation_hold: tuple[float, float] | None = (1.0, 0.03),
+    **mapping_kwargs,
+) -> DualController:
+    """The core DualController for two geometries and a follower home action (16,); scale: follower m per
+    master m; rotation: master→follower frame (default R_MASTER_TO_FOLLOWER); l0: per-hand cable lengths at
+    calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the platform orientation
+    hold (OrientationHoldController), None for the plain core HandController; mapping_kwargs go to both
+    HandMappings (trigger, redundant gains)."""
+    home = np.asarray(follower_home, dtype=float)
+    if home.shape != (16,):
+        raise ValueError(f"follower_home: expected shape (16,), got {home.shape}")
+    R = R_MASTER_TO_FOLLOWER if rotation is None else rotation
+    hands = []
+    for k, g in enumerate(geometries):
+        mapping = HandMapping(home[8 * k : 8 * k + 8], scale=scale, rotation=R, **mapping_kwargs)
+        l0k = None if l0 is None else l0[k]
+        if orientation_hold is None:
+            hands.append(HandController(g, mapping, l0=l0k))
+        else:
+            hands.append(OrientationHoldController(g, mapping, l0=l0k, k=orientation_hold[0], d=orientation_hold[1]))
+    return DualController(*hands)
+
+
+class MasterAgent:
+    """Runs a MasterDevice + the core DualController between env steps and yields follower actions.
+
+    env_dt: s per env step. control_every: physics substeps per core cycle (1 → 1 kHz, 2 → 500 Hz).
+    delay, jitter: link latency master→follower, s (each action arrives after delay + U(0, jitter), in order).
+    grip_feedback: trigger-motor current per newton of follower pad force, A/N (0 = off).
+    contact_feedback: render follower contact forces (2, 3) N given to `feedback` on the handles.
+    """
+
+    def __init__(
+        self,
+        master: MasterDevice,
+        controller: DualController,
+        env_dt: float = 0.02,
+        control_every: int = 1,
+        delay: float = 0.0,
+        jitter: float = 0.0,
+        grip_feedback: float = 0.0,
+        contact_feedback: bool = False,
+        seed: int | None = None,
+    ) -> None:
+        if control_every < 1:
+            raise ValueError(f"control_every: must be >= 1, got {control_every}")
+        if delay < 0 or jitter < 0:
+            raise ValueError(f"delay/jitter: must be >= 0, got {delay}, {jitter}")
+        self.master, self.controller = master, controller
+        self.env_dt = float(env_dt)
+        self.control_every = int(control_every)
+        self.delay, self.jitter = float(delay), float(jitter)
+        self.grip_feedback = float(grip_feedback)
+        self.contact_feedback = bool(contact_feedback)
+        self._rng = np.random.default_rng(seed)
+        self.simulated = hasattr(master, "step") and hasattr(master, "timestep")
+        dt = master.timestep if self.simulated else 1e-3
+        self.physics_dt = float(dt)
+        self.substeps = max(1, round(self.env_dt / dt))
+        self.output: DualOutput | None = None
+        self.halted = np.zeros(2, dtype=bool)
+        self._gimbal_current = (np.zeros(5), np.zeros(5))
+        self.reset()
+
+    def reset(self, follower_action: np.ndarray | None = None) -> None:
+        """Disengage, forget the link queue; align the mappings with the follower's current target (16,)."""
+        self.controller.reset()
+        if follower_action is not None:
+            self.controller.set_follower_targets(follower_action)
+            self._held = np.asarray(follower_action, dtype=float).copy()
+        else:
+            self._held = np.concatenate([self.controller.left.mapping.X_s, self.controller.right.mapping.X_s])
+        self._queue: collections.deque = collections.deque()
+        self._last_arrival = -np.inf
+        self.output = None
+
+    def _cycle(self, t: float) -> None:
+        out = self.controller.cycle(self.master.read(), t)
+        self.output = out
+        self.master.write(
+            HandCommand(out.left.tensions, gimbal_current=self._gimbal_current[0]),
+            HandCommand(out.right.tensions, gimbal_current=self._gimbal_current[1]),
+        )
+        arrival = t + self.delay + (self._rng.uniform(0.0, self.jitter) if self.jitter > 0 else 0.0)
+        self._last_arrival = max(arrival, self._last_arrival)  # the link keeps the order
+        self._queue.append((self._last_arrival, out.action))
+
+    def _now(self) -> float:
+        return self.master.time if self.simulated else time.perf_counter() - self._t0
+
+    def act(self) -> np.ndarray:
+        """Run the master for one env step (env_dt s) and return the follower action (16,) float32 that has
+        arrived over the link by then."""
+        if self.simulated:
+            for i in range(self.substeps):
+                if i % self.control_every == 0:
+                    self._cycle(self.master.time)
+                self.master.step(1)
+            t_end = self.master.time
+        else:
+            if not hasattr(self, "_t0"):
+                self._t0 = time.perf_counter()
+            t_end = self._now() + self.env_dt
+            while self._now() < t_end:
+                tick = self._now()
+                self._cycle(tick)
+                time.sleep(max(0.0, self.physics_dt * self.control_every - (self._now() - tick)))
+        while self._queue and self._queue[0][0] <= t_end + 1e-12:
+            self._held = self._queue.popleft()[1]
+        return np.asarray(self._held, dtype=np.float32)
+
+    def feedback(self, info: dict) -> None:
+        """Follower events from the env's info: `follower_halted` (2,), `contact_force` (2,) pad force N or
+        (2, 3) contact force N."""
+        if "follower_halted" in info:
+            self.halted = np.asarray(info["follower_halted"], dtype=bool).reshape(2)
+        f = info.get("contact_force")
+        if f is None:
+            return
+        f = np.asarray(f, dtype=float)
+        if f.shape == (2,):  # pad normal force: resist the trigger (grip force feedback)
+            self._gimbal_current = tuple(np.array([0, 0, 0, -self.grip_feedback * fk, 0]) for fk in f)
+        elif f.shape == (2, 3) and self.contact_feedback:
+            self.controller.notify_follower(contact_force=f)
