@@ -196,9 +196,9 @@
     </body>
 
     <body name="head_mast" pos="-0.55 0 0">
-      <geom class="vis" type="cylinder" size="0.025 0.42" pos="0 0 0.42" material="dark"/>
-      <geom class="vis" type="box" size="0.08 0.08 0.01" pos="0 0 0.01" material="dark"/>
-      <body name="head_pan" pos="0 0 0.86" gravcomp="1">
+      <geom class="vis" type="cylinder" size="0.025 0.85" pos="0 0 0.10" material="dark"/>
+      <geom class="vis" type="box" size="0.12 0.12 0.01" pos="0 0 -0.74" material="dark"/>
+      <body name="head_pan" pos="0 0 0.95" gravcomp="1">
         <inertial pos="0 0 0" mass="0.2" diaginertia="0.0003 0.0003 0.0003"/>
         <joint name="head_pan" axis="0 0 1" range="-1.2 1.2" damping="0.5" armature="0.01"/>
         <geom class="vis" type="cylinder" size="0.03 0.02" material="light"/>
@@ -208,7 +208,7 @@
           <geom class="vis" type="box" size="0.03 0.06 0.025" material="head"/>
           <geom class="vis" type="cylinder" size="0.012 0.006" pos="0.031 0.025 0" zaxis="1 0 0" material="lens"/>
           <geom class="vis" type="cylinder" size="0.012 0.006" pos="0.031 -0.025 0" zaxis="1 0 0" material="lens"/>
-          <camera name="head" pos="0.04 0 0" xyaxes="0 -1 0 0 0 1" fovy="70"/>
+          <camera name="head" pos="0.035 0 0" xyaxes="0 -1 0 0 0 1" fovy="62"/>
         </body>
       </body>
     </body>
