@@ -1,0 +1,280 @@
+"""Offline training of a lerobot policy (ACT or Diffusion) on a local LeRobot v3.0 dataset.
+
+Builds a lerobot `TrainPipelineConfig` from a preset and runs lerobot's own training loop
+(`lerobot.scripts.lerobot_train.train`: its dataloader, optimizer preset, tqdm progress bar, checkpoints under
+`OUT/checkpoints/<step>/{pretrained_model,training_state}` with a `last` link, resume). Offline only: local root,
+no pretrained backbone download, no Hub push.
+
+    result = train("data/pick_place", policy="act", preset="cpu", out="runs/act")
+    result.checkpoint   # OUT/checkpoints/last/pretrained_model, loadable by policies.agents.PolicyAgent
+
+Presets: `cpu` is state-based (`observation.state` + `observation.environment_state`), small and CPU-friendly;
+`gpu` is image-based (`observation.state` + every `observation.images.*`), lerobot's full-size models.
+Next to the checkpoints the run keeps `dataset_features.json` (the dataset's features, with names, that the
+policy was trained on) and `learning_curve.csv` (step, mean training loss over the log window).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from cdpr_gym.envs import ENV_IDS
+
+FEATURES_FILE = "dataset_features.json"
+CURVE_FILE = "learning_curve.csv"
+STATE, ENV_STATE, IMAGES, ACTION = "observation.state", "observation.environment_state", "observation.images.", "action"
+
+# Per preset: which inputs, training-loop settings and per-policy config overrides (lerobot field names).
+PRESETS: dict[str, dict] = {
+    "cpu": {
+        "inputs": "state",
+        "device": "cpu",
+        "steps": 3000,
+        "batch_size": 32,
+        "num_workers": 0,
+        "save_freq": 1000,
+        "log_freq": 50,
+        "act": {
+            "chunk_size": 20,
+            "n_action_steps": 1,
+            "temporal_ensemble_coeff": 0.01,
+            "dim_model": 256,
+            "n_heads": 8,
+            "dim_feedforward": 1024,
+            "n_encoder_layers": 2,
+            "n_decoder_layers": 1,
+            "n_vae_encoder_layers": 2,
+            "optimizer_lr": 1e-4,
+            "optimizer_lr_backbone": 1e-4,
+        },
+        "diffusion": {
+            "n_obs_steps": 2,
+            "horizon": 16,
+            "n_action_steps": 8,
+            "drop_n_last_frames": 7,
+            "down_dims": (64, 128, 256),
+            "diffusion_step_embed_dim": 64,
+            "noise_scheduler_type": "DDIM",
+            "num_inference_steps": 10,
+            "scheduler_warmup_steps": 100,
+        },
+    },
+    "gpu": {
+        "inputs": "images",
+        "device": "cuda",
+        "steps": 100_000,
+        "batch_size": 8,
+        "num_workers": 4,
+        "save_freq": 20_000,
+        "log_freq": 200,
+        "act": {"pretrained_backbone_weights": None},
+        "diffusion": {"pretrained_backbone_weights": None, "batch_size": 64},
+    },
+}
+POLICIES = ("act", "diffusion")
+
+
+@dataclass
+class TrainResult:
+    """Outcome of a run: output dir, total optimizer steps reached, wall time of this call (min), loss curve."""
+
+    out: Path
+    steps: int
+    minutes: float
+    curve: list[tuple[int, float]]
+
+    @property
+    def checkpoint(self) -> Path:
+        """The latest checkpoint's `pretrained_model` dir."""
+        return self.out / "checkpoints" / "last" / "pretrained_model"
+
+
+def _policy_config(policy: str, preset: dict, meta):
+    """lerobot policy config for a dataset: the preset's inputs, action output, normalisation incl. ENV."""
+    from lerobot.configs.types import FeatureType, NormalizationMode
+    from lerobot.policies.factory import make_policy_config
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    features = dataset_to_policy_features(meta.features)
+    if ACTION not in features:
+        raise ValueError(f"dataset {meta.root}: no 'action' feature")
+    if STATE not in features:
+        raise ValueError(f"dataset {meta.root}: no '{STATE}' feature")
+    if preset["inputs"] == "state":
+        keys = [k for k in (STATE, ENV_STATE) if k in features]
+        if ENV_STATE not in features:
+            raise ValueError(f"dataset {meta.root}: preset 'cpu' needs '{ENV_STATE}' (state-based training)")
+    else:
+        keys = [STATE, *sorted(k for k in features if k.startswith(IMAGES))]
+        if len(keys) == 1:
+            raise ValueError(f"dataset {meta.root}: preset 'gpu' needs camera features '{IMAGES}<cam>'")
+    overrides = {k: v for k, v in preset[policy].items() if k != "batch_size"}
+    cfg = make_policy_config(policy, device=preset["device"], push_to_hub=False, **overrides)
+    cfg.input_features = {k: features[k] for k in keys}
+    cfg.output_features = {ACTION: features[ACTION]}
+    norm = dict(cfg.normalization_mapping)
+    norm[FeatureType.ENV.value] = norm[FeatureType.STATE.value]
+    norm.setdefault(FeatureType.VISUAL.value, NormalizationMode.MEAN_STD)
+    cfg.normalization_mapping = norm
+    return cfg
+
+
+def make_config(
+    root: str | Path,
+    policy: str = "act",
+    preset: str = "cpu",
+    steps: int | None = None,
+    out: str | Path | None = None,
+    batch_size: int | None = None,
+    seed: int = 1000,
+):
+    """lerobot `TrainPipelineConfig` for training `policy` on the dataset at `root` with a preset."""
+    from lerobot.configs.default import DatasetConfig
+    from lerobot.configs.train import TrainPipelineConfig
+    from lerobot.datasets import LeRobotDatasetMetadata
+
+    if policy not in POLICIES:
+        raise ValueError(f"policy: {policy!r} is not one of {', '.join(POLICIES)}")
+    if preset not in PRESETS:
+        raise ValueError(f"preset: {preset!r} is not one of {', '.join(PRESETS)}")
+    root = Path(root)
+    if not (root / "meta" / "info.json").is_file():
+        raise FileNotFoundError(f"root: {root} is not a LeRobot dataset (no meta/info.json)")
+    p = PRESETS[preset]
+    repo_id = f"local/{root.name}"
+    meta = LeRobotDatasetMetadata(repo_id, root=root)
+    out = Path(out) if out is not None else Path("outputs/train") / f"{root.name}_{policy}_{preset}"
+    return TrainPipelineConfig(
+        dataset=DatasetConfig(repo_id=repo_id, root=str(root), video_backend="pyav"),
+        policy=_policy_config(policy, p, meta),
+        output_dir=out,
+        job_name=f"{policy}_{preset}",
+        seed=seed,
+        steps=int(steps if steps is not None else p["steps"]),
+        batch_size=int(batch_size or p[policy].get("batch_size", p["batch_size"])),
+        num_workers=p["num_workers"],
+        save_freq=p["save_freq"],
+        log_freq=p["log_freq"],
+        env_eval_freq=0,
+    )
+
+
+class _LossCurve(logging.Filter):
+    """Root-logger filter that keeps (step, mean loss) from lerobot's periodic MetricsTracker log lines."""
+
+    def __init__(self):
+        super().__init__()
+        self.points: list[tuple[int, float]] = []
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        from lerobot.utils.logging_utils import MetricsTracker
+
+        if isinstance(record.msg, MetricsTracker):
+            self.points.append((int(record.msg.steps), float(record.msg.loss.avg)))
+        return True
+
+
+def read_curve(out: str | Path) -> list[tuple[int, float]]:
+    """(step, loss) points of a run's learning_curve.csv (empty if none)."""
+    path = Path(out) / CURVE_FILE
+    if not path.is_file():
+        return []
+    with path.open() as f:
+        return [(int(r["step"]), float(r["loss"])) for r in csv.DictReader(f)]
+
+
+def _write_features(cfg, out: Path) -> None:
+    from lerobot.datasets import LeRobotDatasetMetadata
+
+    meta = LeRobotDatasetMetadata(cfg.dataset.repo_id, root=cfg.dataset.root)
+    keys = [*cfg.policy.input_features, *cfg.policy.output_features]
+    info = {
+        "root": str(cfg.dataset.root),
+        "fps": meta.fps,
+        "robot_type": meta.robot_type,
+        "tasks": list(meta.tasks.index),
+        "features": {k: {f: meta.features[k][f] for f in ("dtype", "shape", "names")} for k in keys},
+    }
+    (out / FEATURES_FILE).write_text(json.dumps(info, indent=2))
+
+
+def train(
+    root: str | Path | None = None,
+    policy: str = "act",
+    preset: str = "cpu",
+    steps: int | None = None,
+    out: str | Path | None = None,
+    resume: bool = False,
+    batch_size: int | None = None,
+    threads: int | None = None,
+    seed: int = 1000,
+) -> TrainResult:
+    """Train (or with `resume`, continue the run in `out` up to `steps` total) and return the result.
+
+    threads: torch CPU threads (None = torch's default).
+    """
+    import torch
+    from lerobot.configs.train import TrainPipelineConfig
+    from lerobot.scripts.lerobot_train import train as lerobot_train
+
+    if threads is not None:
+        torch.set_num_threads(int(threads))
+    argv = [sys.argv[0]]
+    if resume:
+        if out is None:
+            raise ValueError("out: --resume needs the run directory (--out)")
+        last = Path(out) / "checkpoints" / "last" / "pretrained_model"
+        if not last.is_dir():
+            raise FileNotFoundError(f"out: no checkpoint to resume at {last}")
+        cli = [f"--steps={int(steps)}"] if steps is not None else []
+        cfg = TrainPipelineConfig.from_pretrained(last, cli_args=cli)
+        cfg.resume = True
+        argv.append(f"--config_path={last / 'train_config.json'}")
+    else:
+        if root is None:
+            raise ValueError("root: a dataset root is needed to start a run")
+        cfg = make_config(root, policy, preset, steps, out, batch_size, seed)
+        if Path(cfg.output_dir).exists():
+            raise FileExistsError(f"out: {cfg.output_dir} exists; pass --resume to continue it or choose another")
+    out = Path(cfg.output_dir)
+    curve = _LossCurve()
+    root_logger = logging.getLogger()
+    root_logger.addFilter(curve)
+    saved_argv, sys.argv = sys.argv, argv  # lerobot's validate() reads --config_path from sys.argv on resume
+    t0 = time.perf_counter()
+    try:
+        lerobot_train(cfg)
+    finally:
+        sys.argv = saved_argv
+        root_logger.removeFilter(curve)
+        if out.is_dir():  # lerobot creates it with the first checkpoint
+            _write_features(cfg, out)
+            _append_curve(out, curve.points)
+    minutes = (time.perf_counter() - t0) / 60.0
+    return TrainResult(out, int(cfg.steps), minutes, read_curve(out))
+
+
+def _append_curve(out: Path, points: list[tuple[int, float]]) -> None:
+    path = out / CURVE_FILE
+    new = not path.is_file()
+    with path.open("a", newline="") as f:
+        w = csv.writer(f)
+        if new:
+            w.writerow(["step", "loss"])
+        w.writerows(points)
+
+
+def task_of_dataset(features_info: dict) -> str | None:
+    """Short task name whose instruction matches the dataset's task string, if any."""
+    from cdpr_gym.envs.tasks import TASKS
+
+    for name in ENV_IDS:
+        if TASKS[name].instruction in features_info.get("tasks", []):
+            return name
+    return None
