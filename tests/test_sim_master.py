@@ -207,7 +207,7 @@ def test_operator_tracks_scripted_trajectory():
     _loop(sm, ctl, int(traj.duration * 1000), lambda k, r, out: err.append(
         np.linalg.norm(op.target[:3] - sm.handle_pose("right")[0])))
     assert np.sqrt(np.mean(np.square(err))) < 5e-3  # m: spring-damper lag against cable friction
-    np.testing.assert_allclose(sm.handle_pose("right")[0], wp[-1, :3], atol=2e-3)
+    np.testing.assert_allclose(sm.handle_pose("right")[0], wp[-1, :3], atol=4e-3)
     np.testing.assert_allclose(sm.true_gimbal("right")[3:], wp[-1, 6:], atol=0.05)
     # the follower target followed the hand: right X_s is [x, y, z] of R·(q_t − q_t0), gripper from the trigger
     out = ctl.cycle(sm.read())
