@@ -150,7 +150,6 @@ class FollowerEnv(gym.Env):
         self._object_geom = {o: m.geom(o).id for o in self.task.objects}
 
     def _make_observation_space(self) -> spaces.Dict:
-        m = self.model
         lo, hi = [], []
         for arm in self.arms:
             rail_lo, rail_hi = arm.rail_range
@@ -166,7 +165,6 @@ class FollowerEnv(gym.Env):
         env_state = spaces.Box(-np.inf, np.inf, (n_env,), dtype=np.float64)
         img = spaces.Box(0, 255, (self.height, self.width, 3), dtype=np.uint8)
         pixels = spaces.Dict({c: img for c in self.cameras})
-        del m
         if self.obs_type == "state":
             return spaces.Dict({"agent_pos": agent, "environment_state": env_state})
         if self.obs_type == "pixels":
