@@ -1,0 +1,64 @@
+"""MasterAgent: the simulated master (operator → cables → encoders → core loop) as the follower env's action source."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cdpr_gym.envs import FollowerEnv
+from cdpr_gym.master.agent import MasterAgent, make_controller
+from cdpr_gym.master.operator import Operator, RateLimitedTarget, hand_target_at
+from cdpr_gym.master.sim import SimMaster
+
+
+def _setup(delay: float = 0.0, control_every: int = 2):
+    env = FollowerEnv("pick_place", obs_type="state")
+    env.reset(seed=0)
+    sm = SimMaster()
+    home = env.home_target()
+    ctl = make_controller((sm.geometry["left"], sm.geometry["right"]), home)
+    src = RateLimitedTarget(hand_target_at(sm, "left"), max_speed=0.3)
+    Operator(sm, "left", src)
+    Operator(sm, "right")
+    agent = MasterAgent(sm, ctl, env_dt=env.control_dt, control_every=control_every, delay=delay)
+    agent.reset(home)
+    return env, sm, agent, src
+
+
+def test_agent_drives_follower_through_the_master():
+    env, sm, agent, src = _setup()
+    home = env.home_target()
+    for _ in range(3):
+        a = agent.act()
+        assert env.action_space.contains(a)
+        _, _, _, _, info = env.step(a)
+        agent.feedback(info)
+    np.testing.assert_allclose(a, home, atol=2e-3)  # engaged without a jump
+    assert sm.time == pytest.approx(3 * env.control_dt)
+    src.set_goal(src.target + [0.05, 0, 0.04, 0, 0, 0, 0, 0])  # hand: master +x, +z
+    for _ in range(30):
+        a = agent.act()
+        _, _, _, _, info = env.step(a)
+        agent.feedback(info)
+    # master +x → follower −y; z → z (scale 1)
+    assert a[1] == pytest.approx(home[1] - 0.05, abs=5e-3)
+    assert a[2] == pytest.approx(home[2] + 0.04, abs=5e-3)
+    np.testing.assert_allclose(a[8:], home[8:], atol=3e-3)  # the right hand did not move
+    grip = env.gripper_pose("left")
+    assert grip[1] == pytest.approx(a[1], abs=0.02)  # the follower arm really followed
+
+
+def test_link_delay_postpones_actions():
+    delay = 0.1
+    results = {}
+    for d in (0.0, delay):
+        env, sm, agent, src = _setup(delay=d)
+        agent.act()
+        src.set_goal(src.target + [0.05, 0, 0, 0, 0, 0, 0, 0])
+        ys = [agent.act()[1] for _ in range(12)]
+        results[d] = np.array(ys)
+    moved = {d: int(np.argmax(np.abs(ys - ys[0]) > 1e-3)) for d, ys in results.items()}
+    assert moved[delay] - moved[0.0] == pytest.approx(delay / 0.02, abs=1)
+    with pytest.raises(ValueError, match="delay"):
+        MasterAgent(SimMaster(), make_controller((sm.geometry["left"], sm.geometry["right"]), np.zeros(16)),
+                    delay=-1.0)
