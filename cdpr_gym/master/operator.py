@@ -13,7 +13,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
+from cdpr_gym.core.kinematics import euler_from_rotation
 from cdpr_gym.master.inputs import KeyReader
 from cdpr_gym.master.sim import SimMaster
 
@@ -201,6 +201,7 @@ class Operator:
         self._quat_t = np.empty(4)
         self._quat_h = np.empty(4)
         self._err = np.empty(3)
+        self._err_world = np.empty(3)
         self.target = self.source.sample(master.time)[0].copy()
         self.force = np.zeros(3)
         self.torque = np.zeros(3)
@@ -223,20 +224,18 @@ class Operator:
         d, m = master.data, master.model
         x, v = self.source.sample(d.time)
         self.target = x
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, self._body, self._vel, 0)
-        pos = d.xpos[self._body]
-        f = self.kp * (x[:3] - pos) + self.kd * (v[:3] - self._vel[3:6])
-        R_t = rotation_xyz(x[3:6])
-        mujoco.mju_mat2Quat(self._quat_t, R_t.reshape(9))
-        mujoco.mju_mat2Quat(self._quat_h, d.xmat[self._body])
-        mujoco.mju_subQuat(self._err, self._quat_t, self._quat_h)  # in the handle frame
-        err_world = d.xmat[self._body].reshape(3, 3) @ self._err
-        # Euler-rate target velocity → world angular velocity is second order here; damp toward zero spin.
-        tau = self.kr * err_world - self.dr * self._vel[0:3]
+        b = self._body
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, self._vel, 0)
+        f = self.kp * (x[:3] - d.xpos[b]) + self.kd * (v[:3] - self._vel[3:6])
+        mujoco.mju_euler2Quat(self._quat_t, x[3:6], "xyz")  # R = Rx·Ry·Rz, as kinematics.rotation_xyz
+        mujoco.mju_mat2Quat(self._quat_h, d.xmat[b])
+        mujoco.mju_subQuat(self._err, self._quat_t, self._quat_h)  # rotation error in the handle frame
+        mujoco.mju_mulMatVec3(self._err_world, d.xmat[b], self._err)
+        tau = self.kr * self._err_world - self.dr * self._vel[0:3]
         self.force, self.torque = f, tau
-        # xfrc_applied acts at the body's COM: move the force to the control point (body origin).
-        d.xfrc_applied[self._body, 0:3] = f
-        d.xfrc_applied[self._body, 3:6] = tau + np.cross(pos - d.xipos[self._body], f)
-        qf, qfd = d.qpos[self._finger_qpos], d.qvel[self._finger_dof]
-        d.qfrc_applied[self._finger_dof] = self.finger_kp * (x[6:8] - qf) + self.finger_kd * (v[6:8] - qfd)
+        # The balanced gimbal has its COM at the control point, so xfrc_applied (at the COM) acts there.
+        d.xfrc_applied[b, 0:3] = f
+        d.xfrc_applied[b, 3:6] = tau
+        fq, fd = self._finger_qpos, self._finger_dof
+        d.qfrc_applied[fd] = self.finger_kp * (x[6:8] - d.qpos[fq]) + self.finger_kd * (v[6:8] - d.qvel[fd])
         d.mocap_pos[self._mocap] = x[:3]

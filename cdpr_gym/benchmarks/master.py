@@ -1,0 +1,85 @@
+"""`cdpr bench master`: the full teleop loop with the simulated master, as a real-time factor (sim s per wall s).
+
+Loop per env step (20 ms): the operator model moves both hands along a scripted path; 20 master physics steps
+at 1 kHz with the shared core loop (FK → mapping → fixture → tensions) every substep (1 kHz) or every second
+(500 Hz); then one follower env step (state obs, 20 physics steps at 1 kHz). No rendering. Anchor: real time
+(1.0); target ≥ 5×. Also the parts on their own (master physics, one core dual cycle), without anchors.
+Cases: {"case", "ours", "anchor", "unit", "ratio", "note"}.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cdpr_gym.envs import FollowerEnv
+from cdpr_gym.master.agent import MasterAgent, make_controller
+from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
+from cdpr_gym.master.sim import SIDES, SimMaster
+
+TARGET = 5.0  # × real time
+
+
+def _setup(control_every: int):
+    env = FollowerEnv("pick_place", obs_type="state")
+    env.reset(seed=0)
+    sm = SimMaster()
+    for k, s in enumerate(SIDES):
+        x0 = hand_target_at(sm, s)
+        sign = 1.0 if k == 0 else -1.0
+        path = np.array([x0, x0 + [0.06 * sign, 0.05, 0.04, 0.1, 0, 0.2, 0.3, 0.5], x0, x0 + [0, -0.05, -0.04, 0, 0, 0, 0, 0]])
+        Operator(sm, s, WaypointTrajectory(np.vstack([path] * 10), max_speed=0.2))
+    ctl = make_controller((sm.geometry["left"], sm.geometry["right"]), env.home_target())
+    agent = MasterAgent(sm, ctl, env_dt=env.control_dt, control_every=control_every)
+    agent.reset(env.home_target())
+    return env, sm, agent
+
+
+def full_loop_rtf(control_every: int, env_steps: int = 100, repeats: int = 2) -> float:
+    """Real-time factor of master + core + follower for `env_steps` env steps (best of `repeats`)."""
+    best = 0.0
+    for _ in range(repeats):
+        env, sm, agent = _setup(control_every)
+        t = time.perf_counter()
+        for _ in range(env_steps):
+            _, _, _, _, info = env.step(agent.act())
+            agent.feedback(info)
+        best = max(best, env_steps * env.control_dt / (time.perf_counter() - t))
+    return best
+
+
+def parts(steps: int = 2000) -> tuple[float, float]:
+    """(master physics steps/s with both operators, core dual cycles/s)."""
+    env, sm, agent = _setup(1)
+    t = time.perf_counter()
+    sm.step(steps)
+    phys = steps / (time.perf_counter() - t)
+    readings = sm.read()
+    ctl = agent.controller
+    t = time.perf_counter()
+    for _ in range(steps // 4):
+        ctl.cycle(readings, sm.time)
+    return phys, (steps // 4) / (time.perf_counter() - t)
+
+
+def run() -> list[dict]:
+    cases = []
+    for every, rate in ((1, "1 kHz"), (2, "500 Hz")):
+        rtf = full_loop_rtf(every)
+        cases.append({
+            "case": f"teleop loop, sim master + follower, core {rate}",
+            "ours": rtf, "anchor": 1.0, "unit": "x RT", "ratio": rtf,
+            "note": f"target >= {TARGET}x real time; 1 kHz physics for both, no rendering",
+        })
+    phys, core = parts()
+    cases.append({"case": "sim master physics (2 hands + operators)", "ours": phys, "anchor": None,
+                  "unit": "steps/s", "ratio": None, "note": "1 ms steps"})
+    cases.append({"case": "core dual cycle (FK+mapping+tensions, 2 hands)", "ours": core, "anchor": None,
+                  "unit": "cycles/s", "ratio": None, "note": "cdpr_gym.core.DualController.cycle"})
+    return cases
+
+
+if __name__ == "__main__":
+    for c in run():
+        print(c)
