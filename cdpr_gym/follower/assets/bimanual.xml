@@ -63,16 +63,16 @@
     </default>
     <position ctrllimited="true" forcelimited="true"/>
     <default class="act_rail">
-      <position kp="3000" kv="300" ctrlrange="-0.15 0.15" forcerange="-200 200"/>
+      <position kp="3000" kv="300" inheritrange="1" forcerange="-200 200"/>
     </default>
     <default class="act_big">
-      <position kp="600" kv="40" ctrlrange="-3.2 3.2" forcerange="-80 80"/>
+      <position kp="600" kv="40" inheritrange="1" forcerange="-80 80"/>
     </default>
     <default class="act_small">
-      <position kp="150" kv="6" ctrlrange="-3.2 3.2" forcerange="-20 20"/>
+      <position kp="150" kv="6" inheritrange="1" forcerange="-20 20"/>
     </default>
     <default class="act_finger">
-      <position kp="800" kv="20" ctrlrange="0 0.04" forcerange="-15 15"/>
+      <position kp="800" kv="20" inheritrange="1" forcerange="-15 15"/>
     </default>
   </default>
 
@@ -235,7 +235,7 @@
     <position name="right_finger_a" joint="right_finger_a" class="act_finger"/>
     <position name="right_finger_b" joint="right_finger_b" class="act_finger"/>
 
-    <position name="head_pan" joint="head_pan" kp="20" kv="1" ctrlrange="-1.2 1.2" forcerange="-5 5"/>
-    <position name="head_tilt" joint="head_tilt" kp="20" kv="1" ctrlrange="-0.3 1.4" forcerange="-5 5"/>
+    <position name="head_pan" joint="head_pan" kp="20" kv="1" inheritrange="1" forcerange="-5 5"/>
+    <position name="head_tilt" joint="head_tilt" kp="20" kv="1" inheritrange="1" forcerange="-5 5"/>
   </actuator>
 </mujoco>
