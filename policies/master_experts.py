@@ -1,0 +1,175 @@
+"""Scripted experts executed through the simulated master: the expert's desired follower targets become the
+operator's hand targets on the SimMaster handles, and the env action comes out of cables → encoders → FK →
+clutch → mapping (the shared core loop), exactly as in teleoperation.
+
+Operator model: invert the master→follower mapping of each hand (handle position
+q = q_t0 + Rᵀ(X_s_pos − x_o)/s; gimbal roll/pitch/yaw from the target orientation; trigger from the gripper;
+rotation joint from the rail), watch the follower command and correct the remaining error (as an operator
+does by eye), and press the clutch to re-centre the hand when its target would leave the fixture ellipsoid
+(the expert waits meanwhile).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
+from cdpr_gym.master.agent import MasterAgent, make_controller
+from cdpr_gym.master.inputs import ManualButtons
+from cdpr_gym.master.operator import Operator, RateLimitedTarget, hand_target_at
+from cdpr_gym.master.sim import SIDES, SimMaster
+
+__all__ = ["ScriptedOperator", "run_through_master", "MasterRig"]
+
+
+class ScriptedOperator:
+    """Drives both hands of a SimMaster toward desired follower targets (16,) through the inverse mapping.
+
+    margin: re-centre (clutch) when the hand target's fixture level Σ((q − c)/r)² exceeds it (1 = the wall).
+    correct: per-step gain of the by-eye correction of the follower command error. speed m/s, ang_speed rad/s:
+    hand speed limits.
+    """
+
+    def __init__(self, master: SimMaster, agent: MasterAgent, buttons: tuple[ManualButtons, ManualButtons],
+                 margin: float = 0.75, correct: float = 0.3, speed: float = 0.6, ang_speed: float = 4.0) -> None:
+        self.master, self.agent, self.buttons = master, agent, buttons
+        self.margin, self.correct = float(margin), float(correct)
+        self.hands = [agent.controller.left, agent.controller.right]
+        self.sources = [RateLimitedTarget(hand_target_at(master, s), speed, ang_speed) for s in SIDES]
+        self.operators = [Operator(master, s, src) for s, src in zip(SIDES, self.sources, strict=True)]
+        self.offset = np.zeros((2, 8))  # by-eye correction in follower units
+        self._prev: np.ndarray | None = None
+        self.phase = ["follow", "follow"]
+        self.clutches = 0
+
+    @property
+    def busy(self) -> bool:
+        """True while a hand is re-centring (the follower holds; the expert should wait)."""
+        return any(p != "follow" for p in self.phase)
+
+    def hand_goal(self, k: int, desired: np.ndarray) -> np.ndarray:
+        """Hand target (8,) on the master for one arm's follower target (8,), by the inverse mapping."""
+        mp = self.hands[k].mapping
+        R, s = mp.rotation, mp.scale
+        goal = np.empty(8)
+        goal[:3] = mp.q_t0 + R.T @ (desired[:3] - mp.x_o) / s
+        Rg = R.T @ rotation_xyz(desired[3:6]) @ mp.orientation_offset.T @ R
+        goal[3:6] = euler_from_rotation(Rg)
+        goal[6] = mp.trigger_closed + float(np.clip(desired[6], 0, 1)) * (mp.trigger_open - mp.trigger_closed)
+        goal[7] = (desired[7] - mp.redundant_offset) / mp.redundant_gain
+        return goal
+
+    def update(self, desired: np.ndarray, action: np.ndarray) -> None:
+        """One env step: desired follower target (16,), action (16,) the follower got last."""
+        if self._prev is None:
+            self._prev = desired.copy()
+        for k in range(2):
+            hand, src, btn = self.hands[k], self.sources[k], self.buttons[k]
+            want, got = desired[8 * k : 8 * k + 8], action[8 * k : 8 * k + 8]
+            if self.phase[k] == "follow":
+                if not hand.mapping.engaged:
+                    continue
+                out = self.agent.output
+                halted = out is None or (out.left, out.right)[k].halted
+                if not halted and np.abs(want - self._prev[8 * k : 8 * k + 8]).max() < 1e-4:  # settled target
+                    err = want - got
+                    err[3:6] = (err[3:6] + np.pi) % (2 * np.pi) - np.pi
+                    self.offset[k] += self.correct * err
+                    self.offset[k] = np.clip(self.offset[k], -0.02, 0.02)
+                goal = self.hand_goal(k, want + self.offset[k])
+                if hand.fixture.level(goal[:3]) > self.margin:
+                    btn.set("clutch", True)  # hold the follower and bring the hand back to the centre
+                    self.phase[k] = "recentre"
+                    self.clutches += 1
+                    centre = np.array(src.target)
+                    centre[:3] = hand.fixture.centre
+                    src.set_goal(centre)
+                else:
+                    src.set_goal(goal)
+            elif self.phase[k] == "recentre":
+                pos = self.master.handle_pose(SIDES[k])[0]
+                if src.reached() and np.linalg.norm(pos - hand.fixture.centre) < 0.01:
+                    btn.set("clutch", False)  # re-engage: q_t0 and x_o re-latch, no jump
+                    self.phase[k] = "follow"
+        self._prev = desired.copy()
+
+
+class MasterRig:
+    """SimMaster + operator + core controller + agent for one follower env, reusable across episodes."""
+
+    def __init__(self, env, control_every: int = 2, delay: float = 0.0, jitter: float = 0.0, seed: int = 0,
+                 **master_kwargs) -> None:
+        self.env = env
+        self.buttons = (ManualButtons(), ManualButtons())
+        self.master = SimMaster(buttons=self.buttons, seed=seed, **master_kwargs)
+        home = env.home_target()
+        self.controller = make_controller((self.master.geometry["left"], self.master.geometry["right"]), home,
+                                          redundant_gain=0.1)
+        self.agent = MasterAgent(self.master, self.controller, env_dt=env.control_dt, control_every=control_every,
+                                 delay=delay, jitter=jitter, seed=seed)
+        self.operator: ScriptedOperator | None = None
+
+    def reset(self) -> None:
+        """Master at home, hands on the handles, clutches released, mappings aligned with the follower home."""
+        self.master.pre_step.clear()
+        self.master.reset()
+        for b in self.buttons:
+            b.set("clutch", False)
+        self.agent.reset(self.env.home_target())
+        self.operator = ScriptedOperator(self.master, self.agent, self.buttons)
+
+
+def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, **rig_kwargs) -> dict:
+    """Run the task's scripted expert through the simulated master for seeds seed .. seed+episodes−1.
+
+    Returns {"task", "episodes", "successes", "success_rate", "clutches"} (clutches: re-centrings in all).
+    """
+    import gymnasium as gym
+
+    from cdpr_gym.envs import resolve_task, task_name
+    from policies.experts import make_expert
+
+    env = gym.make(resolve_task(task), obs_type="state")
+    base = env.unwrapped
+    expert = make_expert(task, control_dt=base.control_dt)
+    rig = MasterRig(base, seed=seed, **rig_kwargs)
+    successes = clutches = 0
+    try:
+        for ep in range(episodes):
+            expert.reset(seed + ep)
+            env.reset(seed=seed + ep)
+            rig.reset()
+            action = rig.agent.act()  # first cycle engages both hands at home
+            desired = expert.act(base)
+            success = False
+            while True:
+                if not rig.operator.busy:
+                    desired = expert.act(base)
+                rig.operator.update(np.asarray(desired, dtype=float), np.asarray(action, dtype=float))
+                action = rig.agent.act()
+                _, _, terminated, truncated, info = env.step(action)
+                rig.agent.feedback(info)
+                if terminated or truncated:
+                    success = bool(info["is_success"])
+                    break
+            successes += success
+            clutches += rig.operator.clutches
+            if progress is not None:
+                progress(ep, success)
+    finally:
+        env.close()
+    return {
+        "task": task_name(task),
+        "episodes": episodes,
+        "successes": int(successes),
+        "success_rate": successes / episodes if episodes else 0.0,
+        "clutches": clutches,
+    }
+
+
+if __name__ == "__main__":
+    import sys
+
+    t = sys.argv[1] if len(sys.argv) > 1 else "pick_place"
+    n = int(sys.argv[2]) if len(sys.argv) > 2 else 5
+    print(run_through_master(t, n, progress=lambda ep, ok: print(ep, ok, flush=True)))
