@@ -1,0 +1,64 @@
+"""`cdpr eval`: run an agent (lerobot checkpoint, dataset replay or `expert`) in a follower env; success rate
+with a Wilson 95 % interval, optional videos and JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--policy",
+        required=True,
+        help="checkpoint (pretrained_model, step dir or run dir), a dataset root to replay, or 'expert'",
+    )
+    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--episodes", type=int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed (replay: the dataset's seeds)")
+    parser.add_argument("--videos", type=int, default=0, help="write mp4s of the first K episodes")
+    parser.add_argument("--video-dir", type=Path, help="where videos go (default: next to --json, else ./eval_videos)")
+    parser.add_argument("--device", help="torch device for a checkpoint (default cuda if available, else cpu)")
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--json", type=Path, help="write the summary (seeds, successes, success_rate, ci95) here")
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from cdpr_gym.envs import resolve_task, task_name
+    from policies.agents import ReplayAgent, make_agent
+    from policies.evaluate import evaluate
+
+    try:
+        task = task_name(resolve_task(args.task))
+    except ValueError as exc:
+        print(f"cdpr eval: {exc}", file=sys.stderr)
+        return 2
+    if args.episodes < 1 or args.videos < 0:
+        print("cdpr eval: --episodes must be >= 1 and --videos >= 0", file=sys.stderr)
+        return 2
+    if args.threads is not None:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    try:
+        agent = make_agent(args.policy, task=task, device=args.device)
+        seeds = None
+        if isinstance(agent, ReplayAgent):
+            seeds = agent.seeds[: args.episodes]
+        video_dir = args.video_dir or (args.json.parent / "videos" if args.json else Path("eval_videos"))
+        result = evaluate(agent, task, args.episodes, args.seed, seeds, args.videos, video_dir)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"cdpr eval: {exc}", file=sys.stderr)
+        return 2
+    summary = {"policy": str(args.policy), **result.to_dict()}
+    lo, hi = result.ci95
+    print(f"{task}: {sum(result.successes)}/{result.episodes} = {result.success_rate:.1%} (95% CI {lo:.1%}..{hi:.1%})")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2))
+    return 0

@@ -1,0 +1,58 @@
+"""`cdpr train`: train a lerobot policy (ACT or Diffusion) offline on a local LeRobot dataset."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--root", type=Path, help="dataset root (LeRobot v3.0; not needed with --resume)")
+    parser.add_argument("--policy", choices=("act", "diffusion"), default="act", help="lerobot policy type")
+    parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="cpu: state-based, small; gpu: images")
+    parser.add_argument("--steps", type=int, help="total optimizer steps (default: the preset's)")
+    parser.add_argument("--batch-size", type=int, help="batch size (default: the preset's)")
+    parser.add_argument("--out", type=Path, help="run directory (default outputs/train/<dataset>_<policy>_<preset>)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--seed", type=int, default=1000, help="training seed (init, data order)")
+    parser.add_argument("--json", type=Path, help="write {out, checkpoint, train_steps, train_minutes, final_loss}")
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    from policies.train import train
+
+    if args.steps is not None and args.steps < 1:
+        print("cdpr train: --steps must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        result = train(
+            args.root,
+            args.policy,
+            args.preset,
+            args.steps,
+            args.out,
+            args.resume,
+            args.batch_size,
+            args.threads,
+            args.seed,
+        )
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        print(f"cdpr train: {exc}", file=sys.stderr)
+        return 2
+    summary = {
+        "out": str(result.out),
+        "checkpoint": str(result.checkpoint),
+        "train_steps": result.steps,
+        "train_minutes": result.minutes,
+        "final_loss": result.curve[-1][1] if result.curve else None,
+    }
+    print(json.dumps(summary, indent=2))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2))
+    return 0
