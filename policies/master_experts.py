@@ -122,7 +122,8 @@ class MasterRig:
 def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, **rig_kwargs) -> dict:
     """Run the task's scripted expert through the simulated master for seeds seed .. seed+episodes−1.
 
-    Returns {"task", "episodes", "successes", "success_rate", "clutches"} (clutches: re-centrings in all).
+    Returns {"task", "episodes", "successes", "success_rate", "clutches", "per_episode"} (clutches: re-centrings
+    in all episodes; per_episode: success of each seed). progress(ep, success) is called after each episode.
     """
     import gymnasium as gym
 
@@ -133,7 +134,8 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
     base = env.unwrapped
     expert = make_expert(task, control_dt=base.control_dt)
     rig = MasterRig(base, seed=seed, **rig_kwargs)
-    successes = clutches = 0
+    per_episode: list[bool] = []
+    clutches = 0
     try:
         for ep in range(episodes):
             expert.reset(seed + ep)
@@ -152,18 +154,20 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
                 if terminated or truncated:
                     success = bool(info["is_success"])
                     break
-            successes += success
+            per_episode.append(success)
             clutches += rig.operator.clutches
             if progress is not None:
                 progress(ep, success)
     finally:
         env.close()
+    successes = int(sum(per_episode))
     return {
         "task": task_name(task),
         "episodes": episodes,
-        "successes": int(successes),
+        "successes": successes,
         "success_rate": successes / episodes if episodes else 0.0,
         "clutches": clutches,
+        "per_episode": per_episode,
     }
 
 
