@@ -1,0 +1,265 @@
+"""The record loop: follower env + action source + EpisodeWriter, with episode control.
+
+Per frame k of an episode: the observation before the step, the action the source gives, the master's raw
+side (if any) → one dataset frame; then `env.step(action)`. In sim every frame advances exactly 1/fps s of
+sim time (the env's control_dt), so no frame is ever late or dropped; on a real master the loop is paced by
+the master and late frames (period > 1.5/fps) are counted.
+
+Episode control: an episode ends on task success, at max_steps, or on an event: `keep` (save now), `rerecord`
+(discard this attempt and record it again), `stop` (save it and end the session). Events come from the
+master's pedals / keyboard or, headless, from `scripted_events` {(attempt, step): event}. `success_only` drops
+failed attempts; `start_gate` waits (follower still) until the operator's hands line up with the follower;
+`reset_time` s of wall time pass between episodes (the operator resets the scene / hands).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import signal
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from cdpr_gym.envs import TASKS, resolve_task, task_name
+from recorder.sources import make_source
+from recorder.writer import EpisodeWriter
+
+EVENTS = ("keep", "rerecord", "stop")
+TASK_TEXT = {
+    "pick_place": "Pick up each cube and place it on its zone.",
+    "tube_sorting": "Sort the tubes into the rack by colour.",
+    "handover": "Pick up the bar with the right arm, hand it to the left arm and place it on the zone.",
+}
+
+__all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events"]
+
+
+@dataclasses.dataclass
+class RecordConfig:
+    """One recording session. fps must divide 1000 (1 ms physics steps); image_size (H, W) px; cameras ()
+    = state only; max_steps None = the task's episode limit scaled to fps; seed: first attempt's seed."""
+
+    task: str
+    root: Path
+    episodes: int = 10
+    master: str = "sim"
+    operator: str = "scripted"
+    cameras: tuple[str, ...] = ("head",)
+    image_size: tuple[int, int] = (240, 320)
+    fps: int = 50
+    resume: bool = False
+    seed: int = 0
+    max_steps: int | None = None
+    success_only: bool = False
+    start_gate: bool = False
+    reset_time: float = 0.0
+    max_attempts: int | None = None
+    scripted_events: dict = dataclasses.field(default_factory=dict)
+    dynamixel_config: Path | None = None
+
+
+def parse_events(text: str | None) -> dict[tuple[int, int], str]:
+    """'ATTEMPT:EVENT@STEP,...' (e.g. '0:rerecord@10,2:stop@5') → {(attempt, step): event}."""
+    out = {}
+    for item in filter(None, (text or "").split(",")):
+        try:
+            attempt, rest = item.split(":")
+            event, step = rest.split("@")
+            key = (int(attempt), int(step))
+        except ValueError:
+            raise ValueError(f"events: {item!r} is not ATTEMPT:EVENT@STEP") from None
+        if event not in EVENTS:
+            raise ValueError(f"events: {event!r} is not one of {', '.join(EVENTS)}")
+        out[key] = event
+    return out
+
+
+def make_env(task: str, cameras: tuple[str, ...], image_size: tuple[int, int], fps: int):
+    """The follower env for recording: 1/fps s per step, pixels + agent_pos (or state only without cameras)."""
+    if fps < 1 or 1000 % fps:
+        raise ValueError(f"fps: must divide 1000 (1 ms physics steps): 10, 20, 25, 40, 50, ...; got {fps}")
+    kwargs = {"obs_type": "pixels_agent_pos", "cameras": tuple(cameras)} if cameras else {"obs_type": "state"}
+    return gym.make(resolve_task(task), image_size=tuple(image_size), control_dt=1.0 / fps,
+                    disable_env_checker=True, max_episode_steps=None, **kwargs).unwrapped
+
+
+def environment_state(env) -> np.ndarray:
+    """Object poses [x, y, z, qw, qx, qy, qz] and zone centres [x, y] (m) in env.environment_state_names order."""
+    parts = [np.concatenate([env.object_pos(o), env.object_quat(o)]) for o in env.task.objects]
+    parts += [env.zone_pos(z) for z in env.task.zones]
+    return np.concatenate(parts)
+
+
+def build_features(env, cameras, image_size, master_features: dict) -> dict:
+    """LeRobot features: action, observation.state, observation.environment_state, images, master fields."""
+    h, w = image_size
+    feats = {
+        "action": {"dtype": "float32", "shape": (16,), "names": list(env.action_names)},
+        "observation.state": {"dtype": "float32", "shape": (len(env.state_names),), "names": list(env.state_names)},
+        "observation.environment_state": {"dtype": "float32", "shape": (len(env.environment_state_names),),
+                                          "names": list(env.environment_state_names)},
+    }
+    for cam in cameras:
+        feats[f"observation.images.{cam}"] = {"dtype": "video", "shape": (h, w, 3),
+                                              "names": ["height", "width", "channels"]}
+    feats.update(master_features)
+    return feats
+
+
+def _episode_metadata(cfg: RecordConfig, env, source, seed: int, attempt: int, state0: np.ndarray) -> dict:
+    return {
+        "task": task_name(cfg.task),
+        "env_id": resolve_task(cfg.task),
+        "task_text": TASK_TEXT[task_name(cfg.task)],
+        "seed": seed,
+        "attempt": attempt,
+        "fps": cfg.fps,
+        "control_dt": env.control_dt,
+        "cameras": list(cfg.cameras),
+        "image_size": list(cfg.image_size),
+        "initial_sim_state": state0.tolist(),
+        "mujoco_version": mujoco.__version__,
+        "model_hash": env.model_hash(),
+        "recorded_at": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        **source.metadata(),
+    }
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) -> dict:
+    """Record `cfg.episodes` kept episodes into the dataset at cfg.root; returns the session summary.
+    SIGINT / SIGTERM drop the episode being recorded, publish the saved ones and return (interrupted=True).
+    progress(event dict) is called per frame ('frame') and per episode outcome ('saved'/'discarded')."""
+    short = task_name(cfg.task)
+    env = make_env(short, cfg.cameras, cfg.image_size, cfg.fps)
+    source = make_source(short, env.control_dt, env.home_target(), cfg.master, cfg.operator, cfg.dynamixel_config)
+    max_steps = cfg.max_steps or round(TASKS[short].max_episode_steps * 0.02 * cfg.fps)
+    features = build_features(env, cfg.cameras, cfg.image_size, source.features())
+    try:
+        writer = EpisodeWriter(cfg.root, cfg.fps, features, resume=cfg.resume)
+    except BaseException:
+        source.close()
+        env.close()
+        raise
+    text = TASK_TEXT[short]
+    cam_keys = [(c, f"observation.images.{c}") for c in cfg.cameras]
+    stats = {"kept": 0, "successes": 0, "frames": 0, "attempts": 0, "discarded": 0,
+             "overhead_s": 0.0, "wait_s": [], "period_s": []}
+    interrupted = False
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    max_attempts = cfg.max_attempts or max(3 * cfg.episodes, cfg.episodes + 10)
+    t_session = time.perf_counter()
+    try:
+        while stats["kept"] < cfg.episodes and stats["attempts"] < max_attempts:
+            attempt = stats["attempts"]
+            seed = cfg.seed + attempt
+            t_wait = time.perf_counter()
+            obs, info = env.reset(seed=seed)
+            source.reset(env, seed)
+            if cfg.start_gate and not source.start_gate(env):
+                break  # stop pressed while waiting
+            state0 = env.get_sim_state()
+            stats["wait_s"].append(time.perf_counter() - t_wait)
+            event, success, steps = None, False, 0
+            t_prev = time.perf_counter()
+            while steps < max_steps:
+                action = source.act(env)
+                t0 = time.perf_counter()
+                frame = {
+                    "action": np.asarray(action, dtype=np.float32),
+                    "observation.state": obs["agent_pos"].astype(np.float32),
+                    "observation.environment_state": environment_state(env).astype(np.float32),
+                    "task": text,
+                    **source.master_fields(),
+                }
+                for cam, key in cam_keys:
+                    frame[key] = obs["pixels"][cam]
+                writer.add_frame(frame)
+                stats["overhead_s"] += time.perf_counter() - t0
+                obs, _, terminated, _, info = env.step(action)
+                source.feedback(info)
+                steps += 1
+                now = time.perf_counter()
+                stats["period_s"].append(now - t_prev)
+                t_prev = now
+                event = cfg.scripted_events.get((attempt, steps)) or next(
+                    (e for e in EVENTS if e in source.events()), None)
+                if progress is not None:
+                    progress({"kind": "frame", "episode": stats["kept"], "step": steps})
+                if terminated or event is not None:
+                    break
+            success = bool(info["is_success"])
+            stats["attempts"] += 1
+            keep = event != "rerecord" and (success or not cfg.success_only)
+            if keep:
+                meta = _episode_metadata(cfg, env, source, seed, attempt, state0)
+                writer.save_episode({**meta, "length": steps, "success": success})
+                stats["kept"] += 1
+                stats["successes"] += int(success)
+                stats["frames"] += steps
+            else:
+                writer.discard_episode()
+                stats["discarded"] += 1
+            if progress is not None:
+                progress({"kind": "saved" if keep else "discarded", "episode": stats["kept"], "success": success})
+            if event == "stop":
+                break
+            if cfg.reset_time > 0 and stats["kept"] < cfg.episodes and not _reset_period(cfg.reset_time, source):
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        writer.discard_episode()
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+        t_record = time.perf_counter() - t_session
+        t_close = time.perf_counter()
+        try:
+            writer.close()
+        finally:
+            source.close()
+            env.close()
+    periods = np.array(stats["period_s"][1:] or [0.0])
+    summary = {
+        "root": str(cfg.root),
+        "task": short,
+        "episodes": writer.published,
+        "total_episodes": writer.start_episodes + writer.published,
+        "frames": stats["frames"],
+        "successes": stats["successes"],
+        "success_rate": stats["successes"] / stats["kept"] if stats["kept"] else 0.0,
+        "attempts": stats["attempts"],
+        "discarded": stats["discarded"],
+        "dropped_frames": stats["frames"] - sum(n for _, n in writer.saved),
+        "late_frames": int(np.sum(periods > 1.5 / cfg.fps)) if cfg.master == "dynamixel" else 0,
+        "fps": cfg.fps,
+        "cameras": list(cfg.cameras),
+        "master": cfg.master,
+        "operator": cfg.operator,
+        "interrupted": interrupted,
+        "record_s": t_record,
+        "final_flush_s": time.perf_counter() - t_close,
+        "loop_fps": float(1.0 / periods.mean()) if periods.mean() > 0 else 0.0,
+        "period_jitter_ms": float(periods.std() * 1e3),
+        "overhead_ms_per_frame": stats["overhead_s"] / max(len(stats["period_s"]), 1) * 1e3,
+        "inter_episode_wait_s_max": max(stats["wait_s"][1:], default=0.0),
+        "background_save_s_max": max(writer.save_seconds, default=0.0),
+    }
+    return summary
+
+
+def _reset_period(seconds: float, source) -> bool:
+    """Wall-clock pause between episodes while the master keeps running; False when `stop` was pressed."""
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        source.tick()
+        if "stop" in source.events():
+            return False
+    return True
