@@ -62,3 +62,13 @@ def test_link_delay_postpones_actions():
     with pytest.raises(ValueError, match="delay"):
         MasterAgent(SimMaster(), make_controller((sm.geometry["left"], sm.geometry["right"]), np.zeros(16)),
                     delay=-1.0)
+
+
+@pytest.mark.parametrize("task", ["pick_place", "handover"])
+def test_scripted_expert_through_master_succeeds_on_a_fixed_seed(task):
+    from policies.master_experts import run_through_master
+
+    result = run_through_master(task, episodes=1, seed=1)
+    assert result["task"] == task
+    assert result["successes"] == 1 and result["success_rate"] == 1.0
+    assert result["per_episode"] == [True]
