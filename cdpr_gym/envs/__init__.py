@@ -1,4 +1,16 @@
-"""Gymnasium envs of the bimanual follower, registered on import as cdpr_gym/<Task>-v0."""
+"""Gymnasium envs of the bimanual follower, registered on import: cdpr_gym/PickPlace-v0 (400 steps),
+cdpr_gym/TubeSorting-v0 (700 steps), cdpr_gym/Handover-v0 (650 steps), at 50 Hz control, 1 kHz physics.
+
+    env = gym.make("cdpr_gym/PickPlace-v0", obs_type="pixels_agent_pos", cameras=("head", "left_wrist"),
+                   image_size=(480, 640), control_dt=0.02, head_tracking=True, render_mode="rgb_array")
+
+Action Box(16, float32) = left ‖ right [x, y, z, roll, pitch, yaw, gripper, rail] (world m, XYZ Euler rad,
+0 closed .. 1 open, carriage m). Observation dict: `agent_pos` (18: per arm rail, j1..j6, gripper; then head
+pan, tilt; names in `env.unwrapped.state_names`), `environment_state` (object poses x, y, z, qw, qx, qy, qz and
+zone x, y; `env.unwrapped.environment_state_names`), `pixels` (camera → uint8 H×W×3). `info`: `is_success`,
+`contact_force` (2, N: finger-pad normal force per gripper), `ik_error` (2, m), `follower_halted` (2, bool: the
+IK stopped more than 1 cm short of the target).
+"""
 
 from __future__ import annotations
 
