@@ -1,7 +1,7 @@
 <!-- Bimanual follower: two 8-DoF arms (rail carriage + 6R + parallel gripper) and a pan-tilt head camera.
      World frame: table top at z = 0, x forward (away from the rails), y to the left. Units m, kg, rad.
      Gripper site frame: -z = approach (finger) direction, y = finger opening axis; identity = pointing down.
-     Generated once by hand-written template; the two arms differ only in prefix and rail position. -->
+     The two arms are identical up to their name prefix and rail position. -->
 <mujoco model="cdpr_follower">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10">
