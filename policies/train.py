@@ -235,6 +235,7 @@ def train(
         cli = [f"--steps={int(steps)}"] if steps is not None else []
         cfg = TrainPipelineConfig.from_pretrained(last, cli_args=cli)
         cfg.resume = True
+        cfg.output_dir = Path(out)  # the saved config names the dir it was trained in; the run may have moved
         argv.append(f"--config_path={last / 'train_config.json'}")
     else:
         if root is None:

@@ -1,0 +1,147 @@
+"""Policy training and evaluation on a tiny real dataset: lerobot training -> checkpoint -> `cdpr eval`."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from cdpr_gym.cli import main as cdpr
+from cdpr_gym.envs import resolve_task
+from policies.agents import PolicyAgent, ReplayAgent, check_env_features, dataset_success
+from policies.evaluate import evaluate, wilson_interval
+from policies.train import make_config, read_curve, train
+from tests.test_policies_data import write_expert_dataset
+
+TASK = "pick_place"
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """Two full direct-expert pick-and-place episodes (seeds 0, 1) and their recorded success."""
+    root = tmp_path_factory.mktemp("data") / "pick_place"
+    return root, write_expert_dataset(root, TASK, episodes=2, seed=0)
+
+
+@pytest.fixture(scope="module")
+def act_run(dataset, tmp_path_factory):
+    """A 4-step state-based ACT run on the tiny dataset."""
+    out = tmp_path_factory.mktemp("runs") / "act"
+    return train(dataset[0], "act", "cpu", steps=4, out=out, batch_size=8, threads=1)
+
+
+def test_training_writes_a_checkpoint_that_cdpr_eval_loads(act_run, tmp_path):
+    assert act_run.checkpoint.is_dir()
+    assert (act_run.checkpoint / "model.safetensors").is_file()
+    assert (act_run.out / "checkpoints" / "000004" / "training_state").is_dir()
+    out = tmp_path / "eval.json"
+    rc = cdpr(["eval", "--policy", str(act_run.out), "--task", TASK, "--episodes", "1", "--json", str(out)])
+    assert rc == 0
+    summary = json.loads(out.read_text())
+    assert summary["episodes"] == 1 and summary["seeds"] == [0]
+    assert 0.0 <= summary["ci95"][0] <= summary["success_rate"] <= summary["ci95"][1] <= 1.0
+
+
+def test_eval_observation_mapping_equals_training_features(act_run, dataset):
+    from lerobot.datasets import LeRobotDataset
+
+    agent = PolicyAgent(act_run.checkpoint, device="cpu")
+    train_cfg = json.loads((act_run.checkpoint / "train_config.json").read_text())
+    trained_inputs = train_cfg["policy"]["input_features"]
+    assert list(trained_inputs) == ["observation.state", "observation.environment_state"]
+    env = gym.make(resolve_task(TASK), **agent.env_kwargs())
+    agent.check_env(env)
+    base = env.unwrapped
+    assert agent.features["observation.state"]["names"] == base.state_names
+    assert agent.features["observation.environment_state"]["names"] == base.environment_state_names
+    assert agent.features["action"]["names"] == base.action_names
+    obs, _ = env.reset(seed=0)
+    batch = agent.observation(obs)
+    env.close()
+    assert set(batch) - {"task"} == set(trained_inputs)
+    frame = LeRobotDataset("local/test", root=dataset[0], video_backend="pyav")[0]  # episode 0 = seed 0, frame 0
+    for key, ft in trained_inputs.items():
+        assert tuple(batch[key].shape) == (1, *ft["shape"])
+        np.testing.assert_array_equal(batch[key][0].numpy(), frame[key].numpy())
+    action = agent.act(obs)
+    assert action.shape == (16,) and action.dtype == np.float32 and np.all(np.isfinite(action))
+
+
+def test_replay_agent_reproduces_the_dataset_success(dataset):
+    root, recorded = dataset
+    agent = ReplayAgent(root)
+    assert agent.seeds == [0, 1]
+    result = evaluate(agent, TASK, seeds=agent.seeds, progress=False)
+    assert result.successes == dataset_success(root) == recorded
+    assert any(recorded)
+
+
+def test_resume_continues_from_the_last_checkpoint(act_run, tmp_path):
+    import shutil
+
+    out = tmp_path / "act"
+    shutil.copytree(act_run.out, out, symlinks=True)
+    result = train(out=out, resume=True, steps=6, threads=1)
+    assert result.steps == 6
+    assert (out / "checkpoints" / "000006" / "pretrained_model").is_dir()
+    step = json.loads((out / "checkpoints" / "last" / "training_state" / "training_step.json").read_text())
+    assert step["step"] == 6
+    assert read_curve(out) == read_curve(act_run.out)  # log every 50 steps: no new points in 2 steps
+
+
+def test_diffusion_trains_and_acts(dataset, tmp_path):
+    result = train(dataset[0], "diffusion", "cpu", steps=2, out=tmp_path / "dp", batch_size=4, threads=1)
+    agent = PolicyAgent(result.checkpoint, device="cpu")
+    env = gym.make(resolve_task(TASK), **agent.env_kwargs())
+    obs, _ = env.reset(seed=3)
+    agent.reset(3)
+    actions = [agent.act(obs)]
+    for _ in range(2):
+        obs, *_ = env.step(actions[-1])
+        actions.append(agent.act(obs))
+    env.close()
+    assert all(a.shape == (16,) and np.all(np.isfinite(a)) for a in actions)
+
+
+def test_gpu_preset_is_image_based(tmp_path):
+    root = tmp_path / "img"
+    write_expert_dataset(root, TASK, episodes=1, max_steps=5, cameras=("head",), image_size=(48, 64))
+    cfg = make_config(root, "act", "gpu", steps=1, out=tmp_path / "run")
+    assert list(cfg.policy.input_features) == ["observation.state", "observation.images.head"]
+    assert cfg.policy.pretrained_backbone_weights is None  # no torchvision download
+
+
+def test_cpu_preset_needs_the_environment_state(tmp_path):
+    from lerobot.datasets import LeRobotDataset
+
+    root = tmp_path / "noenv"
+    feats = {
+        "action": {"dtype": "float32", "shape": (16,), "names": None},
+        "observation.state": {"dtype": "float32", "shape": (18,), "names": None},
+    }
+    ds = LeRobotDataset.create("local/noenv", 50, feats, root=root, use_videos=False)
+    for _ in range(3):
+        ds.add_frame({"action": np.zeros(16, np.float32), "observation.state": np.zeros(18, np.float32), "task": "t"})
+    ds.save_episode()
+    ds.finalize()
+    with pytest.raises(ValueError, match="environment_state"):
+        make_config(root, "act", "cpu")
+
+
+def test_env_feature_mismatch_is_a_clear_error():
+    env = gym.make(resolve_task(TASK), obs_type="state")
+    names = list(env.unwrapped.state_names)
+    names[0] = "wrong"
+    with pytest.raises(ValueError, match="observation.state: dataset names"):
+        check_env_features(env, {"observation.state": {"shape": (len(names),), "names": names}}, ["observation.state"])
+    env.close()
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
+    lo, hi = wilson_interval(40, 50)
+    assert (lo, hi) == (pytest.approx(0.6696, abs=1e-4), pytest.approx(0.8876, abs=1e-4))
+    assert wilson_interval(50, 50)[1] == 1.0
