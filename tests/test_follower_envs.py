@@ -1,7 +1,8 @@
 """Follower envs: Gymnasium API compliance, seeded determinism, exact state replay, bad input, experts."""
 
-import importlib.util
 import json
+import sys
+import types
 from argparse import Namespace
 
 import gymnasium as gym
@@ -179,9 +180,28 @@ def test_cli_experts_direct_writes_json(tmp_path):
     assert experts.run(Namespace(task="nope", episodes=1, seed=0, direct=True, json=None)) == 2
 
 
-@pytest.mark.skipif(importlib.util.find_spec("policies.master_experts") is not None, reason="master experts exist")
-def test_cli_experts_without_master_exits_2(capsys):
+def test_cli_experts_without_master_exits_2(capsys, monkeypatch):
     from cdpr_gym.commands import experts
 
+    monkeypatch.setitem(sys.modules, "policies.master_experts", None)  # import fails as if not written yet
     assert experts.run(Namespace(task="pick_place", episodes=1, seed=0, direct=False, json=None)) == 2
     assert "use --direct" in capsys.readouterr().err
+
+
+def test_cli_experts_through_master_counts_its_per_episode_results(tmp_path, monkeypatch):
+    from cdpr_gym.commands import experts
+
+    fake = types.ModuleType("policies.master_experts")
+
+    def run_through_master(task, episodes, seed, progress=None):
+        per_episode = [True, False, True][:episodes]
+        for ep, ok in enumerate(per_episode):
+            progress(ep, ok)
+        return {"task": task, "episodes": episodes, "per_episode": per_episode, "clutches": 4}
+
+    fake.run_through_master = run_through_master
+    monkeypatch.setitem(sys.modules, "policies.master_experts", fake)
+    out = tmp_path / "m.json"
+    assert experts.run(Namespace(task="handover", episodes=3, seed=0, direct=False, json=out)) == 0
+    report = json.loads(out.read_text())
+    assert report == {"task": "handover", "episodes": 3, "successes": 2, "success_rate": 2 / 3}

@@ -27,27 +27,30 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         print("cdpr experts: --episodes must be at least 1", file=sys.stderr)
         return 2
-    if args.direct:
-        from tqdm import tqdm
-
-        from policies.experts import run_direct
-
-        with tqdm(total=args.episodes, desc=f"{task} (direct)", unit="ep") as bar:
-            wins = []
-
-            def progress(_ep: int, success: bool) -> None:
-                wins.append(success)
-                bar.set_postfix(success=f"{sum(wins)}/{len(wins)}")
-                bar.update(1)
-
-            results = run_direct(task, args.episodes, args.seed, progress)
-    else:
+    if not args.direct:
         try:
             from policies.master_experts import run_through_master
         except ImportError:
             print("cdpr experts: through-master experts need the simulated master; use --direct", file=sys.stderr)
             return 2
-        results = run_through_master(task, args.episodes, args.seed)
+    from tqdm import tqdm
+
+    mode = "direct" if args.direct else "through master"
+    with tqdm(total=args.episodes, desc=f"{task} ({mode})", unit="ep") as bar:
+        wins: list[bool] = []
+
+        def progress(_ep: int, success: bool) -> None:
+            wins.append(bool(success))
+            bar.set_postfix(success=f"{sum(wins)}/{len(wins)}")
+            bar.update(1)
+
+        if args.direct:
+            from policies.experts import run_direct
+
+            results = run_direct(task, args.episodes, args.seed, progress)
+        else:
+            out = run_through_master(task, args.episodes, args.seed, progress=progress)
+            results = out["per_episode"] if isinstance(out, dict) else out
     successes = int(sum(bool(r) for r in results))
     report = {
         "task": task,
