@@ -28,7 +28,8 @@ def _setup(control_every: int):
     for k, s in enumerate(SIDES):
         x0 = hand_target_at(sm, s)
         sign = 1.0 if k == 0 else -1.0
-        path = np.array([x0, x0 + [0.06 * sign, 0.05, 0.04, 0.1, 0, 0.2, 0.3, 0.5], x0, x0 + [0, -0.05, -0.04, 0, 0, 0, 0, 0]])
+        out = x0 + [0.06 * sign, 0.05, 0.04, 0.1, 0, 0.2, 0.3, 0.5]
+        path = np.array([x0, out, x0, x0 + [0, -0.05, -0.04, 0, 0, 0, 0, 0]])
         Operator(sm, s, WaypointTrajectory(np.vstack([path] * 10), max_speed=0.2))
     ctl = make_controller((sm.geometry["left"], sm.geometry["right"]), env.home_target())
     agent = MasterAgent(sm, ctl, env_dt=env.control_dt, control_every=control_every)
@@ -49,18 +50,26 @@ def full_loop_rtf(control_every: int, env_steps: int = 100, repeats: int = 2) ->
     return best
 
 
-def parts(steps: int = 2000) -> tuple[float, float]:
-    """(master physics steps/s with both operators, core dual cycles/s)."""
+def parts(env_steps: int = 50) -> tuple[float, float]:
+    """(master physics steps/s with both operators, core dual cycles/s), both timed inside the running loop."""
     env, sm, agent = _setup(1)
-    t = time.perf_counter()
-    sm.step(steps)
-    phys = steps / (time.perf_counter() - t)
-    readings = sm.read()
-    ctl = agent.controller
-    t = time.perf_counter()
-    for _ in range(steps // 4):
-        ctl.cycle(readings, sm.time)
-    return phys, (steps // 4) / (time.perf_counter() - t)
+    spent = {"core": 0.0, "physics": 0.0}
+    cycle, step = agent.controller.cycle, sm.step
+
+    def timed(key, fn):
+        def wrapper(*a, **kw):
+            t = time.perf_counter()
+            out = fn(*a, **kw)
+            spent[key] += time.perf_counter() - t
+            return out
+        return wrapper
+
+    agent.controller.cycle = timed("core", cycle)
+    sm.step = timed("physics", step)
+    for _ in range(env_steps):
+        env.step(agent.act())
+    n = env_steps * agent.substeps
+    return n / spent["physics"], n / spent["core"]
 
 
 def run() -> list[dict]:
@@ -76,7 +85,8 @@ def run() -> list[dict]:
     cases.append({"case": "sim master physics (2 hands + operators)", "ours": phys, "anchor": None,
                   "unit": "steps/s", "ratio": None, "note": "1 ms steps"})
     cases.append({"case": "core dual cycle (FK+mapping+tensions, 2 hands)", "ours": core, "anchor": None,
-                  "unit": "cycles/s", "ratio": None, "note": "cdpr_gym.core.DualController.cycle"})
+                  "unit": "cycles/s", "ratio": None,
+                  "note": "DualController.cycle incl. the orientation hold's second tension solve"})
     return cases
 
 
