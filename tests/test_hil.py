@@ -1,0 +1,134 @@
+"""Hardware-in-the-loop: the real driver (dynamixel-sdk + pyserial on the ptys) and the core DualController
+against emulated buses whose motors are the simulated master's MuJoCo cables and gimbal joints."""
+
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from cdpr_gym.core.geometry import ConfigError
+from cdpr_gym.master.agent import make_controller
+from cdpr_gym.master.device import HandCommand
+from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster
+from cdpr_gym.master.hil import HilRig, hil_agent
+from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
+from cdpr_gym.master.sim import SIDES, SimMaster
+
+BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
+# The physics runs at a quarter of real time: on a shared CPU the driver loop's period and latency are several ms,
+# which in real time destabilises the light platform's rotation (see HilPhysics); the bus timing stays real.
+TIME_SCALE = 0.25
+
+
+def config(**overrides) -> DynamixelConfig:
+    """The shipped driver config with a flipped trigger sign and a rotation offset (both must cancel out), a
+    packet timeout that tolerates a loaded CPU, and top-level overrides."""
+    data = copy.deepcopy(BASE)
+    data.update({"latency_timer_ms": 3, **overrides})
+    for side in SIDES:
+        joints = data["hands"][side]["gimbal"]["joints"]
+        joints["trigger"]["sign"] = -1
+        joints["rotation"]["offset"] = 0.2
+    return DynamixelConfig.from_dict(data)
+
+
+def motion(sim: SimMaster, side: str, mirror: float) -> WaypointTrajectory:
+    """Out along a diagonal (x mirrored per side), pulling the trigger and turning the knob, then partway back."""
+    x0 = hand_target_at(sim, side)
+    out = x0 + [mirror * 0.03, 0.02, 0.02, 0, 0, 0, 0.3, 0.5]
+    back = x0 + [mirror * 0.01, 0.0, 0.005, 0, 0, 0, 0.3, 0.5]
+    return WaypointTrajectory(np.array([x0, out, back]), max_speed=0.1, t0=0.05)
+
+
+def test_teleop_over_the_buses_tracks_the_true_handle_position():
+    sim = SimMaster()
+    sources = {"left": motion(sim, "left", 1.0), "right": motion(sim, "right", -1.0)}
+    end = max(s.t0 + s.duration for s in sources.values()) + 0.2
+    with HilRig(sim, config(), sources, time_scale=TIME_SCALE) as rig:
+        time.sleep(0.05)
+        assert sim.time == 0.0  # held at the calibration pose until the driver has commissioned every bus
+        master = DynamixelMaster(rig.config)
+        ctl = make_controller((sim.geometry["left"], sim.geometry["right"]), np.zeros(16))
+        errors = {s: [] for s in SIDES}
+        travel = dict.fromkeys(SIDES, 0.0)
+        unmatched = cycles = 0
+        try:
+            deadline = time.monotonic() + 60.0
+            while sim.time < end and time.monotonic() < deadline:
+                readings = master.read()
+                out = ctl.cycle(readings)
+                master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
+                cycles += 1
+                for side, reading, hand_out in zip(SIDES, readings, (out.left, out.right), strict=True):
+                    truth = rig.plants[side].truth(reading.spool_counts)
+                    if truth is None:
+                        unmatched += 1
+                        continue
+                    errors[side].append(np.abs(hand_out.pose[:3] - truth).max())
+                    travel[side] = max(travel[side], np.linalg.norm(truth - sim.geometry[side].home_pose[:3]))
+            readings = master.read()
+            with rig.physics.lock:
+                gimbal = {s: sim.true_gimbal(s) for s in SIDES}
+        finally:
+            master.close()
+    assert sim.time >= end, "the physics did not reach the end of the motion"
+    assert unmatched <= 0.05 * 2 * cycles
+    for side, reading in zip(SIDES, readings, strict=True):
+        res = sim.geometry[side].encoder_resolution
+        assert travel[side] > 0.03  # the operator really moved the handle
+        assert max(errors[side]) < 3 * res, f"{side}: FK error {max(errors[side]):.2e} m vs resolution {res:.2e} m"
+        # gimbal angles through signs and offsets: the held trigger and knob read as the sim has them
+        np.testing.assert_allclose(reading.gimbal, gimbal[side], atol=2 * 2 * np.pi / 4096)
+        assert reading.gimbal[3] > 0.2 and reading.gimbal[4] > 0.4
+
+
+def _derived_tensions(emulator, hand) -> np.ndarray:
+    """Cable tensions N from the spools' Goal Current registers (mA) by the documented HIL mapping."""
+    motors = emulator.control("state")["motors"]
+    current = np.array([motors[str(i)]["goal_current"] for i in hand.spool_ids]) / 1000.0
+    return np.maximum(0.0, -np.array(hand.directions) * current) * hand.torque_constant / hand.spool_radius
+
+
+def test_commanded_tensions_arrive_in_the_sim_within_the_current_limit():
+    sim = SimMaster()
+    # no watchdog may change the goals while the test looks at them between writes
+    cfg = config(host_watchdog_ms=2000, bus_watchdog=0)
+    with HilRig(sim, cfg, time_scale=TIME_SCALE) as rig:
+        agent = hil_agent(rig)
+        try:
+            for _ in range(15):  # the teleop loop (MasterAgent over DynamixelMaster) holds both handles
+                agent.act()
+            assert rig.physics.running and sim.time > 0
+            wild = np.array([np.nan, -1.0, 0.0, 5.0, 30.0, 1e3, 2.0, 3.0])
+            commands = [(agent.output.left.tensions, agent.output.right.tensions), (wild, wild[::-1])]
+            for left, right in commands:
+                agent.master.write(HandCommand(left), HandCommand(right))
+                time.sleep(0.05)  # several physics steps under these goals
+                for side, cmd in zip(SIDES, (left, right), strict=True):
+                    hand, g = rig.config.hands[side], sim.geometry[side]
+                    derived = _derived_tensions(rig.emulators[side], hand)
+                    with rig.physics.lock:
+                        force = sim.cable_tensions(side)
+                    np.testing.assert_allclose(force, np.minimum(derived, g.f_max), atol=1e-9)
+                    # the driver's mA truncation: at most one mA of tension below the command, never above
+                    quantum = 1e-3 * hand.torque_constant / hand.spool_radius
+                    wanted = np.clip(np.nan_to_num(cmd, nan=0.0), 0.0, hand.current_limit / 1e-3 * quantum)
+                    assert np.all(derived <= wanted + 1e-9) and np.all(derived > wanted - quantum)
+        finally:
+            agent.master.close()
+        for side in SIDES:
+            hand = rig.config.hands[side]
+            peak = rig.emulators[side].max_goal_current
+            assert max(peak[i] for i in hand.spool_ids) <= round(hand.current_limit * 1000)
+            assert max(peak[i] for i in hand.spool_ids) == round(hand.current_limit * 1000)  # the limit was hit
+
+
+def test_rig_rejects_a_config_with_the_wrong_cable_count():
+    data = copy.deepcopy(BASE)
+    data["hands"]["left"]["spools"]["ids"] = [1, 2, 3, 4, 5, 6]
+    data["hands"]["left"]["spools"]["directions"] = [1] * 6
+    with pytest.raises(ConfigError, match=r"dynamixel.hands.left.spools.ids: 6 spools, the simulated master has 8"):
+        HilRig(SimMaster(), DynamixelConfig.from_dict(data))
