@@ -131,7 +131,7 @@ class ScriptedExpert:
         if isinstance(env, FollowerEnv):
             if env.task.name != self.task:
                 raise ValueError(f"env: expert for {self.task!r} got an env of task {env.task.name!r}")
-            vec = env._environment_state()
+            vec = env.environment_state()
         elif isinstance(obs_or_env, dict) and "environment_state" in obs_or_env:
             vec = np.asarray(obs_or_env["environment_state"], dtype=float)
         else:

@@ -340,16 +340,19 @@ class FollowerEnv(gym.Env):
             state[self._gripper_idx] = qpos[self._finger_qadr].mean(axis=1) / FINGER_OPEN
             obs["agent_pos"] = np.clip(state, self._state_low, self._state_high)
         if self.obs_type == "state":
-            obs["environment_state"] = self._environment_state()
+            obs["environment_state"] = self.environment_state()
         else:
             self._sync_kinematics()
             obs["pixels"] = {c: self._render_camera(c) for c in self.cameras}
         return obs
 
-    def _environment_state(self) -> np.ndarray:
+    def environment_state(self) -> np.ndarray:
+        """Object poses (x, y, z m; qw, qx, qy, qz) then zone centres (x, y m), as in `environment_state_names`."""
         parts = [self.data.qpos[a : a + 7] for a in self._obj_qadr.values()]
         parts += [self.data.mocap_pos[i, :2] for i in self._zone_mocap.values()]
         return np.concatenate(parts)
+
+    _environment_state = environment_state  # earlier private name, still used by policies/demos.py
 
     def _info(self, success: bool) -> dict:
         return {
