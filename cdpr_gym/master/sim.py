@@ -178,7 +178,7 @@ def build_mjcf(
             '<compiler angle="radian" autolimits="true"/>',
             f'<option timestep="{timestep:.6g}" gravity="0 0 -9.81" integrator="implicitfast">',
             '<flag contact="disable"/></option>',
-            '<visual><global offwidth="640" offheight="480"/></visual>',
+            '<visual><global offwidth="1280" offheight="960"/></visual>',
             '<asset><material name="alu" rgba="0.72 0.74 0.78 1" specular="0.6" shininess="0.6"/>'
             '<texture name="grid" type="2d" builtin="checker" rgb1=".2 .22 .25" rgb2=".25 .27 .3" width="256" '
             'height="256"/><material name="floor" texture="grid" texrepeat="8 8"/></asset>',
@@ -378,6 +378,13 @@ class SimMaster:
         mujoco.mj_comPos(m, d)
         mujoco.mj_tendon(m, d)
         mujoco.mj_comVel(m, d)
+
+    def render(self, camera: str = "overview", width: int = 640, height: int = 480) -> np.ndarray:
+        """RGB image (height, width, 3) uint8 of the master from a named camera (headless with MUJOCO_GL=egl)."""
+        if getattr(self, "_renderer", None) is None or self._renderer.width != width or self._renderer.height != height:
+            self._renderer = mujoco.Renderer(self.model, height, width)
+        self._renderer.update_scene(self.data, camera=camera)
+        return self._renderer.render()
 
     # --------------------------------------------------------------- truth
     def true_pose(self, side: str) -> np.ndarray:
