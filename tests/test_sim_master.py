@@ -231,3 +231,10 @@ def test_seeded_determinism():
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
     assert not np.array_equal(a[0], c[0])
+
+
+def test_render_overview():
+    sm = SimMaster()
+    img = sm.render(width=160, height=120)
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8
+    assert img.std() > 5  # frames and cables are drawn, not a blank image
