@@ -27,7 +27,7 @@ import numpy as np
 
 from cdpr_gym.envs import TASKS, resolve_task, task_name
 from recorder.sources import make_source
-from recorder.writer import EpisodeWriter
+from recorder.writer import EpisodeWriter, read_episode_metadata
 
 EVENTS = ("keep", "rerecord", "stop")
 TASK_TEXT = {
@@ -42,7 +42,8 @@ __all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events
 @dataclasses.dataclass
 class RecordConfig:
     """One recording session. fps must divide 1000 (1 ms physics steps); image_size (H, W) px; cameras ()
-    = state only; max_steps None = the task's episode limit scaled to fps; seed: first attempt's seed."""
+    = state only; max_steps None = the task's episode limit scaled to fps; seed: first attempt's seed (None: 0,
+    or on resume one past the dataset's last seed)."""
 
     task: str
     root: Path
@@ -53,7 +54,7 @@ class RecordConfig:
     image_size: tuple[int, int] = (240, 320)
     fps: int = 50
     resume: bool = False
-    seed: int = 0
+    seed: int | None = None
     max_steps: int | None = None
     success_only: bool = False
     start_gate: bool = False
@@ -140,7 +141,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     progress(event dict) is called per frame ('frame') and per episode outcome ('saved'/'discarded')."""
     short = task_name(cfg.task)
     env = make_env(short, cfg.cameras, cfg.image_size, cfg.fps)
-    source = make_source(short, env.control_dt, env.home_target(), cfg.master, cfg.operator, cfg.dynamixel_config)
+    source = make_source(env, short, cfg.master, cfg.operator, cfg.dynamixel_config)
     max_steps = cfg.max_steps or round(TASKS[short].max_episode_steps * 0.02 * cfg.fps)
     features = build_features(env, cfg.cameras, cfg.image_size, source.features())
     try:
@@ -149,6 +150,9 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
         source.close()
         env.close()
         raise
+    first_seed = cfg.seed
+    if first_seed is None:
+        first_seed = max((m["seed"] for m in read_episode_metadata(cfg.root)), default=-1) + 1 if cfg.resume else 0
     text = TASK_TEXT[short]
     cam_keys = [(c, f"observation.images.{c}") for c in cfg.cameras]
     stats = {"kept": 0, "successes": 0, "frames": 0, "attempts": 0, "discarded": 0,
@@ -160,7 +164,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     try:
         while stats["kept"] < cfg.episodes and stats["attempts"] < max_attempts:
             attempt = stats["attempts"]
-            seed = cfg.seed + attempt
+            seed = first_seed + attempt
             t_wait = time.perf_counter()
             obs, info = env.reset(seed=seed)
             source.reset(env, seed)

@@ -7,26 +7,26 @@ line up; False if stop was pressed), `features()` (the `observation.master.*` le
 `metadata()` (what replay needs to know) and `close()`.
 
 - DirectExpert: the scripted expert's targets straight to the env (no master).
-- MasterSource: the dual master (SimMaster or DynamixelMaster) through the shared core loop (MasterAgent);
-  on the sim master the operator's hands follow the scripted expert (`scripted`) or the keyboard (`keyboard`).
+- MasterSource: the dual master through the shared core loop (MasterAgent), a real device's human operator.
+- ScriptedSimMaster / KeyboardSimMaster: the sim master, the operator's hands driven by the scripted expert
+  (policies.master_experts) or by the keyboard.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.device import GIMBAL_JOINTS
 from cdpr_gym.master.inputs import AnyButtons, KeyboardButtons
-from cdpr_gym.master.operator import KeyboardTarget, Operator, RateLimitedTarget, hand_target_at
+from cdpr_gym.master.operator import KeyboardTarget, Operator, hand_target_at
 from policies.experts import make_expert
 
 SIDES = ("left", "right")
 EVENT_BUTTONS = ("keep", "rerecord", "stop")
 FLAGS = ("clutch", "engaged", "inside", "halted")
 
-__all__ = ["DirectExpert", "MasterSource", "ReadingTap", "make_source"]
+__all__ = ["DirectExpert", "KeyboardSimMaster", "MasterSource", "ReadingTap", "ScriptedSimMaster", "make_source"]
 
 
 def _vec(names: list[str]) -> dict:
@@ -99,39 +99,20 @@ class _UnmappedKeys:
 
 
 class MasterSource:
-    """The dual master as the action source.
+    """The dual master through the shared core loop (MasterAgent) as the action source; `human` operator (a
+    real device: the person at the handles). agent: a MasterAgent whose device is a ReadingTap.
+    geometries: (left, right) CdprGeometry. keyboard: KeyboardButtons for keep/rerecord/stop (or None)."""
 
-    device: 'sim' (SimMaster, MuJoCo) or a MasterDevice instance (e.g. DynamixelMaster). operator: 'scripted'
-    (sim only: each hand follows the expert's follower targets through the inverse of the mapping), 'keyboard'
-    (sim: jog the right hand, space = clutch, n/r/q = keep/rerecord/stop) or 'human' (a real device's
-    operator). geometries: (left, right) CdprGeometry of the device. control_dt: s per env step.
-    """
+    operator_kind = "human"
 
-    def __init__(self, task: str, control_dt: float, home: np.ndarray, device="sim", operator: str = "scripted",
-                 geometries=None, l0=None, keyboard: KeyboardButtons | None = None) -> None:
-        from cdpr_gym.master.sim import SimMaster
-
-        if device != "sim" and operator == "scripted":
-            raise ValueError("operator: 'scripted' drives the simulated master's hands; use --master sim")
-        self.kind = "sim" if device == "sim" else getattr(device, "kind", type(device).__name__)
-        self.operator_kind = operator
-        self.keyboard = keyboard if keyboard is not None else (KeyboardButtons() if operator != "scripted" else None)
-        if device == "sim":
-            buttons = (self.keyboard, self.keyboard) if self.keyboard is not None else None
-            device = SimMaster(buttons=buttons)
-            geometries = (device.geometry["left"], device.geometry["right"])
-        self.device = device
-        self.sim = device if self.kind == "sim" else None
+    def __init__(self, agent: MasterAgent, geometries, kind: str, keyboard: KeyboardButtons | None = None) -> None:
+        if not isinstance(agent.master, ReadingTap):
+            raise TypeError("agent: its master must be a ReadingTap (the recorder reads the raw readings there)")
+        self.agent, self.tap, self.controller = agent, agent.master, agent.controller
         self.geometries = tuple(geometries)
-        self.tap = ReadingTap(device)
-        self.home = np.asarray(home, dtype=float)
-        self.controller = make_controller(self.geometries, self.home, l0=l0)
-        self.agent = MasterAgent(self.tap, self.controller, env_dt=control_dt)
-        self.expert = make_expert(task, control_dt=control_dt) if operator == "scripted" else None
-        self._operators: list[Operator] = []
-        self._goals: list[RateLimitedTarget] = []
+        self.kind = kind
+        self.keyboard = keyboard
 
-    # ------------------------------------------------------------------ description
     def features(self) -> dict:
         m = [g.m for g in self.geometries]
         return {
@@ -146,59 +127,23 @@ class MasterSource:
 
     def metadata(self) -> dict:
         c = self.controller
-        meta = {
+        return {
             "master": self.kind,
             "operator": self.operator_kind,
             "geometry": {s: g.to_dict() for s, g in zip(SIDES, self.geometries, strict=True)},
             "calibration_l0": {"left": c.left.l0.tolist(), "right": c.right.l0.tolist()},
+            "control_every": self.agent.control_every,
         }
-        if self.sim is not None:
-            meta["sim_master"] = {"anchor_error": self.sim.anchor_error, "encoder_noise": self.sim.encoder_noise,
-                                  "timestep": self.sim.timestep}
-        return meta
 
-    # ------------------------------------------------------------------ episode
     def reset(self, env, seed: int) -> None:
-        for op in self._operators:
-            op.detach()
-        self._operators, self._goals = [], []
-        if self.sim is not None:
-            self.sim.reset()
-            for side in SIDES:
-                start = hand_target_at(self.sim, side)
-                if self.operator_kind == "keyboard" and side == "right":
-                    source = KeyboardTarget(start, keys=_UnmappedKeys(self.keyboard))
-                else:
-                    source = RateLimitedTarget(start, max_speed=0.4, max_ang_speed=3.0)
-                    self._goals.append(source)
-                self._operators.append(Operator(self.sim, side, source))
-        if self.expert is not None:
-            self.expert.reset(seed)
         self.agent.reset(env.unwrapped.home_target())
 
-    def _hand_goal(self, k: int, target: np.ndarray) -> np.ndarray:
-        """Hand target (8,) that makes hand k's mapping give the follower target (8,): the mapping inverted."""
-        side = SIDES[k]
-        mp = self.controller.left.mapping if k == 0 else self.controller.right.mapping
-        if mp.engaged:
-            q_t0, x_o = mp.q_t0, mp.x_o
-        else:  # engages at the next cycle, where the handle is now
-            q_t0, x_o = self.sim.handle_pose(side)[0], mp.X_s[:3]
-        R = mp.rotation
-        pos = q_t0 + R.T @ (target[:3] - x_o) / mp.scale
-        Rg = R.T @ rotation_xyz(target[3:6]) @ mp.orientation_offset.T @ R
-        trigger = mp.trigger_closed + target[6] * (mp.trigger_open - mp.trigger_closed)
-        rotation = (target[7] - mp.redundant_offset) / mp.redundant_gain
-        return np.concatenate([pos, euler_from_rotation(Rg), [trigger, rotation]])
-
     def act(self, env) -> np.ndarray:
-        if self.expert is not None:
-            target = np.asarray(self.expert.act(env), dtype=float)
-            for k, goal in enumerate(self._goals):
-                goal.set_goal(self._hand_goal(k, target[8 * k : 8 * k + 8]))
         return self.agent.act()
 
     def master_fields(self) -> dict:
+        """This frame's raw master side: cable lengths l0 + Δl (m), gimbal joints (rad), FK pose (m, rad),
+        clutch/engaged/inside-fixture/halted flags (0/1) and commanded tensions (N), left ‖ right."""
         out, (rl, rr) = self.agent.output, self.tap.last
         c = self.controller
         hands = ((rl, out.left, c.left.l0), (rr, out.right, c.right.l0))
@@ -238,21 +183,80 @@ class MasterSource:
                 return True
 
     def close(self) -> None:
-        self.device.close()
+        self.tap.close()
         if self.keyboard is not None:
             self.keyboard.reader.close()
 
 
-def make_source(task: str, control_dt: float, home: np.ndarray, master: str = "sim", operator: str = "scripted",
-                dynamixel_config=None):
+class ScriptedSimMaster(MasterSource):
+    """The sim master with policies.master_experts' scripted operator: the operator's hands follow the task
+    expert's follower targets through the inverse mapping (with by-eye correction and clutch re-centring)."""
+
+    operator_kind = "scripted"
+
+    def __init__(self, env, task: str) -> None:
+        from policies.master_experts import MasterRig
+
+        self.rig = MasterRig(env)
+        self.rig.agent.master = ReadingTap(self.rig.master)
+        super().__init__(self.rig.agent, (self.rig.master.geometry["left"], self.rig.master.geometry["right"]), "sim")
+        self.expert = make_expert(task, control_dt=env.control_dt)
+        self._action = self._desired = None
+
+    def reset(self, env, seed: int) -> None:
+        self.expert.reset(seed)
+        self.rig.reset()
+        self._action = self.agent.act()  # the first cycle engages both hands at home
+        self._desired = self.expert.act(env)
+
+    def act(self, env) -> np.ndarray:
+        if not self.rig.operator.busy:  # the expert waits while a hand re-centres
+            self._desired = self.expert.act(env)
+        self.rig.operator.update(np.asarray(self._desired, dtype=float), np.asarray(self._action, dtype=float))
+        self._action = self.agent.act()
+        return self._action
+
+
+class KeyboardSimMaster(MasterSource):
+    """The sim master with the operator's right hand jogged from the keyboard (w/s a/d e/c, u/j i/k o/l,
+    t/g trigger, y/h rotation), left hand held; space = clutch, n = keep, r = re-record, q / Esc = stop."""
+
+    operator_kind = "keyboard"
+
+    def __init__(self, env) -> None:
+        from cdpr_gym.master.sim import SimMaster
+
+        keyboard = KeyboardButtons(momentary={"n": "keep", "r": "rerecord", "q": "stop", "\x1b": "stop"})
+        self.sim = SimMaster(buttons=(keyboard, keyboard))
+        geometries = (self.sim.geometry["left"], self.sim.geometry["right"])
+        agent = MasterAgent(ReadingTap(self.sim), make_controller(geometries, env.home_target()),
+                            env_dt=env.control_dt)
+        super().__init__(agent, geometries, "sim", keyboard)
+
+    def reset(self, env, seed: int) -> None:
+        self.sim.pre_step.clear()
+        self.sim.reset()
+        Operator(self.sim, "left")
+        Operator(self.sim, "right", KeyboardTarget(hand_target_at(self.sim, "right"),
+                                                   keys=_UnmappedKeys(self.keyboard)))
+        super().reset(env, seed)
+
+
+def make_source(env, task: str, master: str = "sim", operator: str = "scripted", dynamixel_config=None):
     """The action source for `cdpr record --master none|sim|dynamixel --operator scripted|keyboard`."""
     if master == "none":
         if operator != "scripted":
             raise ValueError("operator: --master none records the scripted expert only")
-        return DirectExpert(task, control_dt)
+        return DirectExpert(task, env.control_dt)
     if master == "sim":
-        return MasterSource(task, control_dt, home, "sim", operator)
+        if operator == "scripted":
+            return ScriptedSimMaster(env, task)
+        if operator == "keyboard":
+            return KeyboardSimMaster(env)
+        raise ValueError(f"operator: {operator!r} is not one of scripted, keyboard")
     if master == "dynamixel":
+        if operator == "scripted":
+            raise ValueError("operator: 'scripted' drives the simulated master's hands; use --master sim")
         from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster
 
         config = DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default()
@@ -261,14 +265,14 @@ def make_source(task: str, control_dt: float, home: np.ndarray, master: str = "s
         l0 = device.l0
         l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
         keyboard = KeyboardButtons()
-        return MasterSource(task, control_dt, home, _WithButtons(device, keyboard), "human", geometries, l0, keyboard)
+        tap = ReadingTap(_WithButtons(device, keyboard))
+        agent = MasterAgent(tap, make_controller(geometries, env.home_target(), l0=l0), env_dt=env.control_dt)
+        return MasterSource(agent, geometries, "dynamixel", keyboard)
     raise ValueError(f"master: {master!r} is not one of none, sim, dynamixel")
 
 
 class _WithButtons:
     """A real master whose pedal readings are OR-ed with keyboard buttons (keep/rerecord/stop from keys)."""
-
-    kind = "dynamixel"
 
     def __init__(self, device, keyboard: KeyboardButtons) -> None:
         self.device = device

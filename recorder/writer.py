@@ -146,9 +146,11 @@ class EpisodeWriter:
         vcodec: str = "h264",
         max_queue: int = 600,
     ) -> None:
+        import datasets
         from lerobot.configs.video import RGBEncoderConfig
 
-        av.logging.set_level(av.logging.ERROR)  # the encoders' per-file statistics are not errors
+        datasets.disable_progress_bars()  # lerobot's per-episode "Map" bars would break the record progress bar
+
         self.root = Path(root)
         self.fps = int(fps)
         self.features = features

@@ -1,0 +1,102 @@
+"""`cdpr record`: record teleop demonstrations into a LeRobot v3.0 dataset (progress bar + end summary)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from cdpr_gym.envs.follower_env import CAMERAS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes to keep (added to the dataset)")
+    parser.add_argument("--root", type=Path, required=True, help="dataset directory (created; --resume appends)")
+    parser.add_argument("--master", default="sim", choices=("sim", "dynamixel", "none"),
+                        help="action source: the simulated master, the real Dynamixel master, or none (the "
+                             "scripted expert straight to the follower)")
+    parser.add_argument("--operator", default="scripted", choices=("scripted", "keyboard"),
+                        help="who moves the sim master's hands (a real master: the person at the handles, "
+                             "keyboard for keep/rerecord/stop)")
+    parser.add_argument("--resume", action="store_true", help="append to an existing dataset")
+    parser.add_argument("--cameras", default="head",
+                        help=f"comma-separated cameras ({', '.join(CAMERAS)}) or 'none' for state only")
+    parser.add_argument("--image-size", default="240x320", help="camera image HxW in pixels")
+    parser.add_argument("--fps", type=int, default=50, help="frames per second; must divide 1000")
+    parser.add_argument("--seed", type=int, help="seed of the first attempt, then +1 per attempt (default 0; on "
+                        "--resume one past the dataset's last)")
+    parser.add_argument("--max-steps", type=int, help="max frames per episode (default: the task's limit)")
+    parser.add_argument("--success-only", action="store_true", help="drop episodes that do not succeed")
+    parser.add_argument("--start-gate", action="store_true",
+                        help="start each episode once the operator's hands line up with the follower")
+    parser.add_argument("--reset-time", type=float, default=0.0, help="wall-clock seconds between episodes")
+    parser.add_argument("--events", help="headless episode events: ATTEMPT:keep|rerecord|stop@STEP,...")
+    parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel (ports etc.)")
+    parser.add_argument("--json", type=Path, help="write the end summary here")
+
+
+def _parse(args) -> dict:
+    cams = () if args.cameras.strip().lower() == "none" else tuple(c.strip() for c in args.cameras.split(",") if c)
+    for c in cams:
+        if c not in CAMERAS:
+            raise ValueError(f"cameras: unknown camera {c!r}; choose from {', '.join(CAMERAS)} or none")
+    try:
+        h, w = (int(v) for v in args.image_size.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"image-size: expected HxW like 240x320, got {args.image_size!r}") from None
+    if args.episodes < 1:
+        raise ValueError("episodes: must be at least 1")
+    return {"cameras": cams, "image_size": (h, w)}
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from cdpr_gym.envs import resolve_task, task_name
+    from recorder.session import RecordConfig, parse_events, record
+    from recorder.writer import RecorderError
+
+    try:
+        parsed = _parse(args)
+        cfg = RecordConfig(
+            task=task_name(resolve_task(args.task)), root=args.root, episodes=args.episodes, master=args.master,
+            operator=args.operator, fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
+            success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
+            scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config, **parsed)
+    except ValueError as exc:
+        print(f"cdpr record: {exc}", file=sys.stderr)
+        return 2
+    bar = tqdm(total=cfg.episodes, desc=f"record {cfg.task}", unit="ep")
+    wins = [0, 0]
+
+    def progress(ev: dict) -> None:
+        if ev["kind"] == "frame":
+            if ev["step"] % 25 == 0:
+                bar.set_postfix(step=ev["step"], ok=f"{wins[0]}/{wins[1]}")
+        elif ev["kind"] == "saved":
+            wins[0] += int(ev["success"])
+            wins[1] += 1
+            bar.set_postfix(ok=f"{wins[0]}/{wins[1]}")
+            bar.update(1)
+        else:
+            bar.set_postfix(ok=f"{wins[0]}/{wins[1]}", note="discarded")
+
+    try:
+        summary = record(cfg, progress)
+    except (RecorderError, ValueError, OSError) as exc:
+        bar.close()
+        print(f"cdpr record: {exc}", file=sys.stderr)
+        return 1
+    bar.close()
+    print(f"episodes {summary['episodes']} (dataset total {summary['total_episodes']}), frames {summary['frames']}, "
+          f"success rate {summary['success_rate']:.0%}, dropped frames {summary['dropped_frames']}, "
+          f"discarded attempts {summary['discarded']}, "
+          f"recorder overhead {summary['overhead_ms_per_frame']:.2f} ms/frame, "
+          f"max wait between episodes {summary['inter_episode_wait_s_max']:.2f} s"
+          + (" (interrupted)" if summary["interrupted"] else ""))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    return 130 if summary["interrupted"] else 0

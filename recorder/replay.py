@@ -1,0 +1,143 @@
+"""Replay of recorded episodes against the follower env.
+
+- actions mode: restore the episode's seed and initial MuJoCo state, step the recorded actions and compare the
+  replayed `observation.state` with the recorded one per step (bit-exact on the same MuJoCo build).
+- states mode: set the recorded joint and object positions per frame and render, e.g. to re-render a
+  state-only recording with other cameras or resolutions (kinematic: no physics is stepped).
+
+Either can write an mp4: the recorded video (when the episode has one) side by side with the replay's render.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from recorder.session import make_env
+from recorder.writer import RecorderError, read_episode_metadata
+
+__all__ = ["load_episode", "replay_actions", "replay_states"]
+
+
+def load_episode(root: str | Path, episode: int):
+    """(lerobot dataset of that episode, its cdpr metadata dict, {feature: (T, ...) numpy array}) of episode k."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(root)
+    metas = read_episode_metadata(root)
+    meta = next((m for m in metas if m["episode_index"] == episode), None)
+    if meta is None:
+        raise RecorderError(f"{root}: no episode {episode} (episodes: 0..{len(metas) - 1})")
+    ds = LeRobotDataset("local/cdpr", root=root, episodes=[episode])
+    table = ds.hf_dataset.with_format("numpy")
+    cols = ["action", "observation.state", "observation.environment_state", "episode_index", "frame_index"]
+    data = {c: np.stack(table[c]) for c in cols}
+    mask = data["episode_index"] == episode
+    data = {c: v[mask] for c, v in data.items()}
+    if len(data["action"]) != meta["length"]:
+        raise RecorderError(f"{root}: episode {episode} has {len(data['action'])} frames, metadata says "
+                            f"{meta['length']}")
+    return ds, meta, data
+
+
+def _recorded_frames(ds, camera: str | None, length: int) -> list[np.ndarray] | None:
+    """Decoded recorded video frames (uint8 HWC) of the loaded episode's camera, or None."""
+    key = f"observation.images.{camera}"
+    if camera is None or key not in ds.meta.video_keys:
+        return None
+    return [(ds[i][key].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8) for i in range(length)]
+
+
+def _write_video(path: Path, fps: int, left: list[np.ndarray] | None, right: list[np.ndarray]) -> None:
+    """mp4 of the recorded frames (if any) beside the replayed ones, h264."""
+    import av
+
+    frames = right if left is None else [np.concatenate([a, b], axis=1) for a, b in zip(left, right, strict=True)]
+    h, w = frames[0].shape[:2]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with av.open(str(path), "w") as out:
+        stream = out.add_stream("h264", rate=fps)
+        stream.width, stream.height, stream.pix_fmt = w - w % 2, h - h % 2, "yuv420p"
+        for f in frames:
+            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(f[: h - h % 2, : w - w % 2]), format="rgb24")
+            out.mux(stream.encode(frame))
+        out.mux(stream.encode())
+
+
+def replay_actions(root: str | Path, episode: int, video: str | Path | None = None) -> dict:
+    """Replay the recorded actions from the recorded seed and initial state; per-step divergence (max |Δ| of
+    observation.state, in its units) and success of the replay vs the recording."""
+    ds, meta, data = load_episode(root, episode)
+    camera = meta["cameras"][0] if meta["cameras"] else "head"
+    env = make_env(meta["task"], (camera,) if video else (), meta["image_size"], meta["fps"])
+    try:
+        obs, _ = env.reset(seed=meta["seed"])
+        env.set_sim_state(np.asarray(meta["initial_sim_state"], dtype=np.float64))
+        divergence, renders, success = [], [], False
+        for k, action in enumerate(data["action"]):
+            divergence.append(float(np.abs(obs["agent_pos"].astype(np.float32) - data["observation.state"][k]).max()))
+            if video:
+                renders.append(obs["pixels"][camera])
+            obs, _, terminated, _, info = env.step(action)
+            success = bool(info["is_success"])
+        model_hash = env.model_hash()
+    finally:
+        env.close()
+    if video:
+        _write_video(Path(video), meta["fps"], _recorded_frames(ds, camera if meta["cameras"] else None,
+                                                                len(renders)), renders)
+    return {
+        "root": str(root),
+        "episode": episode,
+        "mode": "actions",
+        "steps": len(divergence),
+        "max_divergence": max(divergence),
+        "divergence": divergence,
+        "bit_exact": max(divergence) == 0.0,
+        "recorded_success": bool(meta["success"]),
+        "replayed_success": success,
+        "mujoco_version_match": meta["mujoco_version"] == mujoco.__version__,
+        "model_hash_match": meta["model_hash"] == model_hash,
+        "video": str(video) if video else None,
+    }
+
+
+def replay_states(root: str | Path, episode: int, cameras: tuple[str, ...] = ("head",),
+                  image_size: tuple[int, int] | None = None, video: str | Path | None = None) -> dict:
+    """Render the episode at the recorded states with any cameras / size (H, W); returns
+    {"frames": {camera: list of uint8 (H, W, 3)}, ...}; video: mp4 of the first camera (beside the recording's
+    own video of that camera when it has one)."""
+    ds, meta, data = load_episode(root, episode)
+    size = tuple(image_size or meta["image_size"])
+    env = make_env(meta["task"], (), size, meta["fps"])
+    renderer = mujoco.Renderer(env.model, *size)
+    frames: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
+    try:
+        env.reset(seed=meta["seed"])
+        objects = [(env.model.joint(o).qposadr[0], i) for i, o in enumerate(env.task.objects)]
+        n_obj = 7 * len(env.task.objects)
+        for state, env_state in zip(data["observation.state"], data["observation.environment_state"], strict=True):
+            for k, arm in enumerate(env.arms):
+                s = state[8 * k : 8 * k + 8].astype(np.float64)
+                arm.set_joints(env.data, s[0], s[1:7], s[7])
+            env.head.set_angles(env.data, float(state[16]), float(state[17]))
+            for adr, i in objects:
+                env.data.qpos[adr : adr + 7] = env_state[7 * i : 7 * i + 7]
+            for j, z in enumerate(env.task.zones):
+                env.set_zone(z, env_state[n_obj + 2 * j : n_obj + 2 * j + 2])
+            mujoco.mj_forward(env.model, env.data)
+            for cam in cameras:
+                renderer.update_scene(env.data, camera=cam)
+                frames[cam].append(renderer.render())
+    finally:
+        renderer.close()
+        env.close()
+    if video:
+        cam = cameras[0]
+        recorded = _recorded_frames(ds, cam, len(frames[cam])) if tuple(meta["image_size"]) == size else None
+        _write_video(Path(video), meta["fps"], recorded, frames[cam])
+    return {"root": str(root), "episode": episode, "mode": "states", "steps": len(data["action"]),
+            "cameras": list(cameras), "image_size": list(size), "frames": frames,
+            "video": str(video) if video else None}
