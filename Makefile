@@ -8,7 +8,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench bench-anchors clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -27,6 +27,13 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/cdpr bench core --json out/bench_core.json
+	$(BIN)/cdpr bench env --json out/bench_env.json
+
+# gym-aloha (the env benchmark's anchor) pins mujoco<3.9: it lives in its own interpreter
+bench-anchors: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	test -x out/venv-aloha/bin/python || $(PY) -m venv out/venv-aloha
+	out/venv-aloha/bin/python -m pip install --quiet gym-aloha
 
 clean:
 	rm -rf $(VENV) out
