@@ -1,0 +1,211 @@
+"""The LeRobot recorder: a real scripted session through the sim master, read back by lerobot itself; re-record,
+resume, SIGKILL / SIGINT safety (subprocesses), replay."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from cdpr_gym.envs import resolve_task
+from recorder.replay import replay_actions, replay_states
+from recorder.session import RecordConfig, make_env, record
+from recorder.writer import STAGING, RecorderError, read_episode_metadata, video_frame_count
+
+SIZE = (48, 64)
+STEPS = 10
+CAMS = ("head", "left_wrist")
+
+
+def _mp4s(root: Path, cam: str) -> list[Path]:
+    return sorted((root / "videos" / f"observation.images.{cam}").glob("chunk-*/file-*.mp4"))
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    """Three kept episodes of pick_place through the sim master with two cameras; attempt 1 is re-recorded."""
+    root = tmp_path_factory.mktemp("rec") / "ds"
+    cfg = RecordConfig(task="pick_place", root=root, episodes=3, master="sim", cameras=CAMS, image_size=SIZE,
+                       max_steps=STEPS, scripted_events={(1, 4): "rerecord"})
+    summary = record(cfg)
+    return root, summary
+
+
+def test_session_summary(session):
+    root, s = session
+    assert s["episodes"] == 3 and s["attempts"] == 4 and s["discarded"] == 1
+    assert s["frames"] == 3 * STEPS and s["dropped_frames"] == 0
+    assert not (root / STAGING).exists()
+
+
+def test_dataset_loads_with_declared_features_and_named_dims(session):
+    root, _ = session
+    ds = LeRobotDataset("local/test", root=root)
+    env = make_env("pick_place", (), SIZE, 50)
+    assert ds.num_episodes == 3 and len(ds) == 3 * STEPS and ds.fps == 50
+    f = ds.features
+    assert f["action"]["names"] == env.action_names and f["action"]["shape"] == (16,)
+    assert f["observation.state"]["names"] == env.state_names
+    assert f["observation.environment_state"]["names"] == env.environment_state_names
+    for cam in CAMS:
+        assert f[f"observation.images.{cam}"]["dtype"] == "video"
+        assert tuple(f[f"observation.images.{cam}"]["shape"]) == (*SIZE, 3)
+    master = {k: v for k, v in f.items() if k.startswith("observation.master.")}
+    assert set(master) == {f"observation.master.{k}" for k in
+                           ("cable_lengths", "gimbal", "pose", "flags", "tensions")}
+    assert master["observation.master.cable_lengths"]["names"][:2] == ["left_cable0", "left_cable1"]
+    assert master["observation.master.flags"]["names"][:4] == ["left_clutch", "left_engaged", "left_inside",
+                                                                 "left_halted"]
+    for k, v in f.items():
+        if k.startswith(("action", "observation.")) and v["dtype"] == "float32":
+            assert v["names"] and len(v["names"]) == v["shape"][0]
+    item = ds[STEPS + 3]
+    assert item["episode_index"].item() == 1 and item["frame_index"].item() == 3
+    assert item["observation.images.head"].shape == (3, *SIZE)
+    assert item["task"].startswith("Pick up")
+    # the master side is live: the hands are engaged inside the fixture and cables are in tension
+    flags = item["observation.master.flags"].numpy()
+    assert flags[1] == 1 and flags[2] == 1 and item["observation.master.tensions"].min() > 0
+    meta = read_episode_metadata(root)
+    assert [m["episode_index"] for m in meta] == [0, 1, 2]
+    assert {"seed", "initial_sim_state", "mujoco_version", "model_hash", "geometry", "calibration_l0"} <= set(meta[0])
+
+
+def test_video_frames_equal_episode_lengths(session):
+    root, _ = session
+    ds = LeRobotDataset("local/test", root=root)
+    lengths = [int(n) for n in ds.meta.episodes["length"]]
+    assert lengths == [STEPS] * 3
+    for cam in CAMS:
+        mp4s = _mp4s(root, cam)
+        assert [video_frame_count(p) for p in mp4s] == lengths
+
+
+def test_rerecord_leaves_no_stale_frames(session):
+    """Attempt 1 was stopped at step 4 and discarded: episode 1 is attempt 2 alone, in data and in video."""
+    root, _ = session
+    meta = read_episode_metadata(root)
+    assert [m["attempt"] for m in meta] == [0, 2, 3] and [m["seed"] for m in meta] == [0, 2, 3]
+    assert video_frame_count(_mp4s(root, "head")[1]) == STEPS
+    # the video's first frame is the kept attempt's scene, not the discarded one's
+    ds = LeRobotDataset("local/test", root=root)
+    first = (ds[STEPS]["observation.images.head"].permute(1, 2, 0).numpy() * 255).astype(float)
+    kept = replay_states(root, 1, ("head",))["frames"]["head"][0].astype(float)
+    env = make_env("pick_place", ("head",), SIZE, 50)
+    discarded = env.reset(seed=1)[0]["pixels"]["head"].astype(float)
+    assert np.abs(first - kept).mean() < np.abs(first - discarded).mean()
+
+
+def test_delta_timestamps_queries(session):
+    root, _ = session
+    dt = 1 / 50
+    ds = LeRobotDataset("local/test", root=root, delta_timestamps={
+        "action": [0.0, dt, 2 * dt], "observation.images.head": [-dt, 0.0]})
+    item = ds[STEPS]  # first frame of episode 1: the past image is padding
+    assert item["action"].shape == (3, 16) and item["observation.images.head"].shape == (2, 3, *SIZE)
+    assert item["observation.images.head_is_pad"].tolist() == [True, False]
+    last = ds[2 * STEPS - 1]
+    assert last["action_is_pad"].tolist() == [False, True, True]
+
+
+def test_replay_reproduces_the_recorded_trajectory(session, tmp_path):
+    root, _ = session
+    report = replay_actions(root, 2, video=tmp_path / "side.mp4")
+    assert report["steps"] == STEPS and report["max_divergence"] < 1e-9
+    assert report["model_hash_match"] and report["replayed_success"] == report["recorded_success"]
+    assert video_frame_count(tmp_path / "side.mp4") == STEPS
+
+
+def test_state_replay_rerenders_other_cameras_and_sizes(session):
+    root, _ = session
+    out = replay_states(root, 0, ("overview", "right_wrist"), (32, 40))
+    assert out["steps"] == STEPS
+    assert all(len(v) == STEPS and v[0].shape == (32, 40, 3) for v in out["frames"].values())
+
+
+def test_resume_appends(session, tmp_path):
+    root = tmp_path / "ds"
+    shutil.copytree(session[0], root)
+    cfg = RecordConfig(task="pick_place", root=root, episodes=1, master="sim", cameras=CAMS, image_size=SIZE,
+                       max_steps=STEPS, resume=True)
+    s = record(cfg)
+    assert s["episodes"] == 1 and s["total_episodes"] == 4
+    ds = LeRobotDataset("local/test", root=root)
+    assert ds.num_episodes == 4 and len(ds) == 4 * STEPS
+    assert ds[3 * STEPS]["episode_index"].item() == 3
+    assert read_episode_metadata(root)[-1]["seed"] == 4  # continues after the last recorded seed
+    with pytest.raises(RecorderError, match="not empty"):
+        record(RecordConfig(task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
+                            image_size=SIZE, max_steps=STEPS))
+    with pytest.raises(RecorderError, match="observation.images.left_wrist"):
+        record(RecordConfig(task="pick_place", root=root, episodes=1, master="sim", cameras=("head",),
+                            image_size=SIZE, max_steps=STEPS, resume=True))
+    with pytest.raises(RecorderError, match="observation.master.cable_lengths"):
+        record(RecordConfig(task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
+                            image_size=SIZE, max_steps=STEPS, resume=True))
+
+
+def test_bad_fps_is_rejected():
+    with pytest.raises(ValueError, match="fps"):
+        make_env("pick_place", (), SIZE, 30)
+
+
+def _record_process(root: Path, episodes: int) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "cdpr_gym.cli", "record", "--task", "pick_place", "--episodes", str(episodes),
+           "--root", str(root), "--master", "none", "--cameras", "head", "--image-size", "32x40",
+           "--max-steps", "8"]
+    env = {**os.environ, "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _wait_for_episodes(root: Path, n: int, proc: subprocess.Popen, timeout: float = 120.0) -> int:
+    end = time.time() + timeout
+    while time.time() < end and proc.poll() is None:
+        info = root / "meta/info.json"
+        if info.exists():
+            total = json.loads(info.read_text())["total_episodes"]
+            if total >= n:
+                return total
+        time.sleep(0.05)
+    raise AssertionError(f"recorder did not publish {n} episodes (rc {proc.poll()})")
+
+
+def test_sigkill_mid_session_keeps_every_saved_episode(tmp_path):
+    root = tmp_path / "ds"
+    proc = _record_process(root, 200)
+    _wait_for_episodes(root, 3, proc)
+    time.sleep(0.3)  # well into a later episode
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    ds = LeRobotDataset("local/test", root=root)
+    n = ds.num_episodes
+    assert n >= 3 and len(ds) == 8 * n
+    assert [video_frame_count(p) for p in _mp4s(root, "head")][:n] == [8] * n
+    assert ds[len(ds) - 1]["episode_index"].item() == n - 1
+    # resume cleans up after the kill and appends
+    s = record(RecordConfig(task="pick_place", root=root, episodes=1, master="none", cameras=("head",),
+                            image_size=(32, 40), max_steps=8, resume=True))
+    assert s["total_episodes"] == n + 1
+    assert LeRobotDataset("local/test", root=root).num_episodes == n + 1
+    assert len(read_episode_metadata(root)) == n + 1
+
+
+def test_sigint_finalises_cleanly(tmp_path):
+    root = tmp_path / "ds"
+    proc = _record_process(root, 200)
+    _wait_for_episodes(root, 1, proc)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=60) == 130
+    ds = LeRobotDataset("local/test", root=root)
+    assert ds.num_episodes >= 1 and len(ds) == 8 * ds.num_episodes
+    assert not (root / STAGING).exists()
+    assert resolve_task("pick_place") == read_episode_metadata(root)[0]["env_id"]
