@@ -1,0 +1,98 @@
+"""`cdpr demo`: scripted bimanual teleop on the simulated default, headless.
+
+A scripted operator moves both hands on the simulated dual CDPR master (MuJoCo cables, encoders, FK, clutch,
+mapping, haptics — the real loop); the follower env executes the master's 16-D action. Writes an mp4 (the
+follower's head camera beside the master) and a JSON summary.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover (or an env id)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for demo.mp4 and summary.json")
+    parser.add_argument("--fps", type=int, default=25, help="video frames per second (env runs at 50 Hz)")
+    parser.add_argument("--size", default="240x320", help="video frame size per view, HxW")
+    parser.add_argument("--no-video", action="store_true", help="summary only")
+    parser.add_argument("--json", type=Path, default=None, help="also write the summary here")
+
+
+def run(args) -> int:
+    import gymnasium as gym
+    import numpy as np
+    from tqdm import tqdm
+
+    from cdpr_gym.envs import resolve_task, task_name
+    from policies.experts import make_expert
+    from policies.master_experts import MasterRig
+
+    try:
+        h, w = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise SystemExit(f"cdpr demo: --size must look like 240x320, got {args.size!r}") from None
+    if args.fps <= 0 or h <= 0 or w <= 0:
+        raise SystemExit("cdpr demo: --fps and --size must be positive")
+    env_id = resolve_task(args.task)
+    video = not args.no_video
+    env = gym.make(env_id, obs_type="pixels_agent_pos" if video else "state", cameras=("head",), image_size=(h, w))
+    base = env.unwrapped
+    every = max(1, round(1.0 / (args.fps * base.control_dt)))
+    expert = make_expert(args.task, control_dt=base.control_dt)
+    rig = MasterRig(base, seed=args.seed)
+    frames, info, steps = [], {}, 0
+    fx = {"left": 0, "right": 0}
+    t0 = time.perf_counter()
+    try:
+        expert.reset(args.seed)
+        obs, _ = env.reset(seed=args.seed)
+        rig.reset()
+        action = rig.agent.act()
+        desired = expert.act(base)
+        limit = env.spec.max_episode_steps or 1000
+        for steps in tqdm(range(1, limit + 1), desc=f"demo {task_name(args.task)}", unit="step"):
+            if not rig.operator.busy:
+                desired = expert.act(base)
+            rig.operator.update(np.asarray(desired, dtype=float), np.asarray(action, dtype=float))
+            action = rig.agent.act()
+            obs, _, terminated, truncated, info = env.step(action)
+            rig.agent.feedback(info)
+            out = rig.agent.output
+            fx["left"] += int(out is not None and not out.left.inside)
+            fx["right"] += int(out is not None and not out.right.inside)
+            if video and steps % every == 0:
+                master_view = rig.master.render("overview", width=w, height=h)
+                frames.append(np.concatenate([obs["pixels"]["head"], master_view], axis=1))
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    wall = time.perf_counter() - t0
+    args.out.mkdir(parents=True, exist_ok=True)
+    summary = {
+        "task": task_name(args.task),
+        "seed": args.seed,
+        "success": bool(info.get("is_success", False)),
+        "steps": steps,
+        "sim_seconds": round(steps * base.control_dt, 3),
+        "wall_seconds": round(wall, 2),
+        "clutches": rig.operator.clutches,
+        "steps_outside_fixture": fx,
+    }
+    if video and frames:
+        from lerobot.utils.io_utils import write_video
+
+        path = args.out / "demo.mp4"
+        write_video(path, frames, fps=args.fps)
+        summary["video"] = str(path)
+    text = json.dumps(summary, indent=2)
+    (args.out / "summary.json").write_text(text)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text)
+    print(text)
+    return 0 if summary["success"] else 1
