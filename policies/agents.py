@@ -134,24 +134,29 @@ class PolicyAgent:
 
 
 def episode_seeds(root: str | Path) -> list[int]:
-    """Env reset seed of each episode of a dataset: the recorder's per-episode seed if stored, else the
-    episode index (the convention of datasets recorded with seeds 0..N-1)."""
+    """Env reset seed of each episode of a dataset: the recorder's per-episode seed, else the episode index."""
     from lerobot.datasets import LeRobotDatasetMetadata
 
-    meta = LeRobotDatasetMetadata("local/replay", root=root)
-    episodes = meta.episodes
-    if "seed" in episodes.column_names:
-        return [int(s) for s in episodes["seed"]]
-    return [int(i) for i in episodes["episode_index"]]
+    from recorder.writer import read_episode_metadata
+
+    meta = read_episode_metadata(root)
+    if meta:
+        return [int(m["seed"]) for m in meta]
+    return list(range(LeRobotDatasetMetadata("local/replay", root=root).total_episodes))
 
 
 def dataset_success(root: str | Path) -> list[bool]:
-    """Per-episode success recorded in a dataset's `next.success` column (success at any frame)."""
+    """Per-episode success a dataset recorded: the recorder's per-episode metadata, else `next.success`."""
     from lerobot.datasets import LeRobotDataset
 
+    from recorder.writer import read_episode_metadata
+
+    meta = read_episode_metadata(root)
+    if meta:
+        return [bool(m["success"]) for m in meta]
     ds = LeRobotDataset("local/replay", root=root, video_backend="pyav")
     if "next.success" not in ds.features:
-        raise ValueError(f"root: {root} has no 'next.success' feature")
+        raise ValueError(f"root: {root} has neither recorder episode metadata nor a 'next.success' feature")
     cols = ds.hf_dataset.select_columns(["episode_index", "next.success"]).with_format("numpy")[:]
     ep, ok = np.asarray(cols["episode_index"]).reshape(-1), np.asarray(cols["next.success"]).reshape(-1)
     return [bool(ok[ep == e].any()) for e in range(ds.meta.total_episodes)]

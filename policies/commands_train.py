@@ -18,6 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="run directory (default outputs/train/<dataset>_<policy>_<preset>)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
     parser.add_argument("--seed", type=int, default=1000, help="training seed (init, data order)")
     parser.add_argument("--json", type=Path, help="write {out, checkpoint, train_steps, train_minutes, final_loss}")
 
@@ -40,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
             args.batch_size,
             args.threads,
             args.seed,
+            workers=args.workers,
         )
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"cdpr train: {exc}", file=sys.stderr)

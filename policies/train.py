@@ -24,8 +24,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cdpr_gym.envs import ENV_IDS
-
 FEATURES_FILE = "dataset_features.json"
 CURVE_FILE = "learning_curve.csv"
 STATE, ENV_STATE, IMAGES, ACTION = "observation.state", "observation.environment_state", "observation.images.", "action"
@@ -49,7 +47,7 @@ PRESETS: dict[str, dict] = {
             "dim_feedforward": 1024,
             "n_encoder_layers": 2,
             "n_decoder_layers": 1,
-            "n_vae_encoder_layers": 2,
+            "use_vae": False,  # scripted demos are unimodal; the VAE encoder would double the step cost
             "optimizer_lr": 1e-4,
             "optimizer_lr_backbone": 1e-4,
         },
@@ -95,8 +93,9 @@ class TrainResult:
         return self.out / "checkpoints" / "last" / "pretrained_model"
 
 
-def _policy_config(policy: str, preset: dict, meta):
-    """lerobot policy config for a dataset: the preset's inputs, action output, normalisation incl. ENV."""
+def _policy_config(policy: str, preset: dict, meta, overrides: dict | None = None):
+    """lerobot policy config for a dataset: the preset's inputs and policy fields (+ `overrides`), action output,
+    normalisation incl. ENV."""
     from lerobot.configs.types import FeatureType, NormalizationMode
     from lerobot.policies.factory import make_policy_config
     from lerobot.utils.feature_utils import dataset_to_policy_features
@@ -114,8 +113,8 @@ def _policy_config(policy: str, preset: dict, meta):
         keys = [STATE, *sorted(k for k in features if k.startswith(IMAGES))]
         if len(keys) == 1:
             raise ValueError(f"dataset {meta.root}: preset 'gpu' needs camera features '{IMAGES}<cam>'")
-    overrides = {k: v for k, v in preset[policy].items() if k != "batch_size"}
-    cfg = make_policy_config(policy, device=preset["device"], push_to_hub=False, **overrides)
+    fields = {k: v for k, v in preset[policy].items() if k != "batch_size"} | (overrides or {})
+    cfg = make_policy_config(policy, device=preset["device"], push_to_hub=False, **fields)
     cfg.input_features = {k: features[k] for k in keys}
     cfg.output_features = {ACTION: features[ACTION]}
     norm = dict(cfg.normalization_mapping)
@@ -133,8 +132,11 @@ def make_config(
     out: str | Path | None = None,
     batch_size: int | None = None,
     seed: int = 1000,
+    overrides: dict | None = None,
+    workers: int | None = None,
 ):
-    """lerobot `TrainPipelineConfig` for training `policy` on the dataset at `root` with a preset."""
+    """lerobot `TrainPipelineConfig` for training `policy` on the dataset at `root` with a preset; `overrides`
+    replace fields of the policy config (e.g. {"dim_model": 128}); workers: dataloader processes (default: preset)."""
     from lerobot.configs.default import DatasetConfig
     from lerobot.configs.train import TrainPipelineConfig
     from lerobot.datasets import LeRobotDatasetMetadata
@@ -152,13 +154,13 @@ def make_config(
     out = Path(out) if out is not None else Path("outputs/train") / f"{root.name}_{policy}_{preset}"
     return TrainPipelineConfig(
         dataset=DatasetConfig(repo_id=repo_id, root=str(root), video_backend="pyav"),
-        policy=_policy_config(policy, p, meta),
+        policy=_policy_config(policy, p, meta, overrides),
         output_dir=out,
         job_name=f"{policy}_{preset}",
         seed=seed,
         steps=int(steps if steps is not None else p["steps"]),
         batch_size=int(batch_size or p[policy].get("batch_size", p["batch_size"])),
-        num_workers=p["num_workers"],
+        num_workers=p["num_workers"] if workers is None else int(workers),
         save_freq=p["save_freq"],
         log_freq=p["log_freq"],
         env_eval_freq=0,
@@ -214,10 +216,12 @@ def train(
     batch_size: int | None = None,
     threads: int | None = None,
     seed: int = 1000,
+    overrides: dict | None = None,
+    workers: int | None = None,
 ) -> TrainResult:
     """Train (or with `resume`, continue the run in `out` up to `steps` total) and return the result.
 
-    threads: torch CPU threads (None = torch's default).
+    threads: torch CPU threads (None = torch's default); workers: dataloader processes (None = the preset's).
     """
     import torch
     from lerobot.configs.train import TrainPipelineConfig
@@ -236,11 +240,13 @@ def train(
         cfg = TrainPipelineConfig.from_pretrained(last, cli_args=cli)
         cfg.resume = True
         cfg.output_dir = Path(out)  # the saved config names the dir it was trained in; the run may have moved
+        if workers is not None:
+            cfg.num_workers = int(workers)
         argv.append(f"--config_path={last / 'train_config.json'}")
     else:
         if root is None:
             raise ValueError("root: a dataset root is needed to start a run")
-        cfg = make_config(root, policy, preset, steps, out, batch_size, seed)
+        cfg = make_config(root, policy, preset, steps, out, batch_size, seed, overrides, workers)
         if Path(cfg.output_dir).exists():
             raise FileExistsError(f"out: {cfg.output_dir} exists; pass --resume to continue it or choose another")
     out = Path(cfg.output_dir)
@@ -269,13 +275,3 @@ def _append_curve(out: Path, points: list[tuple[int, float]]) -> None:
         if new:
             w.writerow(["step", "loss"])
         w.writerows(points)
-
-
-def task_of_dataset(features_info: dict) -> str | None:
-    """Short task name whose instruction matches the dataset's task string, if any."""
-    from cdpr_gym.envs.tasks import TASKS
-
-    for name in ENV_IDS:
-        if TASKS[name].instruction in features_info.get("tasks", []):
-            return name
-    return None

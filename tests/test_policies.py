@@ -1,4 +1,5 @@
-"""Policy training and evaluation on a tiny real dataset: lerobot training -> checkpoint -> `cdpr eval`."""
+"""Policy training and evaluation on tiny datasets written by the recorder: lerobot training -> checkpoint ->
+`cdpr eval`."""
 
 from __future__ import annotations
 
@@ -13,16 +14,18 @@ from cdpr_gym.envs import resolve_task
 from policies.agents import PolicyAgent, ReplayAgent, check_env_features, dataset_success
 from policies.evaluate import evaluate, wilson_interval
 from policies.train import make_config, read_curve, train
-from tests.test_policies_data import write_expert_dataset
+from recorder.session import RecordConfig, record
+from recorder.writer import read_episode_metadata
 
 TASK = "pick_place"
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    """Two full direct-expert pick-and-place episodes (seeds 0, 1) and their recorded success."""
+    """Two full state-only pick-and-place episodes of the direct scripted expert (seeds 0, 1), their success."""
     root = tmp_path_factory.mktemp("data") / "pick_place"
-    return root, write_expert_dataset(root, TASK, episodes=2, seed=0)
+    record(RecordConfig(task=TASK, root=root, episodes=2, master="none", cameras=()))
+    return root, [m["success"] for m in read_episode_metadata(root)]
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +110,11 @@ def test_diffusion_trains_and_acts(dataset, tmp_path):
 
 def test_gpu_preset_is_image_based(tmp_path):
     root = tmp_path / "img"
-    write_expert_dataset(root, TASK, episodes=1, max_steps=5, cameras=("head",), image_size=(48, 64))
+    record(
+        RecordConfig(
+            task=TASK, root=root, episodes=1, master="none", cameras=("head",), image_size=(48, 64), max_steps=5
+        )
+    )
     cfg = make_config(root, "act", "gpu", steps=1, out=tmp_path / "run")
     assert list(cfg.policy.input_features) == ["observation.state", "observation.images.head"]
     assert cfg.policy.pretrained_backbone_weights is None  # no torchvision download
