@@ -13,14 +13,14 @@ from cdpr_gym.core.geometry import ConfigError
 from cdpr_gym.master.agent import make_controller
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster
-from cdpr_gym.master.hil import HilRig, hil_agent
+from cdpr_gym.master.hil import HilRig, hil_agent, track
 from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
 from cdpr_gym.master.sim import SIDES, SimMaster
 
 BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
-# The physics runs at a quarter of real time: on a shared CPU the driver loop's period and latency are several ms,
-# which in real time destabilises the light platform's rotation (see HilPhysics); the bus timing stays real.
-TIME_SCALE = 0.25
+# The physics runs at a tenth of real time: on a shared CPU the driver loop's latency is 5-30 ms, which in real time
+# tips the light platform over (see HilPhysics); the bus timing stays real.
+TIME_SCALE = 0.1
 
 
 def config(**overrides) -> DynamixelConfig:
@@ -51,38 +51,20 @@ def test_teleop_over_the_buses_tracks_the_true_handle_position():
         time.sleep(0.05)
         assert sim.time == 0.0  # held at the calibration pose until the driver has commissioned every bus
         master = DynamixelMaster(rig.config)
-        ctl = make_controller((sim.geometry["left"], sim.geometry["right"]), np.zeros(16))
-        errors = {s: [] for s in SIDES}
-        travel = dict.fromkeys(SIDES, 0.0)
-        unmatched = cycles = 0
         try:
-            deadline = time.monotonic() + 60.0
-            while sim.time < end and time.monotonic() < deadline:
-                readings = master.read()
-                out = ctl.cycle(readings)
-                master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
-                cycles += 1
-                for side, reading, hand_out in zip(SIDES, readings, (out.left, out.right), strict=True):
-                    truth = rig.plants[side].truth(reading.spool_counts)
-                    if truth is None:
-                        unmatched += 1
-                        continue
-                    errors[side].append(np.abs(hand_out.pose[:3] - truth).max())
-                    travel[side] = max(travel[side], np.linalg.norm(truth - sim.geometry[side].home_pose[:3]))
-            readings = master.read()
-            with rig.physics.lock:
-                gimbal = {s: sim.true_gimbal(s) for s in SIDES}
+            ctl = make_controller((sim.geometry["left"], sim.geometry["right"]), np.zeros(16))
+            result = track(rig, master, ctl, until=end)
         finally:
             master.close()
-    assert sim.time >= end, "the physics did not reach the end of the motion"
-    assert unmatched <= 0.05 * 2 * cycles
-    for side, reading in zip(SIDES, readings, strict=True):
-        res = sim.geometry[side].encoder_resolution
-        assert travel[side] > 0.03  # the operator really moved the handle
-        assert max(errors[side]) < 3 * res, f"{side}: FK error {max(errors[side]):.2e} m vs resolution {res:.2e} m"
+    assert result["sim_s"] >= end, "the physics did not reach the end of the motion"
+    assert result["unmatched"] <= 0.05 * 2 * result["cycles"]
+    for side in SIDES:
+        r, res = result[side], sim.geometry[side].encoder_resolution
+        assert r["travel_m"] > 0.03  # the operator really moved the handle
+        assert r["error_max_m"] < 3 * res, f"{side}: FK error {r['error_max_m']:.2e} m vs resolution {res:.2e} m"
         # gimbal angles through signs and offsets: the held trigger and knob read as the sim has them
-        np.testing.assert_allclose(reading.gimbal, gimbal[side], atol=2 * 2 * np.pi / 4096)
-        assert reading.gimbal[3] > 0.2 and reading.gimbal[4] > 0.4
+        np.testing.assert_allclose(r["last"].gimbal, r["gimbal"], atol=2 * 2 * np.pi / 4096)
+        assert r["last"].gimbal[3] > 0.2 and r["last"].gimbal[4] > 0.4
 
 
 def _derived_tensions(emulator, hand) -> np.ndarray:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 import sys
 import threading
 import time
@@ -32,20 +33,22 @@ import yaml
 
 from cdpr_gym.core.geometry import ConfigError
 from cdpr_gym.master.agent import MasterAgent, make_controller
+from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel import GIMBAL_MODEL, SPOOL_MODEL, DynamixelConfig, DynamixelMaster, HandConfig
 from cdpr_gym.master.emulator import POSITION_MODES, PULSE_RAD, Emulator, EmulatorConfig
 from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
 from cdpr_gym.master.sim import SIDES, SimMaster
 
-__all__ = ["HilPhysics", "SimPlant", "HilRig", "hil_agent", "square_motion", "main"]
+__all__ = ["HilPhysics", "SimPlant", "HilRig", "hil_agent", "track", "square_motion", "write_config", "main"]
 
 
 class HilPhysics:
     """A SimMaster stepped to the wall clock under `lock`, shared by the hands' plants.
 
     time_scale: simulated s per wall-clock s (1 = real time). The core loop keeps the platform's rotation stable
-    only with a short loop: in the pure sim a 6 ms control period with 6 ms latency tips it over, 3 ms + 3 ms is
-    stable; below real time the physics sees the driver's period and latency scaled by time_scale.
+    only with a short latency (reading → applied tensions): in the pure sim 3 ms period + 3 ms latency and 8 ms +
+    1 ms are stable, 4 ms + 4 ms and 1 ms + 8 ms tip the platform over. Below real time the physics sees the
+    driver's period and latency scaled by time_scale.
     max_steps: physics steps one call may run (bounds a bus's reply delay); time the CPU cannot keep up with is
     skipped and counted in `skipped_steps`. Held until every registered plant is `ready`.
     """
@@ -235,6 +238,46 @@ def hil_agent(rig: HilRig, follower_home: np.ndarray | None = None, **agent_kwar
     return MasterAgent(DynamixelMaster(rig.config), controller, **agent_kwargs)
 
 
+def track(rig: HilRig, master: DynamixelMaster, controller, until: float, timeout: float = 60.0) -> dict:
+    """Run the core loop (controller: a DualController) over the driver until the sim time reaches `until` s (or
+    `timeout` wall s) and measure it: cycles, wall_s, rate_hz (cycles per wall s), sim_s, real_time_factor,
+    unmatched (readings whose sample instant left the plants' memory) and per side: error_max_m, error_p99_m
+    (FK position vs the true handle position at the reading's sample instant), lag_error_max_m (vs the true position
+    once the cycle is done: adds the loop's latency), travel_m (farthest true distance from home), last (the last
+    HandReading), gimbal (true joint angles at the end)."""
+    sim = rig.sim
+    errors, lag = {s: [] for s in SIDES}, {s: [] for s in SIDES}
+    travel = dict.fromkeys(SIDES, 0.0)
+    cycles = unmatched = 0
+    t0 = time.perf_counter()
+    while sim.time < until and time.perf_counter() - t0 < timeout:
+        readings = master.read()
+        out = controller.cycle(readings)
+        master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
+        cycles += 1
+        for side, reading, hand_out in zip(SIDES, readings, (out.left, out.right), strict=True):
+            truth = rig.plants[side].truth(reading.spool_counts)
+            with rig.physics.lock:
+                lag[side].append(np.abs(hand_out.pose[:3] - sim.handle_pose(side)[0]).max())
+            if truth is None:
+                unmatched += 1
+                continue
+            errors[side].append(np.abs(hand_out.pose[:3] - truth).max())
+            travel[side] = max(travel[side], float(np.linalg.norm(truth - sim.geometry[side].home_pose[:3])))
+    wall = time.perf_counter() - t0
+    readings = master.read()
+    with rig.physics.lock:
+        gimbal = {s: sim.true_gimbal(s) for s in SIDES}
+    result = {"cycles": cycles, "wall_s": wall, "rate_hz": cycles / wall, "sim_s": sim.time,
+              "real_time_factor": rig.physics.real_time_factor(), "unmatched": unmatched}
+    for side, reading in zip(SIDES, readings, strict=True):
+        e = np.array(errors[side] or [np.inf])
+        result[side] = {"error_max_m": float(e.max()), "error_p99_m": float(np.percentile(e, 99)),
+                        "lag_error_max_m": float(max(lag[side])), "travel_m": travel[side], "last": reading,
+                        "gimbal": gimbal[side]}
+    return result
+
+
 def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: float = 0.1, repeats: int = 1,
                   t0: float = 0.0) -> WaypointTrajectory:
     """A scripted hand target: from where the handle is now around a square of half-side `amplitude` m (one corner
@@ -256,7 +299,8 @@ def write_config(config: DynamixelConfig, base_yaml: str | Path, path: str | Pat
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Serve both HIL buses until killed: 'left PTY' and 'right PTY' on stdout, then the driver runs against them."""
+    """Serve both HIL buses until killed ('left PTY' and 'right PTY' on stdout once they serve), or with --bench
+    run the core loop over the driver against them and print the `track` measurement as JSON."""
     parser = argparse.ArgumentParser(prog="python -m cdpr_gym.master.hil", description=main.__doc__)
     default_yaml = Path(__file__).resolve().parent.parent / "config" / "dynamixel.yaml"
     parser.add_argument("--config", type=Path, default=default_yaml, help="driver YAML the buses follow")
@@ -264,27 +308,38 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--motion", type=float, default=0.0, metavar="M",
                         help="the operator moves both handles around a square of this half-side (m), repeatedly")
     parser.add_argument("--time-scale", type=float, default=1.0, help="simulated s per wall-clock s (see HilPhysics)")
+    parser.add_argument("--bench", type=float, metavar="SECONDS", help="run the loop for this much simulated time")
     args = parser.parse_args(argv)
     try:
         config = DynamixelConfig.from_yaml(args.config)
         sim = SimMaster()
         sources = {s: square_motion(sim, s, args.motion, repeats=100) for s in SIDES} if args.motion > 0 else None
         rig = HilRig(sim, config, sources, time_scale=args.time_scale)
-    except (ConfigError, OSError) as exc:
+    except (ConfigError, OSError, ValueError) as exc:
         print(f"hil: {exc}", file=sys.stderr)
         return 2
-    for side in SIDES:
-        print(side, rig.ports[side], flush=True)
-    if args.write_config:
-        write_config(rig.config, args.config, args.write_config)
     try:
+        if args.bench:
+            master = DynamixelMaster(rig.config)
+            try:
+                controller = make_controller((sim.geometry["left"], sim.geometry["right"]), np.zeros(16))
+                result = track(rig, master, controller, until=args.bench)
+            finally:
+                master.close()
+            for side in SIDES:
+                del result[side]["last"], result[side]["gimbal"]
+            print(json.dumps({"time_scale": args.time_scale, "motion_m": args.motion, **result}, indent=1))
+            return 0
+        if args.write_config:
+            write_config(rig.config, args.config, args.write_config)
+        for side in SIDES:
+            print(side, rig.ports[side], flush=True)
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
-        pass
+        return 0
     finally:
         rig.close()
-    return 0
 
 
 if __name__ == "__main__":
