@@ -19,7 +19,7 @@ from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, euler_from_rotation, rotation_xyz
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS, HandCommand, HandReading
 
-__all__ = ["SimMaster", "GimbalSpec", "SIDES", "quat_to_mat"]
+__all__ = ["SimMaster", "GimbalSpec", "SIDES", "GIMBAL_MASS", "build_mjcf"]
 
 SIDES = ("left", "right")
 GIMBAL_MASS = 0.328  # kg, the paper's gimbal (included in geometry.mass)
@@ -41,13 +41,6 @@ class GimbalSpec:
     damping: float = 2e-3
     armature: float = 2e-5
     encoder_counts: int = 4096
-
-
-def quat_to_mat(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) from a MuJoCo quaternion (w, x, y, z)."""
-    out = np.empty(9)
-    mujoco.mju_quat2Mat(out, np.asarray(quat, dtype=float))
-    return out.reshape(3, 3)
 
 
 def _mat_to_quat(R: np.ndarray) -> np.ndarray:
