@@ -96,9 +96,9 @@ class SimPlant:
     """One hand's bus (an emulator Plant) on the shared HilPhysics, motors in ascending id order (the emulator's).
 
     Spool i: motor angle θ_i = θ0_i + d_i·(l_i − l_ref_i)/r rad (multi-turn; l_ref the cable lengths at
-    construction, θ0 the encoder's power-on reading, whole pulses), velocity d_i·(dl_i/dt)/r rad/s; in current mode
-    with torque on the winch pulls with T_i = max(0, −d_i·I_i)·kt/r N (I_i the goal current A; MuJoCo saturates
-    it at geometry.f_max), else 0. Present current = goal current (ideal current loop).
+    construction, θ0 the encoder's power-on reading, whole pulses), velocity d_i·(dl_i/dt)/r rad/s (dl/dt one
+    step old); in current mode with torque on the winch pulls with T_i = max(0, −d_i·I_i)·kt/r N (I_i the goal
+    current A; MuJoCo saturates it at geometry.f_max), else 0. Present current = goal current (ideal current loop).
     Gimbal joint j: motor angle sign_j·(q_j + offset_j) rad; current mode applies the joint current sign_j·I_j A;
     position modes a current-based PD with the sim's GimbalSpec gains, bounded by the current bound; else 0.
     `bus` (the Emulator, set after it exists) lets the plant see sync writes for `ready`.
@@ -110,8 +110,7 @@ class SimPlant:
         if len(hand.spool_ids) != g.m:
             raise ConfigError(f"dynamixel.hands.{side}.spools.ids: {len(hand.spool_ids)} spools, the simulated "
                               f"master has {g.m} cables")
-        self.physics, self.sim, self.side, self.hand = physics, sim, side, hand
-        self.ids = sorted(hand.ids)
+        self.physics, self.sim, self.side = physics, sim, side
         self._to_bus = np.argsort(hand.ids)  # bus order[k] = hand order[_to_bus[k]]
         self._to_hand = np.argsort(self._to_bus)
         self.n = g.m
@@ -125,7 +124,6 @@ class SimPlant:
         self.bus: Emulator | None = None
         self.ready = False  # commissioned: all motors torque on, then a sync write
         self._mark: int | None = None
-        self.tensions = np.zeros(g.m)  # N, the winch commands of the last step
         self._truth: collections.OrderedDict = collections.OrderedDict()
         physics.plants.append(self)
 
@@ -134,7 +132,7 @@ class SimPlant:
         gp, on = np.asarray(goal_position, float)[self._to_hand], np.asarray(torque_on, bool)[self._to_hand]
         n, sim, h = self.n, self.sim, self.sim.hand(self.side)
         spool_on = on[:n] & (mode[:n] == 0)
-        self.tensions = np.where(spool_on, np.maximum(0.0, -self.directions * gc[:n]), 0.0) * self.kt / self.radius
+        tensions = np.where(spool_on, np.maximum(0.0, -self.directions * gc[:n]), 0.0) * self.kt / self.radius
         with self.physics.lock:
             self._check_ready(bool(on.all()))
             q, qd = sim.data.qpos[h.gimbal_qpos], sim.data.qvel[h.gimbal_dof]
@@ -144,7 +142,7 @@ class SimPlant:
             joint_i = np.where(np.isin(mode[n:], POSITION_MODES), np.clip(pd, -gc[n:], gc[n:]),
                                np.where(mode[n:] == 0, self.signs * gc[n:], 0.0))
             joint_i = np.where(on[n:], joint_i, 0.0)
-            sim.data.ctrl[h.winches] = self.tensions
+            sim.data.ctrl[h.winches] = tensions
             sim.data.ctrl[h.motors] = joint_i
             self.physics.advance()
             dl = sim.data.ten_length[h.tendons] - self.l_ref
