@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 
@@ -59,7 +60,7 @@ def write_report(out: str | Path, summary: dict, curve: list[tuple[int, float]],
     lines = [f"# {title}", "", "| | |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows), ""]
     lines += ["![learning curve and success rate](report.png)", ""]
     if eval_result.videos:
-        lines += ["Videos:", "", *(f"- [{Path(v).name}]({Path(v).relative_to(out)})" for v in eval_result.videos), ""]
+        lines += ["Videos:", "", *(f"- [{Path(v).name}]({os.path.relpath(v, out)})" for v in eval_result.videos), ""]
     lines += ["Summary JSON:", "", "```json", json.dumps(summary, indent=2), "```", ""]
     md = out / "report.md"
     md.write_text("\n".join(lines))

@@ -152,3 +152,36 @@ def test_wilson_interval():
     lo, hi = wilson_interval(40, 50)
     assert (lo, hi) == (pytest.approx(0.6696, abs=1e-4), pytest.approx(0.8876, abs=1e-4))
     assert wilson_interval(50, 50)[1] == 1.0
+
+
+def test_pipeline_records_trains_evaluates_and_reports(tmp_path):
+    out, summary = tmp_path / "pipe", tmp_path / "pipe.json"
+    argv = [
+        "pipeline",
+        "--task",
+        TASK,
+        "--demos",
+        "1",
+        "--preset",
+        "cpu",
+        "--steps",
+        "2",
+        "--eval-episodes",
+        "1",
+        "--videos",
+        "0",
+        "--master",
+        "none",
+        "--threads",
+        "1",
+        "--out",
+        str(out),
+        "--json",
+        str(summary),
+    ]
+    assert cdpr(argv) == 0
+    result = json.loads(summary.read_text())
+    assert set(result) == {"demos", "train_steps", "train_minutes", "eval_episodes", "success_rate"}
+    assert (result["demos"], result["train_steps"], result["eval_episodes"]) == (1, 2, 1)
+    assert (out / "report.md").is_file() and (out / "report.png").stat().st_size > 0
+    assert json.loads((out / "eval.json").read_text())["seeds"] == [1000]

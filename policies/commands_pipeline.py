@@ -1,0 +1,78 @@
+"""`cdpr pipeline`: record N scripted-master demos → train → eval → report (markdown + PNG), JSON summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+KEYS = ("demos", "train_steps", "train_minutes", "eval_episodes", "success_rate")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--demos", type=int, default=50, help="scripted demonstrations to record (seeds 0..N-1)")
+    parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="training preset (see cdpr train)")
+    parser.add_argument("--policy", choices=("act", "diffusion"), default="act", help="lerobot policy type")
+    parser.add_argument("--steps", type=int, help="training steps (default: the preset's)")
+    parser.add_argument("--eval-episodes", type=int, default=50, help="evaluation episodes")
+    parser.add_argument("--eval-seed", type=int, default=1000, help="first evaluation seed (away from demo seeds)")
+    parser.add_argument("--videos", type=int, default=2, help="evaluation episodes written as mp4")
+    parser.add_argument(
+        "--master",
+        choices=("sim", "none"),
+        default="sim",
+        help="demos through the simulated master (sim) or the expert straight to the follower (none)",
+    )
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
+    parser.add_argument("--out", type=Path, required=True, help="output dir (data, train, videos, report)")
+    parser.add_argument(
+        "--json", type=Path, help="write {demos, train_steps, train_minutes, eval_episodes, success_rate} here"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from cdpr_gym.envs import resolve_task, task_name
+    from policies.pipeline import run_pipeline
+
+    if args.demos < 1 or args.eval_episodes < 1 or args.videos < 0:
+        print("cdpr pipeline: --demos and --eval-episodes must be >= 1, --videos >= 0", file=sys.stderr)
+        return 2
+    try:
+        task = task_name(resolve_task(args.task))
+        if args.threads is not None:
+            import torch
+
+            torch.set_num_threads(args.threads)
+        summary = run_pipeline(
+            task,
+            args.demos,
+            args.preset,
+            args.out,
+            args.policy,
+            args.steps,
+            args.eval_episodes,
+            args.eval_seed,
+            args.videos,
+            args.master,
+            args.threads,
+            args.workers,
+        )
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        print(f"cdpr pipeline: {exc}", file=sys.stderr)
+        return 2
+    lo, hi = summary["ci95"]
+    print(
+        f"{task}: {summary['success_rate']:.1%} (95% CI {lo:.1%}..{hi:.1%}) over {summary['eval_episodes']} "
+        f"episodes after {summary['train_steps']} steps ({summary['train_minutes']:.1f} min); "
+        f"report {args.out / 'report.md'}"
+    )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({k: summary[k] for k in KEYS}, indent=2))
+    return 0
