@@ -108,6 +108,30 @@ def test_commanded_tensions_arrive_in_the_sim_within_the_current_limit():
             assert max(peak[i] for i in hand.spool_ids) == round(hand.current_limit * 1000)  # the limit was hit
 
 
+def test_gimbal_position_mode_drives_the_sim_joints():
+    sim = SimMaster()
+    goal = np.array([0.2, -0.1, 0.3, 0.3, 0.5])
+    with HilRig(sim, config(), time_scale=TIME_SCALE) as rig:
+        for op in rig.operators.values():
+            op.detach()  # nobody holds the handles: the motors alone move the joints
+        master = DynamixelMaster(rig.config)
+        try:
+            ctl = make_controller((sim.geometry["left"], sim.geometry["right"]), np.zeros(16))
+            deadline = time.monotonic() + 30.0
+            while sim.time < 0.4 and time.monotonic() < deadline:
+                out = ctl.cycle(master.read())
+                master.write(HandCommand(out.left.tensions, gimbal_mode="position", gimbal_goal=goal),
+                             HandCommand(out.right.tensions))
+            left, _ = master.read()
+            with rig.physics.lock:
+                true = sim.true_gimbal("left")
+        finally:
+            master.close()
+    assert sim.time >= 0.4
+    np.testing.assert_allclose(true, goal, atol=0.03)  # through the trigger's sign and the knob's offset
+    np.testing.assert_allclose(left.gimbal, true, atol=2 * 2 * np.pi / 4096)
+
+
 def test_rig_rejects_a_config_with_the_wrong_cable_count():
     data = copy.deepcopy(BASE)
     data["hands"]["left"]["spools"]["ids"] = [1, 2, 3, 4, 5, 6]
