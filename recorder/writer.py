@@ -150,6 +150,7 @@ class EpisodeWriter:
         from lerobot.configs.video import RGBEncoderConfig
 
         datasets.disable_progress_bars()  # lerobot's per-episode "Map" bars would break the record progress bar
+        av.logging.set_libav_level(av.logging.ERROR)  # lerobot restores FFmpeg's stderr logger: x264 statistics
 
         self.root = Path(root)
         self.fps = int(fps)
