@@ -5,8 +5,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
 from cdpr_gym.envs import resolve_task
-from cdpr_gym.follower.rotations import euler_xyz_to_mat, mat_to_euler_xyz, quat_wxyz_to_mat, rotation_error
+from cdpr_gym.follower.rotations import rotation_error, yaw_to_quat_wxyz
 
 
 def make(task="pick_place"):
@@ -17,14 +18,13 @@ def test_euler_round_trip_and_quaternion_order():
     rng = np.random.default_rng(0)
     for _ in range(20):
         e = rng.uniform([-3, -1.5, -3], [3, 1.5, 3])
-        np.testing.assert_allclose(mat_to_euler_xyz(euler_xyz_to_mat(*e)), e, atol=1e-9)
+        np.testing.assert_allclose(euler_from_rotation(rotation_xyz(e)), e, atol=1e-9)
     # R = Rx·Ry·Rz: a pure yaw of 90 degrees maps x to y
-    np.testing.assert_allclose(euler_xyz_to_mat(0, 0, np.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
-    q = np.array([np.cos(0.4), 0.0, 0.0, np.sin(0.4)])  # w, x, y, z: 0.8 rad about z
+    np.testing.assert_allclose(rotation_xyz([0, 0, np.pi / 2]) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
     mat = np.zeros(9)
-    mujoco.mju_quat2Mat(mat, q)
-    np.testing.assert_allclose(quat_wxyz_to_mat(q), mat.reshape(3, 3), atol=1e-12)
-    np.testing.assert_allclose(rotation_error(euler_xyz_to_mat(0, 0, 0.3), np.eye(3)), [0, 0, 0.3], atol=1e-12)
+    mujoco.mju_quat2Mat(mat, yaw_to_quat_wxyz(0.8))  # w, x, y, z: 0.8 rad about z
+    np.testing.assert_allclose(rotation_xyz([0, 0, 0.8]), mat.reshape(3, 3), atol=1e-12)
+    np.testing.assert_allclose(rotation_error(rotation_xyz([0, 0, 0.3]), np.eye(3)), [0, 0, 0.3], atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -44,7 +44,7 @@ def test_ik_tracks_reachable_target(target):
         _, _, _, _, info = env.step(action)
     pose = u.gripper_pose("left")
     assert np.linalg.norm(pose[:3] - target[:3]) < 0.003
-    err = rotation_error(euler_xyz_to_mat(*target[3:6]), euler_xyz_to_mat(*pose[3:6]))
+    err = rotation_error(rotation_xyz(target[3:6]), rotation_xyz(pose[3:6]))
     assert np.linalg.norm(err) < 0.01
     state = u.arms[0].joint_state(u.data)
     assert abs(state[0] - target[7]) < 1e-3  # the rail carriage is set directly from the 8th entry

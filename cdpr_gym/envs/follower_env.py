@@ -17,10 +17,11 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from cdpr_gym.core.kinematics import euler_from_rotation
 from cdpr_gym.envs.tasks import SIDES, TASKS, Task
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.controller import ARM_JOINTS, FINGER_OPEN, command_arms
-from cdpr_gym.follower.rotations import mat_to_euler_xyz, yaw_to_quat_wxyz
+from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
 
 OBS_TYPES = ("state", "pixels", "pixels_agent_pos")
 CAMERAS = ("head", "left_wrist", "right_wrist", "overview")
@@ -223,7 +224,7 @@ class FollowerEnv(gym.Env):
     def gripper_pose(self, side: str) -> np.ndarray:
         """Gripper-site pose [x, y, z, roll, pitch, yaw] (m, rad; XYZ Euler) of one arm, from the last physics step."""
         site = self.arms[SIDES.index(side)].site
-        return np.concatenate([self.data.site_xpos[site], mat_to_euler_xyz(self.data.site_xmat[site])])
+        return np.concatenate([self.data.site_xpos[site], euler_from_rotation(self.data.site_xmat[site].reshape(3, 3))])
 
     def home_target(self) -> np.ndarray:
         """16-D action that holds both arms at their home pose (gripper open, rails centred)."""

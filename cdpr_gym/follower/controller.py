@@ -9,7 +9,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from cdpr_gym.follower.rotations import euler_xyz_to_mat, rotation_error
+from cdpr_gym.core.kinematics import rotation_xyz
+from cdpr_gym.follower.rotations import rotation_error
 
 ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
 FINGER_OPEN = 0.04  # finger joint travel (m) at gripper command 1 (each finger)
@@ -147,7 +148,7 @@ def command_arms(
     goals = [targets[8 * k : 8 * k + 8] for k in range(len(arms))]
     rails = [arm.rail_command(data, g[7]) for arm, g in zip(arms, goals, strict=True)]
     q0 = [data.ctrl[arm.act_arm].copy() for arm in arms]
-    mats = [euler_xyz_to_mat(*g[3:6]) for g in goals]
+    mats = [rotation_xyz(g[3:6]) for g in goals]
     qs = list(q0)
     errs = np.full(len(arms), np.inf)
     active = list(range(len(arms)))
