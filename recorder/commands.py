@@ -33,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start each episode once the operator's hands line up with the follower")
     parser.add_argument("--reset-time", type=float, default=0.0, help="wall-clock seconds between episodes")
     parser.add_argument("--events", help="headless episode events: ATTEMPT:keep|rerecord|stop@STEP,...")
-    parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel (ports etc.)")
+    parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
+    parser.add_argument("--port", help="--master dynamixel: LEFT[,RIGHT] serial ports (e.g. `cdpr hw emulate` ptys)")
     parser.add_argument("--json", type=Path, help="write the end summary here")
 
 
@@ -64,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
             task=task_name(resolve_task(args.task)), root=args.root, episodes=args.episodes, master=args.master,
             operator=args.operator, fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
             success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
-            scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config, **parsed)
+            scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
+            ports=tuple(p for p in (args.port or "").split(",") if p), **parsed)
     except ValueError as exc:
         print(f"cdpr record: {exc}", file=sys.stderr)
         return 2

@@ -62,6 +62,7 @@ class RecordConfig:
     max_attempts: int | None = None
     scripted_events: dict = dataclasses.field(default_factory=dict)
     dynamixel_config: Path | None = None
+    ports: tuple[str, ...] = ()
 
 
 def parse_events(text: str | None) -> dict[tuple[int, int], str]:
@@ -141,7 +142,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     progress(event dict) is called per frame ('frame') and per episode outcome ('saved'/'discarded')."""
     short = task_name(cfg.task)
     env = make_env(short, cfg.cameras, cfg.image_size, cfg.fps)
-    source = make_source(env, short, cfg.master, cfg.operator, cfg.dynamixel_config)
+    source = make_source(env, short, cfg.master, cfg.operator, cfg.dynamixel_config, cfg.ports)
     max_steps = cfg.max_steps or round(TASKS[short].max_episode_steps * 0.02 * cfg.fps)
     features = build_features(env, cfg.cameras, cfg.image_size, source.features())
     try:

@@ -242,8 +242,10 @@ class KeyboardSimMaster(MasterSource):
         super().reset(env, seed)
 
 
-def make_source(env, task: str, master: str = "sim", operator: str = "scripted", dynamixel_config=None):
-    """The action source for `cdpr record --master none|sim|dynamixel --operator scripted|keyboard`."""
+def make_source(env, task: str, master: str = "sim", operator: str = "scripted", dynamixel_config=None,
+                ports: tuple[str, ...] = ()):
+    """The action source for `cdpr record --master none|sim|dynamixel --operator scripted|keyboard`;
+    dynamixel_config: driver YAML (default the shipped one); ports: (left, right) serial ports overriding it."""
     if master == "none":
         if operator != "scripted":
             raise ValueError("operator: --master none records the scripted expert only")
@@ -260,6 +262,7 @@ def make_source(env, task: str, master: str = "sim", operator: str = "scripted",
         from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster
 
         config = DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default()
+        config = config.with_ports(**dict(zip(SIDES, ports, strict=False)))
         device = DynamixelMaster(config)
         geometries = tuple(config.hands[s].load_geometry() for s in SIDES)
         l0 = device.l0

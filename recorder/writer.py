@@ -164,11 +164,16 @@ class EpisodeWriter:
             if not (self.root / "meta/info.json").exists():
                 raise RecorderError(f"{self.root}: --resume given but there is no dataset here")
             self.start_episodes = recover(self.root)
-            check_compatible(_load_info(self.root), self.fps, features, self.root)
-            self._mirror_meta()
+            if self.start_episodes == 0:  # nothing was saved (killed before the first episode): start afresh
+                shutil.rmtree(self.root / "meta")
+                self._create()
+            else:
+                check_compatible(_load_info(self.root), self.fps, features, self.root)
+                self._mirror_meta()
         else:
-            if self.root.exists() and any(self.root.iterdir()):
+            if self.root.exists() and any(p.name != STAGING for p in self.root.iterdir()):
                 raise RecorderError(f"{self.root}: exists and is not empty (pass --resume to append)")
+            shutil.rmtree(self.staging, ignore_errors=True)  # a recorder killed while creating the dataset
             self.start_episodes = 0
             self._create()
         #: episodes published by this writer: list of (episode_index, length)

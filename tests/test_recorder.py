@@ -209,3 +209,16 @@ def test_sigint_finalises_cleanly(tmp_path):
     assert ds.num_episodes >= 1 and len(ds) == 8 * ds.num_episodes
     assert not (root / STAGING).exists()
     assert resolve_task("pick_place") == read_episode_metadata(root)[0]["env_id"]
+
+
+def test_success_only_start_gate_and_state_only(tmp_path):
+    # too short to succeed: every attempt is dropped, nothing is published
+    s = record(RecordConfig(task="pick_place", root=tmp_path / "a", episodes=1, master="none", cameras=(),
+                            max_steps=5, success_only=True, max_attempts=2))
+    assert s["episodes"] == 0 and s["discarded"] == 2 and s["attempts"] == 2
+    s = record(RecordConfig(task="handover", root=tmp_path / "b", episodes=1, master="sim", cameras=(),
+                            max_steps=5, start_gate=True))
+    ds = LeRobotDataset("local/test", root=tmp_path / "b")
+    assert s["episodes"] == 1 and len(ds) == 5 and not ds.meta.video_keys
+    assert replay_actions(tmp_path / "b", 0)["max_divergence"] < 1e-9
+
