@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-gate", action="store_true",
                         help="start each episode once the operator's hands line up with the follower")
     parser.add_argument("--reset-time", type=float, default=0.0, help="wall-clock seconds between episodes")
-    parser.add_argument("--events", help="headless episode events: ATTEMPT:keep|rerecord|stop@STEP,...")
+    parser.add_argument("--events", help="headless episode events: ATTEMPT:keep|rerecord|discard|stop@STEP,...")
     parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
     parser.add_argument("--port", help="--master dynamixel: LEFT[,RIGHT] serial ports (e.g. `cdpr hw emulate` ptys)")
     parser.add_argument("--json", type=Path, help="write the end summary here")
@@ -70,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"cdpr record: {exc}", file=sys.stderr)
         return 2
+    if cfg.operator == "keyboard" or cfg.master == "dynamixel":
+        print("keys: n = keep (save now), r = re-record, q / Esc = stop"
+              + (", space = clutch; right hand: w/s a/d e/c move, u/j i/k o/l rotate, t/g trigger, y/h rotation"
+                 if cfg.master == "sim" else ""), file=sys.stderr)
     bar = tqdm(total=cfg.episodes, desc=f"record {cfg.task}", unit="ep")
     wins = [0, 0]
 

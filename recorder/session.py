@@ -6,7 +6,8 @@ sim time (the env's control_dt), so no frame is ever late or dropped; on a real 
 the master and late frames (period > 1.5/fps) are counted.
 
 Episode control: an episode ends on task success, at max_steps, or on an event: `keep` (save now), `rerecord`
-(discard this attempt and record it again), `stop` (save it and end the session). Events come from the
+(discard this attempt and record the same scene, same seed, again), `discard` (drop it, go on with a new
+scene), `stop` (save it and end the session). Events come from the
 master's pedals / keyboard or, headless, from `scripted_events` {(attempt, step): event}. `success_only` drops
 failed attempts; `start_gate` waits (follower still) until the operator's hands line up with the follower;
 `reset_time` s of wall time pass between episodes (the operator resets the scene / hands).
@@ -29,7 +30,7 @@ from cdpr_gym.envs import TASKS, resolve_task, task_name
 from recorder.sources import make_source
 from recorder.writer import EpisodeWriter, read_episode_metadata
 
-EVENTS = ("keep", "rerecord", "stop")
+EVENTS = ("keep", "rerecord", "discard", "stop")
 TASK_TEXT = {
     "pick_place": "Pick up each cube and place it on its zone.",
     "tube_sorting": "Sort the tubes into the rack by colour.",
@@ -66,7 +67,8 @@ class RecordConfig:
 
 
 def parse_events(text: str | None) -> dict[tuple[int, int], str]:
-    """'ATTEMPT:EVENT@STEP,...' (e.g. '0:rerecord@10,2:stop@5') → {(attempt, step): event}."""
+    """'ATTEMPT:EVENT@STEP,...' (e.g. '0:rerecord@10,2:stop@5') → {(attempt, step): event}; attempts count
+    from 0 in this session, steps from 1 (the event fires after that many frames)."""
     out = {}
     for item in filter(None, (text or "").split(",")):
         try:
@@ -162,10 +164,13 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     max_attempts = cfg.max_attempts or max(3 * cfg.episodes, cfg.episodes + 10)
     t_session = time.perf_counter()
+    event, scenes, seed = None, 0, first_seed
     try:
         while stats["kept"] < cfg.episodes and stats["attempts"] < max_attempts:
             attempt = stats["attempts"]
-            seed = first_seed + attempt
+            if event != "rerecord":  # a re-record repeats the scene of the attempt it replaces
+                seed = first_seed + scenes
+                scenes += 1
             t_wait = time.perf_counter()
             obs, info = env.reset(seed=seed)
             source.reset(env, seed)
@@ -203,7 +208,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
                     break
             success = bool(info["is_success"])
             stats["attempts"] += 1
-            keep = event != "rerecord" and (success or not cfg.success_only)
+            keep = event not in ("rerecord", "discard") and (success or not cfg.success_only)
             if keep:
                 meta = _episode_metadata(cfg, env, source, seed, attempt, state0)
                 writer.save_episode({**meta, "length": steps, "success": success})

@@ -267,7 +267,7 @@ def make_source(env, task: str, master: str = "sim", operator: str = "scripted",
         geometries = tuple(config.hands[s].load_geometry() for s in SIDES)
         l0 = device.l0
         l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
-        keyboard = KeyboardButtons()
+        keyboard = KeyboardButtons(momentary={"n": "keep", "r": "rerecord", "q": "stop", "\x1b": "stop"})
         tap = ReadingTap(_WithButtons(device, keyboard))
         agent = MasterAgent(tap, make_controller(geometries, env.home_target(), l0=l0), env_dt=env.control_dt)
         return MasterSource(agent, geometries, "dynamixel", keyboard)

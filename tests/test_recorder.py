@@ -32,17 +32,18 @@ def _mp4s(root: Path, cam: str) -> list[Path]:
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
-    """Three kept episodes of pick_place through the sim master with two cameras; attempt 1 is re-recorded."""
+    """Three kept episodes of pick_place through the sim master with two cameras; attempt 1 is re-recorded
+    (same scene again), attempt 2 discarded (next scene)."""
     root = tmp_path_factory.mktemp("rec") / "ds"
     cfg = RecordConfig(task="pick_place", root=root, episodes=3, master="sim", cameras=CAMS, image_size=SIZE,
-                       max_steps=STEPS, scripted_events={(1, 4): "rerecord"})
+                       max_steps=STEPS, scripted_events={(1, 4): "rerecord", (2, 6): "discard"})
     summary = record(cfg)
     return root, summary
 
 
 def test_session_summary(session):
     root, s = session
-    assert s["episodes"] == 3 and s["attempts"] == 4 and s["discarded"] == 1
+    assert s["episodes"] == 3 and s["attempts"] == 5 and s["discarded"] == 2
     assert s["frames"] == 3 * STEPS and s["dropped_frames"] == 0
     assert not (root / STAGING).exists()
 
@@ -78,6 +79,7 @@ def test_dataset_loads_with_declared_features_and_named_dims(session):
     meta = read_episode_metadata(root)
     assert [m["episode_index"] for m in meta] == [0, 1, 2]
     assert {"seed", "initial_sim_state", "mujoco_version", "model_hash", "geometry", "calibration_l0"} <= set(meta[0])
+    assert meta[0]["control_dt"] == 1 / 50  # each frame is exactly 1/fps of sim time
 
 
 def test_video_frames_equal_episode_lengths(session):
@@ -91,11 +93,12 @@ def test_video_frames_equal_episode_lengths(session):
 
 
 def test_rerecord_leaves_no_stale_frames(session):
-    """Attempt 1 was stopped at step 4 and discarded: episode 1 is attempt 2 alone, in data and in video."""
+    """Attempts 1 (re-recorded after 4 frames) and 2 (its re-take, discarded after 6) leave nothing behind:
+    episode 1 is attempt 3 alone, in data and in video."""
     root, _ = session
     meta = read_episode_metadata(root)
-    assert [m["attempt"] for m in meta] == [0, 2, 3] and [m["seed"] for m in meta] == [0, 2, 3]
-    assert video_frame_count(_mp4s(root, "head")[1]) == STEPS
+    assert [m["attempt"] for m in meta] == [0, 3, 4] and [m["seed"] for m in meta] == [0, 2, 3]
+    assert [video_frame_count(p) for p in _mp4s(root, "head")] == [STEPS] * 3
     # the video's first frame is the kept attempt's scene, not the discarded one's
     ds = LeRobotDataset("local/test", root=root)
     first = (ds[STEPS]["observation.images.head"].permute(1, 2, 0).numpy() * 255).astype(float)
