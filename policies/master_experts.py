@@ -30,8 +30,16 @@ class ScriptedOperator:
     hand speed limits.
     """
 
-    def __init__(self, master: SimMaster, agent: MasterAgent, buttons: tuple[ManualButtons, ManualButtons],
-                 margin: float = 0.75, correct: float = 0.3, speed: float = 0.6, ang_speed: float = 4.0) -> None:
+    def __init__(
+        self,
+        master: SimMaster,
+        agent: MasterAgent,
+        buttons: tuple[ManualButtons, ManualButtons],
+        margin: float = 0.75,
+        correct: float = 0.3,
+        speed: float = 0.6,
+        ang_speed: float = 4.0,
+    ) -> None:
         self.master, self.agent, self.buttons = master, agent, buttons
         self.margin, self.correct = float(margin), float(correct)
         self.hands = [agent.controller.left, agent.controller.right]
@@ -97,16 +105,25 @@ class ScriptedOperator:
 class MasterRig:
     """SimMaster + operator + core controller + agent for one follower env, reusable across episodes."""
 
-    def __init__(self, env, control_every: int = 2, delay: float = 0.0, jitter: float = 0.0, seed: int = 0,
-                 **master_kwargs) -> None:
+    def __init__(
+        self, env, control_every: int = 2, delay: float = 0.0, jitter: float = 0.0, seed: int = 0, **master_kwargs
+    ) -> None:
         self.env = env
         self.buttons = (ManualButtons(), ManualButtons())
         self.master = SimMaster(buttons=self.buttons, seed=seed, **master_kwargs)
         home = env.home_target()
-        self.controller = make_controller((self.master.geometry["left"], self.master.geometry["right"]), home,
-                                          redundant_gain=0.1)
-        self.agent = MasterAgent(self.master, self.controller, env_dt=env.control_dt, control_every=control_every,
-                                 delay=delay, jitter=jitter, seed=seed)
+        self.controller = make_controller(
+            (self.master.geometry["left"], self.master.geometry["right"]), home, redundant_gain=0.1
+        )
+        self.agent = MasterAgent(
+            self.master,
+            self.controller,
+            env_dt=env.control_dt,
+            control_every=control_every,
+            delay=delay,
+            jitter=jitter,
+            seed=seed,
+        )
         self.operator: ScriptedOperator | None = None
 
     def reset(self) -> None:
