@@ -210,16 +210,15 @@ class EpisodeWriter:
         with self._lock:
             return len(self.saved)
 
-    @property
-    def pending_frames(self) -> int:
-        """Frames queued but not yet given to lerobot."""
-        return self._queue.qsize()
-
     def close(self) -> None:
         """Wait for every queued episode to be published (a half-recorded episode is dropped) and clean up."""
-        if self._thread.is_alive():
-            self._queue.put((_STOP, None))
-            self._thread.join()
+        while self._thread.is_alive():
+            try:
+                self._queue.put((_STOP, None), timeout=0.5)
+                break
+            except queue.Full:
+                pass
+        self._thread.join()
         shutil.rmtree(self.staging, ignore_errors=True)
         if self.error is not None:
             raise RecorderError(f"{self.root}: writing failed: {self.error}") from self.error
@@ -260,11 +259,14 @@ class EpisodeWriter:
         except BaseException as exc:  # surfaced to the caller on its next call
             self.error = exc
         finally:
-            if self._ds is not None:
-                if self._frames:
-                    self._ds.clear_episode_buffer()
-                self._ds.finalize()
-                self._ds = None
+            try:
+                if self._ds is not None:
+                    if self._frames:
+                        self._ds.clear_episode_buffer()
+                    self._ds.finalize()
+            except BaseException as exc:
+                self.error = self.error or exc
+            self._ds = None
 
     def _open(self):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset

@@ -19,7 +19,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from cdpr_gym.envs import resolve_task
 from recorder.replay import replay_actions, replay_states
 from recorder.session import RecordConfig, make_env, record
-from recorder.writer import STAGING, RecorderError, read_episode_metadata, video_frame_count
+from recorder.writer import STAGING, RecorderError, read_episode_metadata, recover, video_frame_count
 
 SIZE = (48, 64)
 STEPS = 10
@@ -155,6 +155,22 @@ def test_resume_appends(session, tmp_path):
     with pytest.raises(RecorderError, match="observation.master.cable_lengths"):
         record(RecordConfig(task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
                             image_size=SIZE, max_steps=STEPS, resume=True))
+
+
+def test_a_kill_while_publishing_leaves_the_previous_episodes(session, tmp_path):
+    """Killed after episode 2's files were moved in but before info.json (the commit) was replaced: lerobot
+    sees episodes 0-1; recover() removes episode 2's files and metadata line before a resume."""
+    root = tmp_path / "ds"
+    shutil.copytree(session[0], root)
+    info = json.loads((root / "meta/info.json").read_text())
+    info.update(total_episodes=2, total_frames=2 * STEPS, splits={"train": "0:2"})
+    (root / "meta/info.json").write_text(json.dumps(info))
+    ds = LeRobotDataset("local/test", root=root)
+    assert ds.num_episodes == 2 and len(ds) == 2 * STEPS
+    assert recover(root) == 2
+    assert len(_mp4s(root, "head")) == 2 and len(list((root / "data").glob("*/*.parquet"))) == 2
+    assert len(read_episode_metadata(root)) == 2
+    assert LeRobotDataset("local/test", root=root).num_episodes == 2
 
 
 def test_bad_fps_is_rejected():
