@@ -271,16 +271,17 @@ class EpisodeWriter:
     def _open(self):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        # streaming h264 with a queue that never fills (never drops a frame); pyav: this dataset is never decoded
         return LeRobotDataset.resume(self.repo_id, root=self.staging, rgb_encoder=self.rgb_encoder,
                                      streaming_encoding=bool(self.video_keys), encoder_queue_maxsize=100_000,
-                                     encoder_threads=1)
+                                     encoder_threads=1, video_backend="pyav")
 
     def _create(self) -> None:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         ds = LeRobotDataset.create(self.repo_id, self.fps, self.features, root=self.staging,
                                    robot_type=self.robot_type, use_videos=bool(self.video_keys),
-                                   rgb_encoder=self.rgb_encoder)
+                                   rgb_encoder=self.rgb_encoder, video_backend="pyav")
         ds.finalize()
         (self.root / "meta").mkdir(parents=True, exist_ok=True)
         _copy_atomic(self.staging / "meta/info.json", self.root / "meta/info.json")
