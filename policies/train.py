@@ -42,9 +42,9 @@ PRESETS: dict[str, dict] = {
             "chunk_size": 20,
             "n_action_steps": 1,
             "temporal_ensemble_coeff": 0.01,
-            "dim_model": 256,
+            "dim_model": 128,  # on a shared 2-core CPU, steps matter more than width for a 36-D state input
             "n_heads": 8,
-            "dim_feedforward": 1024,
+            "dim_feedforward": 512,
             "n_encoder_layers": 2,
             "n_decoder_layers": 1,
             "use_vae": False,  # scripted demos are unimodal; the VAE encoder would double the step cost
