@@ -146,10 +146,8 @@ class EpisodeWriter:
         vcodec: str = "h264",
         max_queue: int = 600,
     ) -> None:
-        import datasets
         from lerobot.configs.video import RGBEncoderConfig
 
-        datasets.disable_progress_bars()  # lerobot's per-episode "Map" bars would break the record progress bar
         av.logging.set_libav_level(av.logging.ERROR)  # lerobot restores FFmpeg's stderr logger: x264 statistics
 
         self.root = Path(root)
@@ -269,12 +267,15 @@ class EpisodeWriter:
             self._ds = None
 
     def _open(self):
+        import datasets
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         # streaming h264 with a queue that never fills (never drops a frame); pyav: this dataset is never decoded
-        return LeRobotDataset.resume(self.repo_id, root=self.staging, rgb_encoder=self.rgb_encoder,
-                                     streaming_encoding=bool(self.video_keys), encoder_queue_maxsize=100_000,
-                                     encoder_threads=1, video_backend="pyav")
+        ds = LeRobotDataset.resume(self.repo_id, root=self.staging, rgb_encoder=self.rgb_encoder,
+                                   streaming_encoding=bool(self.video_keys), encoder_queue_maxsize=100_000,
+                                   encoder_threads=1, video_backend="pyav")
+        datasets.disable_progress_bars()  # lerobot's loader re-enables them; "Map" bars would break the record bar
+        return ds
 
     def _create(self) -> None:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
