@@ -108,7 +108,7 @@ def test_diffusion_trains_and_acts(dataset, tmp_path):
     assert all(a.shape == (16,) and np.all(np.isfinite(a)) for a in actions)
 
 
-def test_gpu_preset_is_image_based(tmp_path):
+def test_gpu_preset_trains_on_images_and_the_agent_renders_them(tmp_path):
     root = tmp_path / "img"
     record(
         RecordConfig(
@@ -118,6 +118,16 @@ def test_gpu_preset_is_image_based(tmp_path):
     cfg = make_config(root, "act", "gpu", steps=1, out=tmp_path / "run")
     assert list(cfg.policy.input_features) == ["observation.state", "observation.images.head"]
     assert cfg.policy.pretrained_backbone_weights is None  # no torchvision download
+    result = train(root, "act", "gpu", steps=1, out=tmp_path / "run", batch_size=2, threads=1, workers=0)
+    agent = PolicyAgent(result.checkpoint, device="cpu")
+    kwargs = agent.env_kwargs()
+    assert kwargs == {"obs_type": "pixels_agent_pos", "cameras": ("head",), "image_size": (48, 64)}
+    env = gym.make(resolve_task(TASK), **kwargs)
+    agent.check_env(env)
+    obs, _ = env.reset(seed=0)
+    assert tuple(agent.observation(obs)["observation.images.head"].shape) == (1, 3, 48, 64)
+    assert agent.act(obs).shape == (16,)
+    env.close()
 
 
 def test_cpu_preset_needs_the_environment_state(tmp_path):
