@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import json
 import sys
 import threading
@@ -289,8 +290,9 @@ def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: flo
 
 
 def write_config(config: DynamixelConfig, base_yaml: str | Path, path: str | Path) -> None:
-    """Write the driver YAML `base_yaml` with the hands' ports replaced by `config`'s."""
+    """Write the driver YAML `base_yaml` with the hands' ports and latency_timer_ms replaced by `config`'s."""
     data = yaml.safe_load(Path(base_yaml).read_text())
+    data["latency_timer_ms"] = config.latency_timer_ms
     for side, hand in config.hands.items():
         data["hands"][side]["port"] = hand.port
     Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
@@ -306,10 +308,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--motion", type=float, default=0.0, metavar="M",
                         help="the operator moves both handles around a square of this half-side (m), repeatedly")
     parser.add_argument("--time-scale", type=float, default=1.0, help="simulated s per wall-clock s (see HilPhysics)")
+    parser.add_argument("--latency-ms", type=float, default=3.0,
+                        help="the driver's latency_timer_ms on the rig (packet-timeout slack: the emulated buses "
+                             "answer from Python threads, late on a loaded CPU)")
     parser.add_argument("--bench", type=float, metavar="SECONDS", help="run the loop for this much simulated time")
     args = parser.parse_args(argv)
     try:
-        config = DynamixelConfig.from_yaml(args.config)
+        config = dataclasses.replace(DynamixelConfig.from_yaml(args.config), latency_timer_ms=args.latency_ms)
         sim = SimMaster()
         sources = {s: square_motion(sim, s, args.motion, repeats=100) for s in SIDES} if args.motion > 0 else None
         rig = HilRig(sim, config, sources, time_scale=args.time_scale)
