@@ -2,8 +2,10 @@
 
 - actions mode: restore the episode's seed and initial MuJoCo state, step the recorded actions and compare the
   replayed `observation.state` with the recorded one per step (bit-exact on the same MuJoCo build).
-- states mode: set the recorded joint and object positions per frame and render, e.g. to re-render a
-  state-only recording with other cameras or resolutions (kinematic: no physics is stepped).
+- states mode: set the recorded joint and object positions per frame and render (kinematic: no physics is
+  stepped; works across MuJoCo versions).
+- rerender: write a copy of a dataset (e.g. a state-only recording) with new camera videos, re-simulated
+  (bit-exact) or from the recorded states.
 
 Either can write an mp4: the recorded video (when the episode has one) side by side with the replay's render.
 """
@@ -18,7 +20,7 @@ import numpy as np
 from recorder.session import make_env
 from recorder.writer import RecorderError, read_episode_metadata
 
-__all__ = ["load_episode", "replay_actions", "replay_states"]
+__all__ = ["load_episode", "replay_actions", "replay_states", "rerender"]
 
 
 def load_episode(root: str | Path, episode: int):
@@ -32,7 +34,7 @@ def load_episode(root: str | Path, episode: int):
         raise RecorderError(f"{root}: no episode {episode} (episodes: 0..{len(metas) - 1})")
     ds = LeRobotDataset("local/cdpr", root=root, episodes=[episode])
     table = ds.hf_dataset.with_format("numpy")
-    cols = ["action", "observation.state", "observation.environment_state", "episode_index", "frame_index"]
+    cols = [k for k, f in ds.features.items() if f["dtype"] not in ("video", "image", "string")]
     data = {c: np.stack(table[c]) for c in cols}
     mask = data["episode_index"] == episode
     data = {c: v[mask] for c, v in data.items()}
@@ -66,26 +68,34 @@ def _write_video(path: Path, fps: int, left: list[np.ndarray] | None, right: lis
         out.mux(stream.encode())
 
 
+def _simulate(meta: dict, data: dict, cameras: tuple[str, ...], size) -> dict:
+    """Step the recorded actions from the recorded seed and initial state: per-step divergence of
+    observation.state, final success, and the renders {camera: frames} of each step's observation."""
+    env = make_env(meta["task"], cameras, size, meta["fps"])
+    try:
+        obs, _ = env.reset(seed=meta["seed"])
+        env.set_sim_state(np.asarray(meta["initial_sim_state"], dtype=np.float64))
+        divergence, frames, success = [], {c: [] for c in cameras}, False
+        for k, action in enumerate(data["action"]):
+            divergence.append(float(np.abs(obs["agent_pos"].astype(np.float32) - data["observation.state"][k]).max()))
+            for c in cameras:
+                frames[c].append(obs["pixels"][c])
+            obs, _, _, _, info = env.step(action)
+            success = bool(info["is_success"])
+        return {"divergence": divergence, "success": success, "frames": frames, "model_hash": env.model_hash()}
+    finally:
+        env.close()
+
+
 def replay_actions(root: str | Path, episode: int, video: str | Path | None = None) -> dict:
     """Replay the recorded actions from the recorded seed and initial state; per-step divergence (max |Δ| of
     observation.state, in its units) and success of the replay vs the recording."""
     ds, meta, data = load_episode(root, episode)
     camera = meta["cameras"][0] if meta["cameras"] else "head"
-    env = make_env(meta["task"], (camera,) if video else (), meta["image_size"], meta["fps"])
-    try:
-        obs, _ = env.reset(seed=meta["seed"])
-        env.set_sim_state(np.asarray(meta["initial_sim_state"], dtype=np.float64))
-        divergence, renders, success = [], [], False
-        for k, action in enumerate(data["action"]):
-            divergence.append(float(np.abs(obs["agent_pos"].astype(np.float32) - data["observation.state"][k]).max()))
-            if video:
-                renders.append(obs["pixels"][camera])
-            obs, _, terminated, _, info = env.step(action)
-            success = bool(info["is_success"])
-        model_hash = env.model_hash()
-    finally:
-        env.close()
+    sim = _simulate(meta, data, (camera,) if video else (), meta["image_size"])
+    divergence = sim["divergence"]
     if video:
+        renders = sim["frames"][camera]
         _write_video(Path(video), meta["fps"], _recorded_frames(ds, camera if meta["cameras"] else None,
                                                                 len(renders)), renders)
     return {
@@ -97,20 +107,16 @@ def replay_actions(root: str | Path, episode: int, video: str | Path | None = No
         "divergence": divergence,
         "bit_exact": max(divergence) == 0.0,
         "recorded_success": bool(meta["success"]),
-        "replayed_success": success,
+        "replayed_success": sim["success"],
         "mujoco_version_match": meta["mujoco_version"] == mujoco.__version__,
-        "model_hash_match": meta["model_hash"] == model_hash,
+        "model_hash_match": meta["model_hash"] == sim["model_hash"],
         "video": str(video) if video else None,
     }
 
 
-def replay_states(root: str | Path, episode: int, cameras: tuple[str, ...] = ("head",),
-                  image_size: tuple[int, int] | None = None, video: str | Path | None = None) -> dict:
-    """Render the episode at the recorded states with any cameras / size (H, W); returns
-    {"frames": {camera: list of uint8 (H, W, 3)}, ...}; video: mp4 of the first camera (beside the recording's
-    own video of that camera when it has one)."""
-    ds, meta, data = load_episode(root, episode)
-    size = tuple(image_size or meta["image_size"])
+def _render_states(meta: dict, data: dict, cameras: tuple[str, ...], size) -> dict[str, list[np.ndarray]]:
+    """Renders {camera: frames} with the arms, head, objects and zones placed at each recorded frame's state
+    (both fingers at the recorded mean opening)."""
     env = make_env(meta["task"], (), size, meta["fps"])
     renderer = mujoco.Renderer(env.model, *size)
     frames: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
@@ -134,6 +140,17 @@ def replay_states(root: str | Path, episode: int, cameras: tuple[str, ...] = ("h
     finally:
         renderer.close()
         env.close()
+    return frames
+
+
+def replay_states(root: str | Path, episode: int, cameras: tuple[str, ...] = ("head",),
+                  image_size: tuple[int, int] | None = None, video: str | Path | None = None) -> dict:
+    """Render the episode at the recorded states with any cameras / size (H, W); returns
+    {"frames": {camera: list of uint8 (H, W, 3)}, ...}; video: mp4 of the first camera (beside the recording's
+    own video of that camera when it has one)."""
+    ds, meta, data = load_episode(root, episode)
+    size = tuple(image_size or meta["image_size"])
+    frames = _render_states(meta, data, tuple(cameras), size)
     if video:
         cam = cameras[0]
         recorded = _recorded_frames(ds, cam, len(frames[cam])) if tuple(meta["image_size"]) == size else None
@@ -141,3 +158,50 @@ def replay_states(root: str | Path, episode: int, cameras: tuple[str, ...] = ("h
     return {"root": str(root), "episode": episode, "mode": "states", "steps": len(data["action"]),
             "cameras": list(cameras), "image_size": list(size), "frames": frames,
             "video": str(video) if video else None}
+
+
+def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_size: tuple[int, int],
+             mode: str = "actions") -> dict:
+    """A copy of the dataset at `root` written to `out` with new camera videos (any cameras, H×W), e.g. from a
+    state-only recording. mode 'actions' re-simulates each episode (bit-exact: the images a live recording
+    would have had; the replay must not diverge), 'states' renders the recorded states kinematically.
+    Every other feature and the replay metadata are carried over."""
+    from recorder.writer import EpisodeWriter
+
+    if mode not in ("actions", "states"):
+        raise ValueError(f"mode: {mode!r} is not one of actions, states")
+    metas = read_episode_metadata(root)
+    if not metas:
+        raise RecorderError(f"{root}: no recorded episodes")
+    writer = None
+    try:
+        for meta in metas:
+            ds, _, data = load_episode(root, meta["episode_index"])
+            if writer is None:
+                features = {k: f for k, f in ds.features.items() if k.startswith(("action", "observation."))
+                            and f["dtype"] != "video"}
+                h, w = image_size
+                features.update({f"observation.images.{c}": {"dtype": "video", "shape": (h, w, 3),
+                                                              "names": ["height", "width", "channels"]}
+                                 for c in cameras})
+                writer = EpisodeWriter(out, meta["fps"], features)
+            if mode == "actions":
+                sim = _simulate(meta, data, tuple(cameras), image_size)
+                if max(sim["divergence"]) > 1e-9:
+                    raise RecorderError(f"{root}: episode {meta['episode_index']} diverges on replay by "
+                                        f"{max(sim['divergence']):.3g}; use mode='states'")
+                frames = sim["frames"]
+            else:
+                frames = _render_states(meta, data, tuple(cameras), image_size)
+            keys = [k for k in features if not k.startswith("observation.images.")]
+            for t in range(meta["length"]):
+                frame = {k: data[k][t] for k in keys}
+                frame.update({f"observation.images.{c}": frames[c][t] for c in cameras})
+                writer.add_frame({**frame, "task": meta["task_text"]})
+            writer.save_episode({**{k: v for k, v in meta.items() if k != "episode_index"}, "cameras": list(cameras),
+                                 "image_size": list(image_size), "rendered_from": str(root), "render_mode": mode})
+    finally:
+        if writer is not None:
+            writer.close()
+    return {"root": str(root), "out": str(out), "episodes": len(metas), "cameras": list(cameras),
+            "image_size": list(image_size), "mode": mode}

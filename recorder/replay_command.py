@@ -1,4 +1,5 @@
-"""`cdpr replay`: replay a recorded episode against the follower (divergence + success, optional mp4)."""
+"""`cdpr replay`: replay a recorded episode against the follower (divergence + success, optional mp4), or
+re-render a whole dataset with other cameras / resolution into a new one (`--out`)."""
 
 from __future__ import annotations
 
@@ -16,26 +17,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=("actions", "states"), default="actions",
                         help="actions: re-simulate from the recorded actions; states: render the recorded states")
     parser.add_argument("--video", type=Path, help="write an mp4 (recorded | replayed side by side)")
-    parser.add_argument("--cameras", default="head", help="states mode: cameras to render (comma-separated)")
-    parser.add_argument("--image-size", help="states mode: HxW to render at (default: as recorded)")
+    parser.add_argument("--cameras", default="head", help="states mode / --out: cameras to render (comma-separated)")
+    parser.add_argument("--image-size", help="states mode / --out: HxW to render at (default: as recorded)")
+    parser.add_argument("--out", type=Path, help="re-render every episode into a new dataset here (with --cameras, "
+                        "--image-size; --mode actions re-simulates bit-exactly, states renders the recorded states)")
     parser.add_argument("--json", type=Path, help="write the report here")
 
 
 def run(args: argparse.Namespace) -> int:
-    from recorder.replay import replay_actions, replay_states
-    from recorder.writer import RecorderError
+    from recorder.replay import replay_actions, replay_states, rerender
+    from recorder.writer import RecorderError, read_episode_metadata
 
+    cameras = tuple(c for c in args.cameras.split(",") if c)
     try:
-        if args.mode == "actions":
+        size = tuple(int(v) for v in args.image_size.lower().split("x")) if args.image_size else None
+        if args.out is not None:
+            size = size or tuple(read_episode_metadata(args.root)[0]["image_size"])
+            report = rerender(args.root, args.out, cameras, size, args.mode)
+        elif args.mode == "actions":
             report = replay_actions(args.root, args.episode, args.video)
         else:
-            size = tuple(int(v) for v in args.image_size.lower().split("x")) if args.image_size else None
-            report = replay_states(args.root, args.episode, tuple(args.cameras.split(",")), size, args.video)
+            report = replay_states(args.root, args.episode, cameras, size, args.video)
             report.pop("frames")
-    except (RecorderError, ValueError, FileNotFoundError) as exc:
+    except (RecorderError, ValueError, FileNotFoundError, IndexError) as exc:
         print(f"cdpr replay: {exc}", file=sys.stderr)
         return 1
-    if args.mode == "actions":
+    if args.out is not None:
+        print(f"re-rendered {report['episodes']} episodes with {', '.join(cameras)} at {size[0]}x{size[1]} "
+              f"({args.mode}) into {args.out}")
+    elif args.mode == "actions":
         over = int((np.array(report["divergence"]) > 1e-9).sum())
         print(f"episode {args.episode}: {report['steps']} steps, max divergence of observation.state "
               f"{report['max_divergence']:.3g} (bit-exact: {report['bit_exact']}, steps > 1e-9: {over}),"

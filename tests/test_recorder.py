@@ -17,7 +17,7 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from cdpr_gym.envs import resolve_task
-from recorder.replay import replay_actions, replay_states
+from recorder.replay import replay_actions, replay_states, rerender
 from recorder.session import RecordConfig, make_env, record
 from recorder.writer import STAGING, RecorderError, read_episode_metadata, recover, video_frame_count
 
@@ -240,4 +240,10 @@ def test_success_only_start_gate_and_state_only(tmp_path):
     ds = LeRobotDataset("local/test", root=tmp_path / "b")
     assert s["episodes"] == 1 and len(ds) == 5 and not ds.meta.video_keys
     assert replay_actions(tmp_path / "b", 0)["max_divergence"] < 1e-9
+    # re-render the state-only recording with cameras, into a new dataset
+    rerender(tmp_path / "b", tmp_path / "c", ("head", "right_wrist"), (32, 40))
+    ds = LeRobotDataset("local/test", root=tmp_path / "c")
+    assert ds.meta.video_keys == ["observation.images.head", "observation.images.right_wrist"]
+    assert len(ds) == 5 and "observation.master.gimbal" in ds.features
+    assert video_frame_count(_mp4s(tmp_path / "c", "right_wrist")[0]) == 5
 
