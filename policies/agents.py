@@ -84,6 +84,7 @@ class PolicyAgent:
         info = checkpoint_features(self.path)
         self.features: dict[str, dict] = info["features"]
         self.instruction = (info.get("tasks") or [""])[0]
+        self.fps = info.get("fps")
         self.input_keys = list(self.config.input_features)
         missing = [k for k in (*self.input_keys, ACTION) if k not in self.features]
         if missing:
@@ -104,7 +105,10 @@ class PolicyAgent:
         return {"obs_type": "pixels_agent_pos", "cameras": tuple(self.cameras), "image_size": (int(h), int(w))}
 
     def check_env(self, env) -> None:
-        """Raise ValueError unless the env's named dims / image sizes equal the training dataset's."""
+        """Raise ValueError unless the env's rate, named dims and image sizes equal the training dataset's."""
+        env_fps = round(1.0 / env.unwrapped.control_dt)
+        if self.fps is not None and int(self.fps) != env_fps:
+            raise ValueError(f"policy {self.path}: trained on {self.fps} fps data, the env steps at {env_fps} fps")
         check_env_features(env, self.features, [*self.input_keys, ACTION])
 
     def observation(self, obs: dict) -> dict:

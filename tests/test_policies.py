@@ -147,6 +147,14 @@ def test_cpu_preset_needs_the_environment_state(tmp_path):
         make_config(root, "act", "cpu")
 
 
+def test_env_rate_mismatch_is_a_clear_error(act_run):
+    agent = PolicyAgent(act_run.checkpoint, device="cpu")
+    env = gym.make(resolve_task(TASK), obs_type="state", control_dt=0.04)
+    with pytest.raises(ValueError, match="trained on 50 fps data, the env steps at 25 fps"):
+        agent.check_env(env)
+    env.close()
+
+
 def test_env_feature_mismatch_is_a_clear_error():
     env = gym.make(resolve_task(TASK), obs_type="state")
     names = list(env.unwrapped.state_names)
