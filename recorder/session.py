@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import signal
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -161,7 +162,8 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     stats = {"kept": 0, "successes": 0, "frames": 0, "attempts": 0, "discarded": 0,
              "overhead_s": 0.0, "wait_s": [], "period_s": []}
     interrupted = False
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    main_thread = threading.current_thread() is threading.main_thread()  # signals can only be set there
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if main_thread else None
     max_attempts = cfg.max_attempts or max(3 * cfg.episodes, cfg.episodes + 10)
     t_session = time.perf_counter()
     event, scenes, seed = None, 0, first_seed
@@ -228,7 +230,8 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
         interrupted = True
         writer.discard_episode()
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        if main_thread:
+            signal.signal(signal.SIGTERM, old_term)
         t_record = time.perf_counter() - t_session
         t_close = time.perf_counter()
         try:
