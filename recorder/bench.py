@@ -83,12 +83,13 @@ def run() -> list[dict]:
     datasets.disable_progress_bars()
     tmp = Path(tempfile.mkdtemp(prefix="cdpr-bench-record-"))
     try:
-        bare = _loop()
+        bare_fps = _loop()["fps"]
         anchor = _loop(_lerobot_dataset(tmp / "lerobot"))
         t0 = time.perf_counter()
         ours = record(RecordConfig(task=TASK, root=tmp / "ours", episodes=EPISODES, master="none",
                                    cameras=CAMERAS, image_size=SIZE, fps=FPS, max_steps=STEPS))
         ours_total = time.perf_counter() - t0
+        bare_fps = max(bare_fps, _loop()["fps"])  # the faster of a run before and after (a shared machine drifts)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     ours_fps = ours["frames"] / ours_total
@@ -100,8 +101,8 @@ def run() -> list[dict]:
          "anchor": anchor["wait_s"], "unit": "s", "ratio": anchor["wait_s"] / ours["inter_episode_wait_s_max"]},
         {"case": "sustained fps until all saved (vs lerobot path)", "ours": ours_fps, "anchor": anchor["fps"],
          "unit": "fps", "ratio": ours_fps / anchor["fps"]},
-        {"case": "sustained fps vs the loop without recording", "ours": ours_fps, "anchor": bare["fps"],
-         "unit": "fps", "ratio": ours_fps / bare["fps"]},
+        {"case": "sustained fps vs the loop without recording", "ours": ours_fps, "anchor": bare_fps,
+         "unit": "fps", "ratio": ours_fps / bare_fps},
         {"case": "background save per episode (off the loop)", "ours": ours["background_save_s_max"],
          "anchor": None, "unit": "s", "ratio": None},
         {"case": "dropped frames", "ours": ours["dropped_frames"], "anchor": None, "unit": "frames", "ratio": None},
