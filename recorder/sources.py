@@ -18,7 +18,7 @@ import numpy as np
 
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.device import GIMBAL_JOINTS
-from cdpr_gym.master.inputs import AnyButtons, KeyboardButtons
+from cdpr_gym.master.inputs import KeyboardButtons
 from cdpr_gym.master.operator import KeyboardTarget, Operator, hand_target_at
 from policies.experts import make_expert
 
@@ -35,8 +35,6 @@ def _vec(names: list[str]) -> dict:
 
 class DirectExpert:
     """The task's scripted expert fed straight to the follower (no master; no observation.master.*)."""
-
-    kind = "direct"
 
     def __init__(self, task: str, control_dt: float) -> None:
         self.expert = make_expert(task, control_dt=control_dt)
@@ -279,12 +277,12 @@ class _WithButtons:
 
     def __init__(self, device, keyboard: KeyboardButtons) -> None:
         self.device = device
-        self.buttons = AnyButtons(keyboard)
+        self.keyboard = keyboard
 
     def read(self):
         readings = self.device.read()
         for r in readings:
-            pressed = self.buttons.poll(r.timestamp)
+            pressed = self.keyboard.poll(r.timestamp)
             r.buttons = {k: r.buttons.get(k, False) or v for k, v in pressed.items()}
         return readings
 
