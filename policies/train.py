@@ -10,8 +10,12 @@ no pretrained backbone download, no Hub push.
 
 Presets: `cpu` is state-based (`observation.state` + `observation.environment_state`), small and CPU-friendly;
 `gpu` is image-based (`observation.state` + every `observation.images.*`), lerobot's full-size models.
-Next to the checkpoints the run keeps `dataset_features.json` (the dataset's features, with names, that the
-policy was trained on) and `learning_curve.csv` (step, mean training loss over the log window).
+When the dataset holds features the policy does not use (the recorder's `observation.master.*`, cameras for a
+state-based run), training reads a copy holding only the policy's features, `OUT.dataset` (lerobot's
+`remove_feature`): lerobot's loader reads and decodes every feature of every sample, which here costs more
+than the optimizer step. Next to the checkpoints the run keeps `dataset_features.json` (the dataset's
+features, with names, that the policy was trained on) and `learning_curve.csv` (step, mean training loss over
+the log window).
 """
 
 from __future__ import annotations
@@ -191,6 +195,24 @@ def read_curve(out: str | Path) -> list[tuple[int, float]]:
         return [(int(r["step"]), float(r["loss"])) for r in csv.DictReader(f)]
 
 
+def _use_training_view(cfg, out: Path) -> None:
+    """Point cfg.dataset at `OUT.dataset`, a copy of the dataset with only the policy's features, if it has others."""
+    from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
+    from lerobot.datasets.dataset_tools import remove_feature
+    from lerobot.utils.constants import DEFAULT_FEATURES
+
+    meta = LeRobotDatasetMetadata(cfg.dataset.repo_id, root=cfg.dataset.root)
+    used = {*cfg.policy.input_features, *cfg.policy.output_features, *DEFAULT_FEATURES}
+    extra = [k for k in meta.features if k not in used]
+    if not extra:
+        return
+    view = out.parent / f"{out.name}.dataset"
+    if not (view / "meta" / "info.json").is_file():
+        src = LeRobotDataset(cfg.dataset.repo_id, root=cfg.dataset.root, video_backend="pyav")
+        remove_feature(src, extra, output_dir=view, repo_id=cfg.dataset.repo_id)
+    cfg.dataset.root = str(view)
+
+
 def _write_features(cfg, out: Path) -> None:
     from lerobot.datasets import LeRobotDatasetMetadata
 
@@ -249,6 +271,7 @@ def train(
         cfg = make_config(root, policy, preset, steps, out, batch_size, seed, overrides, workers)
         if Path(cfg.output_dir).exists():
             raise FileExistsError(f"out: {cfg.output_dir} exists; pass --resume to continue it or choose another")
+        _use_training_view(cfg, Path(cfg.output_dir))
     out = Path(cfg.output_dir)
     curve = _LossCurve()
     root_logger = logging.getLogger()
