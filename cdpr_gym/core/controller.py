@@ -40,7 +40,13 @@ class HandOutput:
 
 class HandController:
     """One hand: geometry, l0 (m,) (default: Δl = 0 at the home pose), fixture (default: the geometry's
-    ellipsoid at home), mapping, FK. `external_force` (3,) N (e.g. follower contact) is added to the haptics."""
+    ellipsoid at home), mapping, FK. `external_force` (3,) N (e.g. follower contact) is added to the haptics.
+
+    orientation_hold: (k N·m/rad, d N·m·s/rad) adds τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles) to the cable wrench.
+    With tensions re-balanced at every FK pose the platform's orientation is otherwise neutral, and the free
+    gimbal passes no wrist torque to it, so it drifts (the paper's hardware shows the same passive orientation
+    error); None leaves it passive.
+    """
 
     def __init__(
         self,
@@ -50,6 +56,7 @@ class HandController:
         fixture: VirtualFixture | None = None,
         fk: ForwardKinematics | None = None,
         gravity_compensation: bool = True,
+        orientation_hold: tuple[float, float] | None = (1.0, 0.03),
     ) -> None:
         self.geometry = geometry
         self.mapping = mapping
@@ -61,12 +68,15 @@ class HandController:
         self.fixture = fixture
         self.fk = fk if fk is not None else ForwardKinematics(geometry)
         self.gravity_compensation = gravity_compensation
+        self.orientation_hold = None if orientation_hold is None else tuple(map(float, orientation_hold))
         self.external_force = np.zeros(3)
         self.pose: np.ndarray | None = None
+        self._last: tuple[float, np.ndarray] | None = None  # (t, θ) of the previous cycle for θ̇
 
     def reset(self) -> None:
         """Forget the warm start and disengage."""
         self.pose = None
+        self._last = None
         self.mapping.reset()
         self.external_force = np.zeros(3)
 
@@ -82,6 +92,14 @@ class HandController:
         mo = self.mapping.update(q_t, gimbal, engage, inside and res.converged)
         wrench = gravity_wrench(g, pose) if self.gravity_compensation else np.zeros(6)
         wrench[:3] += self.fixture.force(q_t, t) + self.external_force
+        if self.orientation_hold is not None:
+            k, d = self.orientation_hold
+            theta = pose[3:6]
+            rate = np.zeros(3)
+            if self._last is not None and t > self._last[0]:
+                rate = (theta - self._last[1]) / (t - self._last[0])
+            self._last = (t, theta.copy())
+            wrench[3:6] -= k * theta + d * rate
         td = distribute_tensions(structure_matrix(g, pose), wrench, g.f_min, g.f_max)
         return HandOutput(
             pose=pose.copy(),

@@ -14,52 +14,16 @@ import time
 
 import numpy as np
 
-from cdpr_gym.core.controller import DualController, DualOutput, HandController, HandOutput
+from cdpr_gym.core.controller import DualController, DualOutput, HandController
 from cdpr_gym.core.geometry import CdprGeometry
-from cdpr_gym.core.kinematics import structure_matrix
 from cdpr_gym.core.mapping import HandMapping
-from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
 from cdpr_gym.master.device import HandCommand, MasterDevice
 
-__all__ = ["MasterAgent", "make_controller", "OrientationHoldController", "R_MASTER_TO_FOLLOWER"]
+__all__ = ["MasterAgent", "make_controller", "R_MASTER_TO_FOLLOWER"]
 
 #: Master → follower frame rotation: the operator faces the master's +y; master −x (left) → follower +y (left),
 #: master +y (away from the operator) → follower +x (forward), z up in both.
 R_MASTER_TO_FOLLOWER = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-
-
-class OrientationHoldController(HandController):
-    """A core HandController whose cable wrench also holds the platform at zero orientation.
-
-    With tensions re-balanced at every FK pose the platform's orientation is neutral (no stiffness at all), and
-    the free gimbal passes no wrist torque to it, so it drifts until the wrench leaves the feasible set. This adds
-    τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles, rad; k N·m/rad, d N·m·s/rad) to the core's wrench and re-distributes
-    the tensions with the core. Meant to move into the core controller.
-    """
-
-    def __init__(self, *args, k: float = 1.0, d: float = 0.03, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.k, self.d = float(k), float(d)
-        self._prev: tuple[float, np.ndarray] | None = None
-
-    def reset(self) -> None:
-        super().reset()
-        self._prev = None
-
-    def cycle(self, delta_l: np.ndarray, gimbal: np.ndarray, engage: bool, t: float) -> HandOutput:
-        out = super().cycle(delta_l, gimbal, engage, t)
-        theta = out.pose[3:6]
-        rate = np.zeros(3)
-        if self._prev is not None and t > self._prev[0]:
-            rate = (theta - self._prev[1]) / (t - self._prev[0])
-        self._prev = (t, theta.copy())
-        g = self.geometry
-        out.wrench = out.wrench.copy()
-        out.wrench[3:6] += -self.k * theta - self.d * rate
-        td = distribute_tensions(structure_matrix(g, out.pose), out.wrench, g.f_min, g.f_max)
-        out.tensions, out.tension_feasible = td.tensions, td.feasible
-        out.currents = tensions_to_currents(td.tensions, g)
-        return out
 
 
 def make_controller(
@@ -73,9 +37,9 @@ def make_controller(
 ) -> DualController:
     """The core DualController for two geometries and a follower home action (16,); scale: follower m per
     master m; rotation: master→follower frame (default R_MASTER_TO_FOLLOWER); l0: per-hand cable lengths at
-    calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the platform orientation
-    hold (OrientationHoldController), None for the plain core HandController; mapping_kwargs go to both
-    HandMappings (trigger, redundant gains)."""
+    calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the core's platform
+    orientation hold, None for a passive orientation; mapping_kwargs go to both HandMappings (trigger, redundant
+    gains)."""
     home = np.asarray(follower_home, dtype=float)
     if home.shape != (16,):
         raise ValueError(f"follower_home: expected shape (16,), got {home.shape}")
@@ -83,11 +47,7 @@ def make_controller(
     hands = []
     for k, g in enumerate(geometries):
         mapping = HandMapping(home[8 * k : 8 * k + 8], scale=scale, rotation=R, **mapping_kwargs)
-        l0k = None if l0 is None else l0[k]
-        if orientation_hold is None:
-            hands.append(HandController(g, mapping, l0=l0k))
-        else:
-            hands.append(OrientationHoldController(g, mapping, l0=l0k, k=orientation_hold[0], d=orientation_hold[1]))
+        hands.append(HandController(g, mapping, l0=None if l0 is None else l0[k], orientation_hold=orientation_hold))
     return DualController(*hands)
 
 
