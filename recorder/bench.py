@@ -10,7 +10,8 @@ with two 240×320 cameras (head, left_wrist) at 50 fps, `EPISODES` episodes of `
 - bare: the same loop without any recording (what physics + rendering alone allow).
 
 Cases (ratio > 1 = ours better): recorder overhead per frame in the loop (ms), wait between episodes (s),
-sustained fps including every save until the last episode is on disk, and ours vs the bare loop's fps.
+sustained fps including every save until the last episode is on disk, and the share of the bare loop's fps
+each path keeps (bare runs bracket each recording run, since a shared machine's speed drifts).
 """
 
 from __future__ import annotations
@@ -82,17 +83,20 @@ def run() -> list[dict]:
 
     datasets.disable_progress_bars()
     tmp = Path(tempfile.mkdtemp(prefix="cdpr-bench-record-"))
-    try:
-        bare_fps = _loop()["fps"]
+    try:  # bare runs bracket each recorder run: this shared machine's speed drifts by 2x within minutes
+        bare = [_loop()["fps"]]
         anchor = _loop(_lerobot_dataset(tmp / "lerobot"))
+        bare.append(_loop()["fps"])
         t0 = time.perf_counter()
         ours = record(RecordConfig(task=TASK, root=tmp / "ours", episodes=EPISODES, master="none",
                                    cameras=CAMERAS, image_size=SIZE, fps=FPS, max_steps=STEPS))
         ours_total = time.perf_counter() - t0
-        bare_fps = max(bare_fps, _loop()["fps"])  # the faster of a run before and after (a shared machine drifts)
+        bare.append(_loop()["fps"])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     ours_fps = ours["frames"] / ours_total
+    ours_rel = ours_fps / np.mean(bare[1:])  # share of the bare loop's speed kept while recording
+    anchor_rel = anchor["fps"] / np.mean(bare[:2])
     label = f"{len(CAMERAS)}x{SIZE[0]}x{SIZE[1]}, {EPISODES}x{STEPS} frames"
     return [
         {"case": f"recorder overhead per frame ({label})", "ours": ours["overhead_ms_per_frame"],
@@ -101,8 +105,8 @@ def run() -> list[dict]:
          "anchor": anchor["wait_s"], "unit": "s", "ratio": anchor["wait_s"] / ours["inter_episode_wait_s_max"]},
         {"case": "sustained fps until all saved (vs lerobot path)", "ours": ours_fps, "anchor": anchor["fps"],
          "unit": "fps", "ratio": ours_fps / anchor["fps"]},
-        {"case": "sustained fps vs the loop without recording", "ours": ours_fps, "anchor": bare_fps,
-         "unit": "fps", "ratio": ours_fps / bare_fps},
+        {"case": "share of bare-loop fps kept (vs lerobot path)", "ours": ours_rel, "anchor": anchor_rel,
+         "unit": "x", "ratio": ours_rel / anchor_rel},
         {"case": "background save per episode (off the loop)", "ours": ours["background_save_s_max"],
          "anchor": None, "unit": "s", "ratio": None},
         {"case": "dropped frames", "ours": ours["dropped_frames"], "anchor": None, "unit": "frames", "ratio": None},
