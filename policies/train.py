@@ -30,6 +30,7 @@ from pathlib import Path
 
 FEATURES_FILE = "dataset_features.json"
 CURVE_FILE = "learning_curve.csv"
+MINUTES_FILE = "train_minutes.txt"
 STATE, ENV_STATE, IMAGES, ACTION = "observation.state", "observation.environment_state", "observation.images.", "action"
 
 # Per preset: which inputs, training-loop settings and per-policy config overrides (lerobot field names).
@@ -84,7 +85,8 @@ POLICIES = ("act", "diffusion")
 
 @dataclass
 class TrainResult:
-    """Outcome of a run: output dir, total optimizer steps reached, wall time of this call (min), loss curve."""
+    """Outcome of a run: output dir, total optimizer steps reached, wall time of all its training calls (min,
+    kept in OUT/train_minutes.txt across resumes), loss curve."""
 
     out: Path
     steps: int
@@ -286,8 +288,14 @@ def train(
         if out.is_dir():  # lerobot creates it with the first checkpoint
             _write_features(cfg, out)
             _append_curve(out, curve.points)
-    minutes = (time.perf_counter() - t0) / 60.0
-    return TrainResult(out, int(cfg.steps), minutes, read_curve(out))
+            (out / MINUTES_FILE).write_text(f"{train_minutes(out) + (time.perf_counter() - t0) / 60.0}\n")
+    return TrainResult(out, int(cfg.steps), train_minutes(out), read_curve(out))
+
+
+def train_minutes(out: str | Path) -> float:
+    """Wall time (min) a run has spent in training calls so far (0 if none recorded)."""
+    path = Path(out) / MINUTES_FILE
+    return float(path.read_text()) if path.is_file() else 0.0
 
 
 def _append_curve(out: Path, points: list[tuple[int, float]]) -> None:

@@ -88,6 +88,7 @@ def test_resume_continues_from_the_last_checkpoint(act_run, tmp_path):
     shutil.copytree(act_run.out, out, symlinks=True)
     result = train(out=out, resume=True, steps=6, threads=1)
     assert result.steps == 6
+    assert result.minutes > act_run.minutes  # training time accumulates across resumes
     assert (out / "checkpoints" / "000006" / "pretrained_model").is_dir()
     step = json.loads((out / "checkpoints" / "last" / "training_state" / "training_step.json").read_text())
     assert step["step"] == 6
