@@ -112,9 +112,9 @@ def _policy_config(policy: str, preset: dict, meta, overrides: dict | None = Non
     if STATE not in features:
         raise ValueError(f"dataset {meta.root}: no '{STATE}' feature")
     if preset["inputs"] == "state":
-        keys = [k for k in (STATE, ENV_STATE) if k in features]
         if ENV_STATE not in features:
             raise ValueError(f"dataset {meta.root}: preset 'cpu' needs '{ENV_STATE}' (state-based training)")
+        keys = [STATE, ENV_STATE]
     else:
         keys = [STATE, *sorted(k for k in features if k.startswith(IMAGES))]
         if len(keys) == 1:
