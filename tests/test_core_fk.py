@@ -39,21 +39,22 @@ def test_round_trip_on_random_geometries_never_falsely_converges(seed):
 
 
 def test_restarts_continue_until_the_residual_reaches_noise_level():
-    """A first LM run that ends above the noise level (here: cut to 2 iterations from a far start) is not
-    reported; the solver restarts from orientation seeds around the best position until the residual is at
-    noise level. (The shipped geometry has no wrong minimum within the pose bounds: a plain LM from the
+    """A first LM run from the coarse start that ends above the noise level (here: cut to 3 iterations) is
+    not reported; the solver restarts from orientation seeds around the best position until the residual is at
+    noise level. Warm-started solves never restart (they must stay cheap when lengths are inconsistent). (The shipped geometry has no wrong minimum within the pose bounds: a plain LM from the
     coarse start finds the true pose for all sampled poses, see test_round_trip_from_the_coarse_start.)"""
     g = CdprGeometry.default("left")
-    q = g.home_pose + np.array([0.05, -0.04, 0.08, 0.05, -0.03, 0.02])
+    q = g.home_pose + np.array([0.15, -0.12, 0.2, 0.15, -0.13, 0.12])
     lengths = cable_lengths(g, q)
-    fk = ForwardKinematics(g, max_iterations=2)
+    fk = ForwardKinematics(g, max_iterations=3)
     fk.reuse_radius = 0.0  # full LM steps only
-    start = q + np.array([0.1, 0.1, 0.1, 0.6, -0.6, 0.6])
-    first = fk._lm(lengths, start)
+    first = fk._lm(lengths, fk.coarse_start)
     assert np.sqrt(first[1] / g.m) > fk.residual_tol
-    r = fk.solve(lengths, start)
+    r = fk.solve(lengths)
     assert r.restarts > 0 and r.converged and r.residual <= fk.residual_tol
     assert np.abs(r.pose[:3] - q[:3]).max() < 3 * g.encoder_resolution
+    warm = fk.solve(lengths + 0.01, q)  # inconsistent lengths, warm start: flagged without restarts
+    assert not warm.converged and warm.restarts == 0
 
 
 def test_warm_start_tracks_a_trajectory_in_few_iterations():

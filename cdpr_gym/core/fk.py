@@ -223,7 +223,9 @@ class ForwardKinematics:
     def solve(self, lengths: np.ndarray, initial: np.ndarray | None = None) -> FkResult:
         """Pose from absolute cable lengths (m,) m. initial: warm-start pose (6,); None → coarse start.
 
-        Never raises on a bad solve: NaN lengths or a wrong minimum give converged=False.
+        Never raises on a bad solve: NaN lengths or a wrong minimum give converged=False. Orientation-seed
+        restarts run from the coarse start only: a warm start sits in the true basin, and a failed warm solve
+        (e.g. a slack cable) must stay cheap inside a 1 kHz loop.
         """
         l_meas = np.asarray(lengths, dtype=float)
         m = self.geometry.m
@@ -239,7 +241,7 @@ class ForwardKinematics:
         q, cost, iters = self._lm(l_meas, q0)
         rms = math.sqrt(cost / m)
         restarts = 0
-        if rms > self.residual_tol and not self.translation_only:
+        if rms > self.residual_tol and initial is None and not self.translation_only:
             # Wrong basin: restart from orientation seeds around the best position found so far.
             best = (cost, q)
             for seed in self.seeds:
