@@ -88,10 +88,7 @@ class ForwardKinematics:
         self._A = np.ascontiguousarray(geometry.anchors)
         self._B = np.ascontiguousarray(geometry.attachments)
         m = geometry.m
-        skew = np.zeros((m, 3, m, 3))  # block-diagonal [B_i]× so that (B × v) = skew_B · v.ravel()
-        for i, (x, y, z) in enumerate(self._B):
-            skew[i, :, i, :] = ((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0))
-        self._skew_B = skew.reshape(3 * m, 3 * m)
+        self._skew_B = geometry.attachment_skew
         # l_i² = c_i + K_i·[|p|², p, Rᵀp, vec(R)]: one matmul per residual evaluation (hot path)
         ab9 = np.einsum("ij,ik->ijk", self._A, self._B).reshape(m, 9)
         self._K = np.hstack([np.ones((m, 1)), -2.0 * self._A, 2.0 * self._B, -2.0 * ab9])

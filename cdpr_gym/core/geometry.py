@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -93,6 +94,17 @@ class CdprGeometry:
     def m(self) -> int:
         """Number of cables."""
         return self.anchors.shape[0]
+
+    @functools.cached_property
+    def attachment_skew(self) -> np.ndarray:
+        """Block-diagonal [B_i]× (3m, 3m): (B × v).ravel() = attachment_skew · v.ravel() for v (m, 3)."""
+        m = self.m
+        skew = np.zeros((m, 3, m, 3))
+        for i, (x, y, z) in enumerate(self.attachments):
+            skew[i, :, i, :] = ((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0))
+        skew = skew.reshape(3 * m, 3 * m)
+        skew.setflags(write=False)
+        return skew
 
     @property
     def motor_force_limit(self) -> float:

@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from cdpr_gym.core.geometry import GRAVITY, CdprGeometry
-from cdpr_gym.core.kinematics import cross, rotation_xyz
+from cdpr_gym.core.kinematics import rotation_xyz
 
 __all__ = [
     "Vibration",
@@ -140,6 +140,6 @@ class FixtureSet:
 
 def gravity_wrench(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
     """Cable wrench (6,) [N, N·m] about the control point that holds platform + gimbal against gravity."""
-    up = np.array([0.0, 0.0, geometry.mass * GRAVITY])
-    arm = rotation_xyz(np.asarray(pose, dtype=float)[3:6]) @ geometry.com
-    return np.concatenate([up, cross(arm, up)])
+    mg = geometry.mass * GRAVITY
+    ax, ay, _ = (rotation_xyz(np.asarray(pose, dtype=float)[3:6]) @ geometry.com).tolist()
+    return np.array((0.0, 0.0, mg, ay * mg, -ax * mg, 0.0))  # moment = arm × (0, 0, mg)

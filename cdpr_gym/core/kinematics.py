@@ -102,12 +102,22 @@ def structure_matrix(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
     """W (..., 6, m), column i = [u_i; (R·B_i) × u_i]: the cable wrench on the platform is W·f."""
     pose = np.asarray(pose, dtype=float)
     if pose.shape == (6,):
-        rb = geometry.attachments @ rotation_xyz(pose[3:]).T
-    else:
-        rb = _rotated_attachments(geometry, pose)
+        return _structure_matrix_one(geometry, pose)
+    rb = _rotated_attachments(geometry, pose)
     ab = pose[..., None, 0:3] + rb - geometry.anchors
     u = -ab / np.linalg.norm(ab, axis=-1, keepdims=True)
     return np.swapaxes(np.concatenate([u, cross(rb, u)], axis=-1), -1, -2)
+
+
+def _structure_matrix_one(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
+    """W (6, m) of one pose with few numpy calls: (R·B_i) × u_i = R·(B_i × Rᵀu_i) (hot path)."""
+    R = rotation_xyz(pose[3:6])
+    ab = geometry.attachments @ R.T + (pose[:3] - geometry.anchors)
+    u = ab / -np.sqrt((ab * ab).sum(1))[:, None]
+    W = np.empty((6, u.shape[0]))
+    W[:3] = u.T
+    W[3:] = R @ (geometry.attachment_skew @ (u @ R).ravel()).reshape(-1, 3).T
+    return W
 
 
 def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:

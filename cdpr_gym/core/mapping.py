@@ -62,6 +62,7 @@ class HandMapping:
             raise ValueError("mapping.rotation: must be a 3×3 rotation matrix")
         offset = home[3:6] if orientation_offset is None else np.asarray(orientation_offset, dtype=float)
         self.orientation_offset = rotation_xyz(offset)
+        self._back = self.rotation.T @ self.orientation_offset  # R_mfᵀ·R_offset, constant
         if trigger_open == trigger_closed:
             raise ValueError("mapping.trigger_closed: must differ from trigger_open")
         self.trigger_open, self.trigger_closed = float(trigger_open), float(trigger_closed)
@@ -80,8 +81,7 @@ class HandMapping:
 
     def follower_orientation(self, gimbal_rpy: np.ndarray) -> np.ndarray:
         """Follower XYZ Euler angles (3,) rad for gimbal roll, pitch, yaw (rad), 1:1 through R_mf."""
-        Rg = rotation_xyz(gimbal_rpy)
-        return euler_from_rotation(self.rotation @ Rg @ self.rotation.T @ self.orientation_offset)
+        return euler_from_rotation(self.rotation @ rotation_xyz(gimbal_rpy) @ self._back)
 
     def gripper(self, trigger: float) -> float:
         """Gripper opening 0 (closed) … 1 (open) for a trigger angle, rad."""

@@ -11,6 +11,7 @@ active, near-nearest otherwise) — and says whether w itself was reached.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from scipy.linalg import lapack
@@ -78,12 +79,12 @@ def distribute_tensions(
     m = W.shape[1]
     lo = np.full(m, f_min, dtype=float) if np.isscalar(f_min) else np.asarray(f_min, dtype=float)
     hi = np.full(m, f_max, dtype=float) if np.isscalar(f_max) else np.asarray(f_max, dtype=float)
-    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
-        f = lo.copy()
-        return TensionResult(f, False, float("inf"), "invalid")
+    if not math.isfinite(float(W.sum()) + float(w.sum())):
+        return TensionResult(lo.copy(), False, math.inf, "invalid")
     f = _closed_form(W, w, lo, hi, 1e-9)
     if f is not None:
-        err = float(np.linalg.norm(W @ f - w))
+        r = W @ f - w
+        err = math.sqrt(float(r @ r))
         if err <= wrench_tol * max(1.0, float(np.abs(w).max())):
             return TensionResult(f, True, err, "closed_form")
     f = _nearest_feasible(W, w, lo, hi)
