@@ -247,3 +247,21 @@ def test_success_only_start_gate_and_state_only(tmp_path):
     assert len(ds) == 5 and "observation.master.gimbal" in ds.features
     assert video_frame_count(_mp4s(tmp_path / "c", "right_wrist")[0]) == 5
 
+
+
+def test_dynamixel_master_against_emulators(tmp_path):
+    """Best effort on a loaded CPU: the shipped driver YAML with a 5 ms latency timer, two emulated buses."""
+    import cdpr_gym
+    from cdpr_gym.master.emulator import EmulatorProcess
+
+    shipped = Path(cdpr_gym.__file__).parent / "config" / "dynamixel.yaml"
+    config = tmp_path / "dxl.yaml"
+    config.write_text(shipped.read_text().replace("latency_timer_ms: 1 ", "latency_timer_ms: 5 "))
+    with EmulatorProcess() as left, EmulatorProcess() as right:
+        s = record(RecordConfig(task="pick_place", root=tmp_path / "ds", episodes=1, master="dynamixel",
+                                operator="keyboard", cameras=(), max_steps=5, dynamixel_config=config,
+                                ports=(left.port, right.port)))
+    assert s["episodes"] == 1 and s["frames"] == 5
+    ds = LeRobotDataset("local/test", root=tmp_path / "ds")
+    assert "observation.master.cable_lengths" in ds.features and len(ds) == 5
+    assert read_episode_metadata(tmp_path / "ds")[0]["master"] == "dynamixel"
