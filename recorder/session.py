@@ -180,7 +180,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
                 break  # stop pressed while waiting
             state0 = env.get_sim_state()
             stats["wait_s"].append(time.perf_counter() - t_wait)
-            event, success, steps = None, False, 0
+            event, steps = None, 0
             t_prev = time.perf_counter()
             while steps < max_steps:
                 action = source.act(env)
