@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"cdpr record: {exc}", file=sys.stderr)
         return 2
     if cfg.operator == "keyboard" or cfg.master == "dynamixel":
-        print("keys: n = keep (save now), r = re-record, q / Esc = stop"
+        print("keys: n = keep (save now), r = re-record, x = discard, q / Esc = stop"
               + (", space = clutch; right hand: w/s a/d e/c move, u/j i/k o/l rotate, t/g trigger, y/h rotation"
                  if cfg.master == "sim" else ""), file=sys.stderr)
     bar = tqdm(total=cfg.episodes, desc=f"record {cfg.task}", unit="ep")

@@ -23,7 +23,8 @@ from cdpr_gym.master.operator import KeyboardTarget, Operator, hand_target_at
 from policies.experts import make_expert
 
 SIDES = ("left", "right")
-EVENT_BUTTONS = ("keep", "rerecord", "stop")
+EVENT_BUTTONS = ("keep", "rerecord", "discard", "stop")
+EVENT_KEYS = {"n": "keep", "r": "rerecord", "x": "discard", "q": "stop", "\x1b": "stop"}  # momentary keys
 FLAGS = ("clutch", "engaged", "inside", "halted")
 
 __all__ = ["DirectExpert", "KeyboardSimMaster", "MasterSource", "ReadingTap", "ScriptedSimMaster", "make_source"]
@@ -224,7 +225,7 @@ class KeyboardSimMaster(MasterSource):
     def __init__(self, env) -> None:
         from cdpr_gym.master.sim import SimMaster
 
-        keyboard = KeyboardButtons(momentary={"n": "keep", "r": "rerecord", "q": "stop", "\x1b": "stop"})
+        keyboard = KeyboardButtons(momentary=EVENT_KEYS)
         self.sim = SimMaster(buttons=(keyboard, keyboard))
         geometries = (self.sim.geometry["left"], self.sim.geometry["right"])
         agent = MasterAgent(ReadingTap(self.sim), make_controller(geometries, env.home_target()),
@@ -265,7 +266,7 @@ def make_source(env, task: str, master: str = "sim", operator: str = "scripted",
         geometries = tuple(config.hands[s].load_geometry() for s in SIDES)
         l0 = device.l0
         l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
-        keyboard = KeyboardButtons(momentary={"n": "keep", "r": "rerecord", "q": "stop", "\x1b": "stop"})
+        keyboard = KeyboardButtons(momentary=EVENT_KEYS)
         tap = ReadingTap(_WithButtons(device, keyboard))
         agent = MasterAgent(tap, make_controller(geometries, env.home_target(), l0=l0), env_dt=env.control_dt)
         return MasterSource(agent, geometries, "dynamixel", keyboard)

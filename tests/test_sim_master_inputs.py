@@ -17,7 +17,7 @@ def test_scripted_buttons_follow_the_timeline():
     assert src.poll(0.5)["clutch"] is True
     assert src.poll(0.99)["clutch"] is True
     assert src.poll(1.0)["clutch"] is False
-    assert set(src.poll(0.0)) == {"clutch", "keep", "rerecord", "stop"}
+    assert set(src.poll(0.0)) == {"clutch", "keep", "rerecord", "discard", "stop"}
     with pytest.raises(ValueError, match="unknown name 'brake'"):
         ScriptedButtons([(0.0, "brake", True)])
     with pytest.raises(ValueError, match="end"):

@@ -13,7 +13,7 @@ import numpy as np
 __all__ = ["HandReading", "HandCommand", "MasterDevice", "GIMBAL_JOINTS", "PEDAL_BUTTONS"]
 
 GIMBAL_JOINTS = ("roll", "pitch", "yaw", "trigger", "rotation")
-PEDAL_BUTTONS = ("clutch", "keep", "rerecord", "stop")
+PEDAL_BUTTONS = ("clutch", "keep", "rerecord", "discard", "stop")
 
 
 @dataclasses.dataclass
