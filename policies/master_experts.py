@@ -11,6 +11,8 @@ does by eye), and press the clutch to re-centre the hand when its target would l
 
 from __future__ import annotations
 
+import collections
+
 import numpy as np
 
 from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
@@ -19,7 +21,7 @@ from cdpr_gym.master.inputs import ManualButtons
 from cdpr_gym.master.operator import Operator, RateLimitedTarget, hand_target_at
 from cdpr_gym.master.sim import SIDES, SimMaster
 
-__all__ = ["ScriptedOperator", "run_through_master", "MasterRig"]
+__all__ = ["ScriptedOperator", "run_through_master", "teleop_episode", "MasterRig"]
 
 
 class ScriptedOperator:
@@ -136,6 +138,27 @@ class MasterRig:
         self.operator = ScriptedOperator(self.master, self.agent, self.buttons)
 
 
+def teleop_episode(env, expert, rig: MasterRig, seed: int):
+    """One scripted-teleop episode through the master: yields (obs, info) after every env step until the
+    episode terminates or truncates. env: the gymnasium env (wrapped); expert: a policies.experts expert."""
+    base = env.unwrapped
+    expert.reset(seed)
+    env.reset(seed=seed)
+    rig.reset()
+    action = rig.agent.act()  # first cycle engages both hands at home
+    desired = expert.act(base)
+    while True:
+        if not rig.operator.busy:
+            desired = expert.act(base)
+        rig.operator.update(np.asarray(desired, dtype=float), np.asarray(action, dtype=float))
+        action = rig.agent.act()
+        obs, _, terminated, truncated, info = env.step(action)
+        rig.agent.feedback(info)
+        yield obs, info
+        if terminated or truncated:
+            return
+
+
 def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, **rig_kwargs) -> dict:
     """Run the task's scripted expert through the simulated master for seeds seed .. seed+episodes−1.
 
@@ -155,22 +178,8 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
     clutches = 0
     try:
         for ep in range(episodes):
-            expert.reset(seed + ep)
-            env.reset(seed=seed + ep)
-            rig.reset()
-            action = rig.agent.act()  # first cycle engages both hands at home
-            desired = expert.act(base)
-            success = False
-            while True:
-                if not rig.operator.busy:
-                    desired = expert.act(base)
-                rig.operator.update(np.asarray(desired, dtype=float), np.asarray(action, dtype=float))
-                action = rig.agent.act()
-                _, _, terminated, truncated, info = env.step(action)
-                rig.agent.feedback(info)
-                if terminated or truncated:
-                    success = bool(info["is_success"])
-                    break
+            (_, info), = collections.deque(teleop_episode(env, expert, rig, seed + ep), maxlen=1)
+            success = bool(info["is_success"])
             per_episode.append(success)
             clutches += rig.operator.clutches
             if progress is not None:

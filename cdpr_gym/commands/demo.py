@@ -29,7 +29,7 @@ def run(args) -> int:
 
     from cdpr_gym.envs import resolve_task, task_name
     from policies.experts import make_expert
-    from policies.master_experts import MasterRig
+    from policies.master_experts import MasterRig, teleop_episode
 
     try:
         h, w = (int(v) for v in args.size.lower().split("x"))
@@ -44,31 +44,20 @@ def run(args) -> int:
     every = max(1, round(1.0 / (args.fps * base.control_dt)))
     expert = make_expert(args.task, control_dt=base.control_dt)
     rig = MasterRig(base, seed=args.seed)
-    frames, info, steps = [], {}, 0
+    frames, last, steps = [], {}, 0
     fx = {"left": 0, "right": 0}
     t0 = time.perf_counter()
     try:
-        expert.reset(args.seed)
-        obs, _ = env.reset(seed=args.seed)
-        rig.reset()
-        action = rig.agent.act()
-        desired = expert.act(base)
-        limit = env.spec.max_episode_steps or 1000
-        for steps in tqdm(range(1, limit + 1), desc=f"demo {task_name(args.task)}", unit="step"):
-            if not rig.operator.busy:
-                desired = expert.act(base)
-            rig.operator.update(np.asarray(desired, dtype=float), np.asarray(action, dtype=float))
-            action = rig.agent.act()
-            obs, _, terminated, truncated, info = env.step(action)
-            rig.agent.feedback(info)
+        episode = teleop_episode(env, expert, rig, args.seed)
+        bar = tqdm(episode, total=env.spec.max_episode_steps, desc=f"demo {task_name(args.task)}", unit="step")
+        for steps, (obs, info) in enumerate(bar, start=1):
+            last = info
             out = rig.agent.output
             fx["left"] += int(out is not None and not out.left.inside)
             fx["right"] += int(out is not None and not out.right.inside)
             if video and steps % every == 0:
                 master_view = rig.master.render("overview", width=w, height=h)
                 frames.append(np.concatenate([obs["pixels"]["head"], master_view], axis=1))
-            if terminated or truncated:
-                break
     finally:
         env.close()
     wall = time.perf_counter() - t0
@@ -76,7 +65,7 @@ def run(args) -> int:
     summary = {
         "task": task_name(args.task),
         "seed": args.seed,
-        "success": bool(info.get("is_success", False)),
+        "success": bool(last.get("is_success", False)),
         "steps": steps,
         "sim_seconds": round(steps * base.control_dt, 3),
         "wall_seconds": round(wall, 2),
