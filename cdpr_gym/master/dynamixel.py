@@ -424,6 +424,7 @@ class DynamixelHand:
         self.spool_limit_ma = int(round(hand.current_limit * 1000))
         self.ph = PacketHandler(2.0)
         self.port: _Port | None = None
+        self.current_writer: GroupSyncWrite | None = None  # made during start(); None until then
         self.gimbal_mode = hand.gimbal_mode
         self.fast = False
         self.firmware: dict[int, int] = {}
@@ -681,7 +682,7 @@ class DynamixelHand:
     def _fail(self, why: str) -> None:
         """Safe state, ping every motor to name the missing ones, raise DynamixelFault."""
         self._apply_safe()
-        missing = [i for i in self.ids if self._ping(i) is None]
+        missing = [i for i in self.ids if self._ping(i, tries=4) is None]  # a loaded host can miss one reply
         names = ", ".join(self.hand.role(i) for i in missing)
         where = f"; not answering ping: {names}" if missing else "; every motor answers ping"
         self.fault = DynamixelFault(f"{self.hand.side} hand: {why}; safe state ({self.config.safe_state}) "
@@ -816,7 +817,8 @@ class DynamixelHand:
             return
         with self._lock:
             try:
-                self._apply_safe()
+                if self.current_writer is not None:  # start() got far enough to have goal writers
+                    self._apply_safe()
                 for dxl_id in self.ids:
                     self._clear_busy()
                     self.ph.write1ByteTxRx(self.port, dxl_id, ITEMS["torque_enable"].addr, 0)
