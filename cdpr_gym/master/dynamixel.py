@@ -32,6 +32,7 @@ from dynamixel_sdk import (
 )
 
 from cdpr_gym.core.geometry import CdprGeometry, ConfigError
+from cdpr_gym.core.tension import tensions_to_currents
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS, HandCommand, HandReading
 from cdpr_gym.master.protocol import ITEMS, MODELS, STATE_ADDR, STATE_LEN, decode_hw_error
 
@@ -46,7 +47,6 @@ __all__ = [
     "DynamixelMaster",
     "load_calibration",
     "save_calibration",
-    "tension_to_current",
 ]
 
 SPOOL_MODEL = 1190  # XL330-M077
@@ -107,9 +107,7 @@ class HandConfig:
 
     def load_geometry(self) -> CdprGeometry:
         """The hand's CdprGeometry."""
-        if self.geometry in ("left", "right"):
-            return CdprGeometry.default(self.geometry)
-        return CdprGeometry.from_yaml(self.geometry)
+        return _geometry(self.geometry)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -259,7 +257,7 @@ def _hand_from_dict(side: str, data, prefix: str) -> HandConfig:
         raise ConfigError(f"{prefix}.spools.directions: expected {len(ids)} entries of +1/-1, got {dirs!r}")
     dirs = tuple(_sign(x, f"{prefix}.spools.directions[{k}]") for k, x in enumerate(dirs))
     try:
-        geo = CdprGeometry.default(geometry) if geometry in ("left", "right") else CdprGeometry.from_yaml(geometry)
+        geo = _geometry(geometry)
     except (ConfigError, OSError) as exc:
         raise ConfigError(f"{prefix}.geometry: cannot load {geometry!r} ({exc})") from None
     # default to the geometry's motor values; when given they must agree (the core and driver share them)
@@ -361,10 +359,9 @@ class DynamixelFault(RuntimeError):
         self.hardware_errors = hardware_errors or {}
 
 
-def tension_to_current(tensions: np.ndarray, spool_radius: float, torque_constant: float, limit: float) -> np.ndarray:
-    """Spool current magnitudes A = tension·radius/torque_constant, clipped to [0, limit] (NaN → 0)."""
-    t = np.asarray(tensions, dtype=float)
-    return np.minimum(np.where(t > 0, t, 0.0) * (spool_radius / torque_constant), limit)
+def _geometry(name: str) -> CdprGeometry:
+    """A hand's CdprGeometry: a shipped side ('left', 'right') or a YAML path."""
+    return CdprGeometry.default(name) if name in ("left", "right") else CdprGeometry.from_yaml(name)
 
 
 class _Port(PortHandler):
@@ -414,6 +411,7 @@ class DynamixelHand:
 
     def __init__(self, hand: HandConfig, config: DynamixelConfig, gimbal_offsets: np.ndarray | None = None):
         self.hand, self.config = hand, config
+        self.geometry = hand.load_geometry()  # spool radius, torque constant agree with the config (validated)
         self.offsets = (np.array([j.offset for j in hand.joints]) if gimbal_offsets is None
                         else np.asarray(gimbal_offsets, dtype=float))
         self.ids = hand.ids
@@ -693,8 +691,8 @@ class DynamixelHand:
         """Goal currents (signed mA) of the safe state: spools at pretension (or 0), gimbal 0."""
         goal = np.zeros(len(self.ids), dtype=np.int64)
         if self.config.safe_state == "pretension":
-            amps = tension_to_current(np.full(self.n_spool, self.config.pretension), self.hand.spool_radius,
-                                      self.hand.torque_constant, self.hand.current_limit)
+            amps = np.minimum(tensions_to_currents(np.full(self.n_spool, self.config.pretension), self.geometry),
+                              self.hand.current_limit)
             goal[: self.n_spool] = -self.directions * np.minimum(np.floor(amps * 1000), self.spool_limit_ma)
         return goal
 
