@@ -15,7 +15,6 @@ import collections
 
 import numpy as np
 
-from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.inputs import ManualButtons
 from cdpr_gym.master.operator import Operator, RateLimitedTarget, hand_target_at
@@ -59,15 +58,7 @@ class ScriptedOperator:
 
     def hand_goal(self, k: int, desired: np.ndarray) -> np.ndarray:
         """Hand target (8,) on the master for one arm's follower target (8,), by the inverse mapping."""
-        mp = self.hands[k].mapping
-        R, s = mp.rotation, mp.scale
-        goal = np.empty(8)
-        goal[:3] = mp.q_t0 + R.T @ (desired[:3] - mp.x_o) / s
-        Rg = R.T @ rotation_xyz(desired[3:6]) @ mp.orientation_offset.T @ R
-        goal[3:6] = euler_from_rotation(Rg)
-        goal[6] = mp.trigger_closed + float(np.clip(desired[6], 0, 1)) * (mp.trigger_open - mp.trigger_closed)
-        goal[7] = (desired[7] - mp.redundant_offset) / mp.redundant_gain
-        return goal
+        return self.hands[k].mapping.master_target(desired)
 
     def update(self, desired: np.ndarray, action: np.ndarray) -> None:
         """One env step: desired follower target (16,), action (16,) the follower got last."""

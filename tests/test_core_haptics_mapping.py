@@ -125,3 +125,12 @@ def test_bad_mapping_config_names_the_field():
         _mapping(rotation=np.ones((3, 3)))
     with pytest.raises(ValueError, match="mapping.follower_home"):
         HandMapping(np.zeros(7))
+
+
+def test_master_target_inverts_the_mapping():
+    R = rotation_xyz([0.1, -0.2, np.pi / 2])
+    m = _mapping(scale=1.5, rotation=R, orientation_offset=[0.2, 0.1, -0.3], redundant_gain=0.1)
+    m.update([0.02, -0.01, 0.4], np.zeros(5), True)
+    q_m = np.array([0.15, -0.1, 0.2, 0.3, 0.7])
+    out = m.update([0.05, 0.02, 0.45], q_m, True)
+    np.testing.assert_allclose(m.master_target(out.X_s), np.r_[[0.05, 0.02, 0.45], q_m], atol=1e-12)

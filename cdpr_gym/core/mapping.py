@@ -93,6 +93,17 @@ class HandMapping:
         lo, hi = self.redundant_range
         return float(min(hi, max(lo, self.redundant_offset + self.redundant_gain * rotation)))
 
+    def master_target(self, X_s: np.ndarray) -> np.ndarray:
+        """The inverse mapping: handle position (3,) m and gimbal joints (5,) rad, as [q_t, q_m] (8,), that
+        command the follower target X_s (8,) with the current latch (q_t0, x_o)."""
+        X_s = np.asarray(X_s, dtype=float)
+        out = np.empty(8)
+        out[:3] = self.q_t0 + self.rotation.T @ (X_s[:3] - self.x_o) / self.scale
+        out[3:6] = euler_from_rotation(self.rotation.T @ rotation_xyz(X_s[3:6]) @ self._back.T)
+        out[6] = self.trigger_closed + float(np.clip(X_s[6], 0.0, 1.0)) * (self.trigger_open - self.trigger_closed)
+        out[7] = (X_s[7] - self.redundant_offset) / self.redundant_gain
+        return out
+
     def update(self, q_t: np.ndarray, q_m: np.ndarray, engage: bool, inside: bool = True) -> MappingOutput:
         """One cycle: handle position q_t (3,) m, gimbal q_m (5,) rad, clutch state, fixture test."""
         q_t = np.asarray(q_t, dtype=float)
