@@ -53,19 +53,12 @@ def _recorded_frames(ds, camera: str | None, length: int) -> list[np.ndarray] | 
 
 
 def _write_video(path: Path, fps: int, left: list[np.ndarray] | None, right: list[np.ndarray]) -> None:
-    """mp4 of the recorded frames (if any) beside the replayed ones, h264."""
-    import av
+    """mp4 of the recorded frames (if any) beside the replayed ones, h264 (lerobot's video writer)."""
+    from lerobot.utils.io_utils import write_video
 
     frames = right if left is None else [np.concatenate([a, b], axis=1) for a, b in zip(left, right, strict=True)]
-    h, w = frames[0].shape[:2]
     path.parent.mkdir(parents=True, exist_ok=True)
-    with av.open(str(path), "w") as out:
-        stream = out.add_stream("h264", rate=fps)
-        stream.width, stream.height, stream.pix_fmt = w - w % 2, h - h % 2, "yuv420p"
-        for f in frames:
-            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(f[: h - h % 2, : w - w % 2]), format="rgb24")
-            out.mux(stream.encode(frame))
-        out.mux(stream.encode())
+    write_video(path, frames, fps)
 
 
 def _simulate(meta: dict, data: dict, cameras: tuple[str, ...], size) -> dict:
