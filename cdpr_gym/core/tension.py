@@ -37,9 +37,16 @@ class TensionResult:
 
 def _closed_form(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> np.ndarray | None:
     rank, m = W.shape
+    f_m = 0.5 * (lo + hi)
+    _, y, info = _posv(W @ W.T, w - W @ f_m)
+    if info != 0:
+        return None
+    f = f_m + W.T @ y
+    if float(np.maximum(lo - f, f - hi).max()) <= 0.0:  # the common case: no cable at a bound (hot path)
+        return f
     f = np.empty(m)
     idx = np.arange(m)  # cables still free
-    Wf, rhs, f_m, lo_f, hi_f = W, w, 0.5 * (lo + hi), lo, hi
+    Wf, rhs, lo_f, hi_f = W, w, lo, hi
     while True:
         _, y, info = _posv(Wf @ Wf.T, rhs - Wf @ f_m)
         if info != 0:
@@ -79,14 +86,14 @@ def distribute_tensions(
     m = W.shape[1]
     lo = np.full(m, f_min, dtype=float) if np.isscalar(f_min) else np.asarray(f_min, dtype=float)
     hi = np.full(m, f_max, dtype=float) if np.isscalar(f_max) else np.asarray(f_max, dtype=float)
-    if not math.isfinite(float(W.sum()) + float(w.sum())):
-        return TensionResult(lo.copy(), False, math.inf, "invalid")
     f = _closed_form(W, w, lo, hi, 1e-9)
     if f is not None:
         r = W @ f - w
-        err = math.sqrt(float(r @ r))
-        if err <= wrench_tol * max(1.0, float(np.abs(w).max())):
+        err = math.sqrt(float(r @ r))  # NaN or inf when W or w is not finite
+        if err <= wrench_tol * max(1.0, *map(abs, w.tolist())):
             return TensionResult(f, True, err, "closed_form")
+    if not math.isfinite(float(W.sum()) + float(w.sum())):
+        return TensionResult(lo.copy(), False, math.inf, "invalid")
     f = _nearest_feasible(W, w, lo, hi)
     err = float(np.linalg.norm(W @ f - w))
     return TensionResult(f, err <= 1e-3 * max(1.0, float(np.abs(w).max())), err, "least_squares")
@@ -120,9 +127,8 @@ def _nearest_feasible(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarr
 
 def tensions_to_currents(tensions: np.ndarray, geometry: CdprGeometry) -> np.ndarray:
     """Spool motor currents (A) for cable tensions (N): I = f·r/k_t, always clipped to [0, current_limit]."""
-    f = np.asarray(tensions, dtype=float)
-    i = np.where(f > 0.0, f * (geometry.spool_radius / geometry.torque_constant), 0.0)  # NaN, −inf → 0 A
-    return np.where(np.isfinite(i), np.minimum(i, geometry.current_limit), 0.0)
+    i = np.asarray(tensions, dtype=float) * (geometry.spool_radius / geometry.torque_constant)
+    return np.where((i > 0.0) & (i < math.inf), np.minimum(i, geometry.current_limit), 0.0)  # NaN, ±inf → 0 A
 
 
 def currents_to_tensions(currents: np.ndarray, geometry: CdprGeometry) -> np.ndarray:
