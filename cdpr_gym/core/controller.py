@@ -70,22 +70,36 @@ class HandController:
         self.gravity_compensation = gravity_compensation
         self.orientation_hold = None if orientation_hold is None else tuple(map(float, orientation_hold))
         self.external_force = np.zeros(3)
-        self.pose: np.ndarray | None = None
-        self._last: tuple[float, np.ndarray] | None = None  # (t, θ) of the previous cycle for θ̇
+        self._lo = np.full(geometry.m, geometry.f_min, dtype=float)
+        self._hi = np.full(geometry.m, geometry.f_max, dtype=float)
+        self.reset()
 
     def reset(self) -> None:
         """Forget the warm start and disengage."""
-        self.pose = None
-        self._last = None
+        self.pose: np.ndarray | None = None  # last converged FK pose, at time self._t_pose
+        self._t_pose = 0.0
+        self._rate = np.zeros(6)  # pose rate between the last two converged poses, m/s, rad/s
         self.mapping.reset()
         self.external_force = np.zeros(3)
+
+    def _warm_start(self, t: float) -> np.ndarray | None:
+        """The last pose moved on at its rate to time t (constant-velocity prediction); None before the first."""
+        if self.pose is None:
+            return None
+        return self.pose + self._rate * (t - self._t_pose)
 
     def cycle(self, delta_l: np.ndarray, gimbal: np.ndarray, engage: bool, t: float) -> HandOutput:
         """One control cycle from Δl (m,) m, gimbal joints (5,) rad, clutch engaged?, time t (s)."""
         g = self.geometry
-        res = self.fk.solve(self.l0 + np.asarray(delta_l, dtype=float), self.pose)
+        res = self.fk.solve(self.l0 + np.asarray(delta_l, dtype=float), self._warm_start(t))
         if res.converged:
-            self.pose = res.pose
+            if self.pose is not None and t > self._t_pose:
+                self._rate = (res.pose - self.pose) / (t - self._t_pose)
+            else:
+                self._rate = np.zeros(6)
+            self.pose, self._t_pose = res.pose, t
+        else:
+            self._rate = np.zeros(6)
         pose = self.pose if self.pose is not None else self.fk.coarse_start
         q_t = pose[:3]
         inside = self.fixture.contains(q_t)
@@ -94,13 +108,8 @@ class HandController:
         wrench[:3] += self.fixture.force(q_t, t) + self.external_force
         if self.orientation_hold is not None:
             k, d = self.orientation_hold
-            theta = pose[3:6]
-            rate = np.zeros(3)
-            if self._last is not None and t > self._last[0]:
-                rate = (theta - self._last[1]) / (t - self._last[0])
-            self._last = (t, theta.copy())
-            wrench[3:6] -= k * theta + d * rate
-        td = distribute_tensions(structure_matrix(g, pose), wrench, g.f_min, g.f_max)
+            wrench[3:6] -= k * pose[3:6] + d * self._rate[3:6]
+        td = distribute_tensions(structure_matrix(g, pose), wrench, self._lo, self._hi)
         return HandOutput(
             pose=pose.copy(),
             fk_converged=res.converged,
