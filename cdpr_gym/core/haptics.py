@@ -79,10 +79,11 @@ class EllipsoidFixture:
 
     def force(self, p: np.ndarray, t: float) -> np.ndarray:
         """Zero inside; outside σ(t)·q̂ toward the centre, q̂ = (centre − p)/‖centre − p‖."""
-        if self.contains(p):
-            return np.zeros(3)
         d = self.centre - np.asarray(p, dtype=float)
-        return _pulse(self.gain, self.vibration, t) * d / np.linalg.norm(d)
+        e = d / self.radii
+        if float(e @ e) <= 1.0:
+            return np.zeros(3)
+        return d * (_pulse(self.gain, self.vibration, t) / math.sqrt(float(d @ d)))
 
 
 @dataclasses.dataclass

@@ -113,20 +113,22 @@ class HandMapping:
             self.x_o = self.X_s[:3].copy()
             self._holding = False
         self.engaged = bool(engage)
-        X_m = np.concatenate([q_t - self.q_t0, q_m])
+        dq = q_t - self.q_t0
+        X_m = np.concatenate((dq, q_m))
         halted = not (self.engaged and inside)
         if halted:
             self._holding = True
             return MappingOutput(X_m, self.X_s.copy(), self.engaged, True)
-        offset = self.scale * (self.rotation @ (q_t - self.q_t0))
+        offset = self.scale * (self.rotation @ dq)
         if self._holding:  # back inside after a hold: continue from the held target
             self.x_o = self.X_s[:3] - offset
             self._holding = False
         X_s = np.empty(8)
         X_s[:3] = self.x_o + offset
         X_s[3:6] = self.follower_orientation(q_m[:3])
-        X_s[6] = self.gripper(q_m[3])
-        X_s[7] = self.redundant(q_m[4])
+        _, _, _, trigger, rotation = q_m.tolist()
+        X_s[6] = self.gripper(trigger)
+        X_s[7] = self.redundant(rotation)
         self.X_s = X_s
         return MappingOutput(X_m, X_s.copy(), True, False)
 
