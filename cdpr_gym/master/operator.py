@@ -10,6 +10,8 @@ orientation (XYZ Euler, rad, world) and the two finger joints (rad). Target sour
 
 from __future__ import annotations
 
+import bisect
+
 import mujoco
 import numpy as np
 
@@ -73,7 +75,8 @@ class RateLimitedTarget:
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
         self._t = t
         if dt > 0:
-            step = np.clip(self.goal - self.target, -self.limits * dt, self.limits * dt)
+            reach = self.limits * dt
+            step = np.minimum(np.maximum(self.goal - self.target, -reach), reach)
             self.target = self.target + step
             self._v = step / dt
         return self.target, self._v
@@ -106,19 +109,21 @@ class WaypointTrajectory:
         for k, d in enumerate(durations):
             self.segments.append((t, t + d, self.waypoints[k], self.waypoints[k + 1]))
             t += d + holds[k + 1]
+        self._ends = [end for _, end, _, _ in self.segments]
         self.t0 = t0
         self.duration = t - t0
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        for start, end, a, b in self.segments:
-            if t < start:
-                return a, np.zeros(8)
-            if t < end:
-                s = (t - start) / (end - start)
-                blend = s**3 * (10 - 15 * s + 6 * s * s)
-                rate = 30 * s**2 * (1 - s) ** 2 / (end - start)
-                return a + blend * (b - a), rate * (b - a)
-        return self.waypoints[-1], np.zeros(8)
+        k = bisect.bisect_right(self._ends, t)  # the first segment that has not ended by t
+        if k == len(self.segments):
+            return self.waypoints[-1], np.zeros(8)
+        start, end, a, b = self.segments[k]
+        if t < start:  # holding at a before this segment
+            return a, np.zeros(8)
+        s = (t - start) / (end - start)
+        blend = s**3 * (10 - 15 * s + 6 * s * s)
+        rate = 30 * s**2 * (1 - s) ** 2 / (end - start)
+        return a + blend * (b - a), rate * (b - a)
 
 
 class ReplayTrajectory:

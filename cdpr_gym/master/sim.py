@@ -243,6 +243,7 @@ class SimMaster:
             raise ValueError(f"geometries: expected (left, right), got {len(geometries)} items")
         self.geometry = dict(zip(SIDES, geometries, strict=False))
         self.gimbal_spec = gimbal or GimbalSpec()
+        self._gimbal_range = np.array(self.gimbal_spec.ranges, dtype=float).T  # (2, 5) rad: lower, upper
         self.anchor_error = float(anchor_error)
         self.encoder_noise = float(encoder_noise)
         self._rng = np.random.default_rng(seed)
@@ -339,12 +340,12 @@ class SimMaster:
             f = np.asarray(cmd.tensions, dtype=float)
             if f.shape != (g.m,):
                 raise ValueError(f"{s}.tensions: expected shape ({g.m},), got {f.shape}")
-            self.data.ctrl[h.winches] = np.clip(np.nan_to_num(f, nan=g.f_min), g.f_min, g.f_max)
+            self.data.ctrl[h.winches] = np.minimum(np.fmax(f, g.f_min), g.f_max)  # fmax: NaN, −inf → f_min
             if cmd.gimbal_mode != self._gimbal_mode[s]:
                 self.set_gimbal_mode(s, cmd.gimbal_mode)
             if cmd.gimbal_mode == "position":
                 goal = np.zeros(5) if cmd.gimbal_goal is None else np.asarray(cmd.gimbal_goal, dtype=float)
-                lo, hi = np.array(self.gimbal_spec.ranges).T
+                lo, hi = self._gimbal_range
                 self.data.ctrl[h.motors] = np.clip(goal, lo, hi)
             else:
                 cur = np.zeros(5) if cmd.gimbal_current is None else np.asarray(cmd.gimbal_current, dtype=float)
