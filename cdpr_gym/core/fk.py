@@ -17,7 +17,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from cdpr_gym.core.geometry import CdprGeometry
-from cdpr_gym.core.kinematics import cable_vectors, cross, euler_rate_matrix
+from cdpr_gym.core.kinematics import cable_vectors, cross, euler_rate_matrix, rotation_entries
 
 __all__ = ["ForwardKinematics", "FkResult", "FkBatchResult"]
 
@@ -91,27 +91,25 @@ class ForwardKinematics:
         self._skew_B = geometry.attachment_skew
         # l_i² = c_i + K_i·[|p|², p, Rᵀp, vec(R)]: one matmul per residual evaluation (hot path)
         ab9 = np.einsum("ij,ik->ijk", self._A, self._B).reshape(m, 9)
-        self._K = np.hstack([np.ones((m, 1)), -2.0 * self._A, 2.0 * self._B, -2.0 * ab9])
-        self._c = (self._A**2).sum(1) + (self._B**2).sum(1)
+        c = (self._A**2).sum(1) + (self._B**2).sum(1)
+        self._K = np.hstack([np.ones((m, 1)), -2.0 * self._A, 2.0 * self._B, -2.0 * ab9, c[:, None]])  # (m, 17)
+        self._bounds = list(zip(self.lower.tolist(), self.upper.tolist(), strict=True))
         self.reuse_radius = 2e-3  # m / rad: reuse a cached Jacobian (chord steps) this close to its pose
-        self._cache: tuple[np.ndarray, np.ndarray] | None = None  # (pose of J, (JᵀJ)⁻¹Jᵀ)
+        self._cache: tuple[list, np.ndarray] | None = None  # (pose of J, (JᵀJ)⁻¹Jᵀ)
         self._n = 3 if translation_only else 6
 
     # ------------------------------------------------------------ single pose
     def _evaluate(self, q: np.ndarray, l_meas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Length residual r = l_q(q) − l (m,) and Jacobian dl/dq (m, n), with few numpy calls (hot path)."""
-        a, b, c = q[3], q[4], q[5]
-        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-        R = np.array(
-            (cb * cc, -cb * sc, sb, ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
-             sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb)
-        ).reshape(3, 3)
+        a, b, c = q[3:6].tolist()
+        R = np.array(rotation_entries(a, b, c)).reshape(3, 3)
         ab = self._B @ R.T + (q[:3] - self._A)
         length = np.sqrt((ab * ab).sum(1))
         n = ab / length[:, None]  # dl/dq_t
         if self.translation_only:
             return length - l_meas, n
         # dl_i/dθ = (R·B_i × n_i)ᵀ·E = (B_i × Rᵀn_i)ᵀ·E_body, E_body = Rᵀ·E (XYZ Euler, body rates)
+        cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
         e_body = np.array((cb * cc, sc, 0.0, -cb * sc, cc, 0.0, sb, 0.0, 1.0)).reshape(3, 3)
         bxm = (self._skew_B @ (n @ R).ravel()).reshape(-1, 3)
         J = np.empty((n.shape[0], 6))
@@ -119,36 +117,35 @@ class ForwardKinematics:
         J[:, 3:] = bxm @ e_body
         return length - l_meas, J
 
-    def _residual(self, q: np.ndarray, l_meas: np.ndarray) -> np.ndarray:
-        """Length residual only, from the squared-length expansion (one matmul)."""
-        x, y, z, a, b, c = q.tolist()
-        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-        r00, r01, r02 = cb * cc, -cb * sc, sb
-        r10, r11, r12 = ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb
-        r20, r21, r22 = sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb
+    def _residual(self, q: list, l_meas: np.ndarray) -> np.ndarray:
+        """Length residual only, for a pose given as 6 floats, from the squared-length expansion (one matmul)."""
+        x, y, z, a, b, c = q
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(a, b, c)
         v = np.array(
             (x * x + y * y + z * z, x, y, z,
              r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z,
-             r00, r01, r02, r10, r11, r12, r20, r21, r22)
+             r00, r01, r02, r10, r11, r12, r20, r21, r22, 1.0)
         )
-        return np.sqrt(self._c + self._K @ v) - l_meas
+        return np.sqrt(self._K @ v) - l_meas
 
     def _remember(self, q: np.ndarray, J: np.ndarray) -> None:
         A = J.T @ J
         A.flat[:: self._n + 1] *= 1.0 + 1e-12
         _, pinv, info = _posv(A, J.T)
-        self._cache = (q.copy(), pinv) if info == 0 else None
+        self._cache = (q.tolist(), pinv) if info == 0 else None
 
     def _chord(self, l_meas: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float, int] | None:
         """Gauss–Newton steps (the λ → 0 end of LM) with a Jacobian evaluated at most once: the cached one when
-        it is within `reuse_radius` of q0, else a fresh one at q0. None when the steps stop contracting."""
+        it is within `reuse_radius` of q0, else a fresh one at q0. None when the steps stop contracting.
+        The pose lives in Python floats here: for 6 numbers that is cheaper than numpy calls (hot path)."""
         n = self._n
-        lo, hi = self.lower, self.upper
-        q = np.minimum(np.maximum(q0, lo), hi) if n == 6 else q0.copy()
+        bounds = self._bounds[:n]
+        q = q0.tolist()
+        q[:n] = [min(max(v, lo), hi) for v, (lo, hi) in zip(q, bounds)]
         cache = self._cache
-        if cache is None or float(np.abs(cache[0][:n] - q[:n]).max()) > self.reuse_radius:
-            r, J = self._evaluate(q, l_meas)
-            self._remember(q, J)
+        if cache is None or max(abs(a - b) for a, b in zip(cache[0][:n], q)) > self.reuse_radius:
+            r, J = self._evaluate(np.array(q), l_meas)
+            self._remember(np.array(q), J)
             if self._cache is None:
                 return None
         else:
@@ -158,18 +155,15 @@ class ForwardKinematics:
         last = math.inf
         tol = self.tol
         for it in range(1, 9):
-            x = pinv @ r
-            size = max(map(abs, x.tolist()))
+            x = (pinv @ r).tolist()
+            size = max(map(abs, x))
             if size < tol or (it > 1 and size * size < tol * last):  # this step or (linear rate) the next is < tol
-                q[:n] -= x
-                return q, cost, it
+                q[:n] = [v - dv for v, dv in zip(q, x)]
+                return np.array(q), cost, it
             if size > 0.25 * last:  # not contracting fast enough: let LM take over
                 return None
-            if n == 6:
-                qn = np.minimum(np.maximum(q - x, lo), hi)
-            else:
-                qn = q.copy()
-                qn[:3] = np.minimum(np.maximum(q[:3] - x, lo[:3]), hi[:3])
+            qn = q.copy()
+            qn[:n] = [min(max(v - dv, lo), hi) for v, dv, (lo, hi) in zip(q, x, bounds)]
             rn = self._residual(qn, l_meas)
             cn = float(rn @ rn)
             if cn > cost:
@@ -227,11 +221,11 @@ class ForwardKinematics:
         l_meas = np.asarray(lengths, dtype=float)
         m = self.geometry.m
         q0 = self.coarse_start.copy() if initial is None else np.array(initial, dtype=float)
-        if q0.shape != (6,) or not math.isfinite(q0.sum()):
+        if q0.shape != (6,) or not math.isfinite(sum(q0.tolist())):  # builtin sum: cheaper on tiny arrays
             q0 = self.coarse_start.copy()
             if initial is not None:
                 return FkResult(q0, False, 0, math.inf)
-        if l_meas.shape != (m,) or not math.isfinite(l_meas.sum()):
+        if l_meas.shape != (m,) or not math.isfinite(sum(l_meas.tolist())):
             return FkResult(q0, False, 0, math.inf)
         if self.translation_only:
             q0[3:] = self.orientation

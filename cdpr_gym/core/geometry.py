@@ -96,6 +96,11 @@ class CdprGeometry:
         return self.anchors.shape[0]
 
     @functools.cached_property
+    def points(self) -> tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...]:
+        """((A_i, B_i) for each cable) as Python floats, m: anchors and attachments for scalar hot paths."""
+        return tuple((tuple(a), tuple(b)) for a, b in zip(self.anchors.tolist(), self.attachments.tolist(), strict=True))
+
+    @functools.cached_property
     def attachment_skew(self) -> np.ndarray:
         """Block-diagonal [B_i]× (3m, 3m): (B × v).ravel() = attachment_skew · v.ravel() for v (m, 3)."""
         m = self.m

@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from cdpr_gym.core.geometry import GRAVITY, CdprGeometry
-from cdpr_gym.core.kinematics import rotation_xyz
+from cdpr_gym.core.kinematics import rotation_entries
 
 __all__ = [
     "Vibration",
@@ -70,19 +70,19 @@ class EllipsoidFixture:
             raise ValueError("EllipsoidFixture: centre and radii must be (3,), radii > 0")
 
     def level(self, p: np.ndarray) -> float:
-        """Σ((p − centre)/radii)²: ≤ 1 inside."""
-        d = (np.asarray(p, dtype=float) - self.centre) / self.radii
-        return float(d @ d)
+        """Σ((p − centre)/radii)²: ≤ 1 inside (scalar math: one handle position per control cycle)."""
+        x, y, z = np.asarray(p, dtype=float).tolist()
+        (cx, cy, cz), (a, b, c) = self.centre.tolist(), self.radii.tolist()
+        return ((x - cx) / a) ** 2 + ((y - cy) / b) ** 2 + ((z - cz) / c) ** 2
 
     def contains(self, p: np.ndarray) -> bool:
         return self.level(p) <= 1.0
 
     def force(self, p: np.ndarray, t: float) -> np.ndarray:
         """Zero inside; outside σ(t)·q̂ toward the centre, q̂ = (centre − p)/‖centre − p‖."""
-        d = self.centre - np.asarray(p, dtype=float)
-        e = d / self.radii
-        if float(e @ e) <= 1.0:
+        if self.level(p) <= 1.0:
             return np.zeros(3)
+        d = self.centre - np.asarray(p, dtype=float)
         return d * (_pulse(self.gain, self.vibration, t) / math.sqrt(float(d @ d)))
 
 
@@ -142,5 +142,7 @@ class FixtureSet:
 def gravity_wrench(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
     """Cable wrench (6,) [N, N·m] about the control point that holds platform + gimbal against gravity."""
     mg = geometry.mass * GRAVITY
-    ax, ay, _ = (rotation_xyz(np.asarray(pose, dtype=float)[3:6]) @ geometry.com).tolist()
+    r00, r01, r02, r10, r11, r12, _, _, _ = rotation_entries(*np.asarray(pose, dtype=float)[3:6].tolist())
+    cx, cy, cz = geometry.com.tolist()
+    ax, ay = r00 * cx + r01 * cy + r02 * cz, r10 * cx + r11 * cy + r12 * cz  # arm R·com, world
     return np.array((0.0, 0.0, mg, ay * mg, -ax * mg, 0.0))  # moment = arm × (0, 0, mg)

@@ -14,6 +14,7 @@ import numpy as np
 from cdpr_gym.core.geometry import CdprGeometry
 
 __all__ = [
+    "rotation_entries",
     "rotation_xyz",
     "euler_rate_matrix",
     "cable_vectors",
@@ -26,16 +27,18 @@ __all__ = [
 ]
 
 
+def rotation_entries(a: float, b: float, c: float) -> tuple[float, ...]:
+    """The 9 entries (row-major) of R = Rx(a)·Ry(b)·Rz(c), angles in rad, in scalar math (the hot paths' form)."""
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    return (cb * cc, -cb * sc, sb, ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
+            sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb)
+
+
 def rotation_xyz(angles: np.ndarray) -> np.ndarray:
     """Rotation matrix R = Rx(a)·Ry(b)·Rz(c) for Euler angles (..., 3) rad → (..., 3, 3)."""
     angles = np.asarray(angles, dtype=float)
     if angles.shape == (3,):  # one pose: scalar trig is much cheaper than array ops (hot path)
-        a, b, c = angles.tolist()
-        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-        return np.array(
-            (cb * cc, -cb * sc, sb, ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
-             sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb)
-        ).reshape(3, 3)
+        return np.array(rotation_entries(*angles.tolist())).reshape(3, 3)
     ca, cb, cc = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
     sa, sb, sc = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
     R = np.empty(angles.shape[:-1] + (3, 3))
@@ -110,14 +113,23 @@ def structure_matrix(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
 
 
 def _structure_matrix_one(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
-    """W (6, m) of one pose with few numpy calls: (R·B_i) × u_i = R·(B_i × Rᵀu_i) (hot path)."""
-    R = rotation_xyz(pose[3:6])
-    ab = geometry.attachments @ R.T + (pose[:3] - geometry.anchors)
-    u = ab / -np.sqrt((ab * ab).sum(1))[:, None]
-    W = np.empty((6, u.shape[0]))
-    W[:3] = u.T
-    W[3:] = R @ (geometry.attachment_skew @ (u @ R).ravel()).reshape(-1, 3).T
-    return W
+    """W (6, m) of one pose in scalar math: for a handful of cables that is cheaper than numpy's per-call cost
+    (hot path). u_i = (A_i − q_t − R·B_i)/‖·‖, moment (R·B_i) × u_i."""
+    x, y, z, a, b, c = pose.tolist()
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(a, b, c)
+    u_x, u_y, u_z, m_x, m_y, m_z = rows = ([], [], [], [], [], [])
+    for (ax, ay, az), (bx, by, bz) in geometry.points:
+        px, py, pz = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz, r20 * bx + r21 * by + r22 * bz
+        ux, uy, uz = ax - x - px, ay - y - py, az - z - pz
+        k = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
+        ux, uy, uz = ux * k, uy * k, uz * k
+        u_x.append(ux)
+        u_y.append(uy)
+        u_z.append(uz)
+        m_x.append(py * uz - pz * uy)
+        m_y.append(pz * ux - px * uz)
+        m_z.append(px * uy - py * ux)
+    return np.array(rows)
 
 
 def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:

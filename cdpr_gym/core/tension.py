@@ -84,8 +84,9 @@ def distribute_tensions(
     if W.ndim != 2 or W.shape[0] != 6 or w.shape != (6,):
         raise ValueError(f"distribute_tensions: W must be (6, m) and wrench (6,), got {W.shape} and {w.shape}")
     m = W.shape[1]
-    lo = np.full(m, f_min, dtype=float) if np.isscalar(f_min) else np.asarray(f_min, dtype=float)
-    hi = np.full(m, f_max, dtype=float) if np.isscalar(f_max) else np.asarray(f_max, dtype=float)
+    lo, hi = np.asarray(f_min, dtype=float), np.asarray(f_max, dtype=float)
+    lo = np.full(m, lo) if lo.ndim == 0 else lo
+    hi = np.full(m, hi) if hi.ndim == 0 else hi
     f = _closed_form(W, w, lo, hi, 1e-9)
     if f is not None:
         r = W @ f - w

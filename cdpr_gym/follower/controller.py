@@ -6,11 +6,16 @@ MuJoCo state (qpos, qvel, ctrl, ...) restores the controller too.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
+from scipy.linalg import lapack
 
 from cdpr_gym.core.kinematics import rotation_xyz
 from cdpr_gym.follower.rotations import rotation_error
+
+_posv = lapack.get_lapack_funcs("posv", dtype=np.float64)
 
 ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
 FINGER_OPEN = 0.04  # finger joint travel (m) at gripper command 1 (each finger)
@@ -62,6 +67,7 @@ class ArmController:
         self.iterations = iterations
         self.posture = np.clip(np.array([0.0, 0.3, 0.9, 0.0, 0.4, 0.0]), self.lower, self.upper)
         self._damp = np.eye(6) * damping**2
+        self._eye = np.eye(6)
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
 
@@ -82,17 +88,20 @@ class ArmController:
         """One DLS step from the kinematics in `scratch` (computed at `q`, incl. mj_comPos): the new joint angles
         (rad, within limits), the position error (m) before the step, and whether the pose was already reached."""
         ep, er = self.pose_error(scratch, pos, mat)
-        err_norm = float(np.linalg.norm(ep))
-        if err_norm < 2e-4 and np.linalg.norm(er) < 2e-3:
+        err_norm = math.sqrt(float(ep @ ep))
+        if err_norm < 2e-4 and float(er @ er) < 4e-6:  # |er| < 2e-3 rad
             return q, err_norm, True
         mujoco.mj_jacSite(self.model, scratch, self._jacp, self._jacr, self.site)
         jac = np.vstack([self._jacp[:, self.dofadr], self.rot_weight * self._jacr[:, self.dofadr]])
         err = np.concatenate([ep, self.rot_weight * er])
-        sol = np.linalg.solve(jac @ jac.T + self._damp, np.column_stack([err, jac]))
+        _, sol, info = _posv(jac @ jac.T + self._damp, np.column_stack([err, jac]))  # SPD: Cholesky solve
+        if info != 0:
+            return q, err_norm, False
         dq = jac.T @ sol[:, 0]
-        null = np.eye(6) - jac.T @ sol[:, 1:]
+        null = self._eye - jac.T @ sol[:, 1:]
         dq += null @ (0.05 * (self.posture - q))
-        return np.clip(q + np.clip(dq, -0.3, 0.3), self.lower, self.upper), err_norm, False
+        q_new = q + np.minimum(np.maximum(dq, -0.3), 0.3)
+        return np.minimum(np.maximum(q_new, self.lower), self.upper), err_norm, False
 
     def solve(
         self, scratch: mujoco.MjData, q: np.ndarray, rail: float, pos: np.ndarray, mat: np.ndarray, iterations: int

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -14,10 +16,10 @@ def yaw_to_quat_wxyz(yaw: float) -> np.ndarray:
 def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
     """Rotation vector (rad, world frame) that turns `current` into `target` (both 3×3)."""
     err = target @ current.T
-    cos = np.clip((np.trace(err) - 1.0) / 2.0, -1.0, 1.0)
-    axis = np.array([err[2, 1] - err[1, 2], err[0, 2] - err[2, 0], err[1, 0] - err[0, 1]])
-    sin = np.linalg.norm(axis) / 2.0
-    angle = np.arctan2(sin, cos)
+    e00, e01, e02, e10, e11, e12, e20, e21, e22 = err.ravel().tolist()  # scalar math: cheaper than numpy here
+    cos = min(1.0, max(-1.0, (e00 + e11 + e22 - 1.0) / 2.0))
+    ax, ay, az = e21 - e12, e02 - e20, e10 - e01
+    sin = math.sqrt(ax * ax + ay * ay + az * az) / 2.0
     if sin < 1e-9:
         if cos > 0:
             return np.zeros(3)
@@ -26,4 +28,4 @@ def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
         k = int(np.argmax(np.diag(sym)))
         axis = sym[:, k] / np.sqrt(max(sym[k, k], 1e-12))
         return np.pi * axis
-    return angle * axis / (2.0 * sin)
+    return np.array((ax, ay, az)) * (math.atan2(sin, cos) / (2.0 * sin))

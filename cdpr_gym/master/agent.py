@@ -122,10 +122,9 @@ class MasterAgent:
         """Run the master for one env step (env_dt s) and return the follower action (16,) float32 that has
         arrived over the link by then."""
         if self.simulated:
-            for i in range(self.substeps):
-                if i % self.control_every == 0:
-                    self._cycle(self.master.time)
-                self.master.step(1)
+            for i in range(0, self.substeps, self.control_every):
+                self._cycle(self.master.time)
+                self.master.step(min(self.control_every, self.substeps - i))
             t_end = self.master.time
         else:
             if not hasattr(self, "_t0"):

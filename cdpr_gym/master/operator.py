@@ -174,11 +174,13 @@ class KeyboardTarget:
 
 
 class Operator:
-    """The virtual hand on one side's handle of a SimMaster, registered as a pre-step hook.
+    """The virtual hand on one side's handle of a SimMaster: spring-dampers from the handle to the hand target.
 
     kp N/m, kd N·s/m: hand translational stiffness/damping; kr N·m/rad, dr N·m·s/rad: wrist; finger_kp
     N·m/rad, finger_kd N·m·s/rad: trigger and rotation joints. source: a target source (default: hold the
-    handle where it is). After each step, `force`/`torque` hold what the hand applied (N, N·m, world).
+    handle where it is). The springs are the master model's hand actuators (MuJoCo integrates their damping
+    implicitly); a pre-step hook moves the hand (mocap) to the target and feeds its velocity forward, so the
+    damping acts on the velocity error. `force`/`torque`: what the hand applied in the last step (N, N·m, world).
     """
 
     def __init__(
@@ -198,19 +200,36 @@ class Operator:
         self.finger_kp, self.finger_kd = finger_kp, finger_kd
         self.source = source if source is not None else HoldTarget(hand_target_at(master, side))
         h = master.hand(side)
-        self._body = h.handle
         self._mocap = h.mocap
-        self._finger_dof = h.gimbal_dof[3:5]
-        self._finger_qpos = h.gimbal_qpos[3:5]
-        self._vel = np.zeros(6)
-        self._quat_t = np.empty(4)
-        self._quat_h = np.empty(4)
-        self._err = np.empty(3)
-        self._err_world = np.empty(3)
+        self._acts = h.hand_actuators
+        self._stiffness = np.array([kp] * 3 + [kr] * 3 + [finger_kp] * 2, dtype=float)
+        self._damping = np.array([kd] * 3 + [dr] * 3 + [finger_kd] * 2, dtype=float)
+        self._ctrl = np.zeros(8)
+        self._quat = np.empty(4)
+        self._mat = np.empty(9)
         self.target = self.source.sample(master.time)[0].copy()
-        self.force = np.zeros(3)
-        self.torque = np.zeros(3)
+        self._hold(self._stiffness, self._damping)
         master.pre_step.append(self.apply)
+
+    def _hold(self, stiffness: np.ndarray, damping: np.ndarray) -> None:
+        bias = self.master.model.actuator_biasprm[self._acts]
+        bias[:, 1], bias[:, 2] = -stiffness, -damping
+        self.master.model.actuator_biasprm[self._acts] = bias
+
+    def _world(self, local: np.ndarray) -> np.ndarray:
+        """A hand-frame vector (3,) in world axes (the hand frame is the mocap's, i.e. the target's)."""
+        mujoco.mju_quat2Mat(self._mat, self.master.data.mocap_quat[self._mocap])
+        return self._mat.reshape(3, 3) @ local
+
+    @property
+    def force(self) -> np.ndarray:
+        """Force the hand applied to the handle in the last step, N, world."""
+        return self._world(self.master.data.actuator_force[self._acts][0:3])
+
+    @property
+    def torque(self) -> np.ndarray:
+        """Torque the hand applied to the handle in the last step, N·m, world."""
+        return self._world(self.master.data.actuator_force[self._acts][3:6])
 
     @property
     def felt_force(self) -> np.ndarray:
@@ -221,26 +240,20 @@ class Operator:
         """Stop applying hand forces (the operator lets go)."""
         if self.apply in self.master.pre_step:
             self.master.pre_step.remove(self.apply)
-        self.master.data.xfrc_applied[self._body] = 0.0
-        self.master.data.qfrc_applied[self._finger_dof] = 0.0
+        self._hold(np.zeros(8), np.zeros(8))
+        self.master.data.ctrl[self._acts] = 0.0
 
     def apply(self, master: SimMaster) -> None:
-        """Spring-damper wrench toward the current target (a SimMaster pre-step hook)."""
-        d, m = master.data, master.model
+        """Move the hand to the current target (a SimMaster pre-step hook): mocap pose, and the feed-forward
+        terms ctrl = d·v_target (hand frame) and, on the finger joints, k·x + d·v."""
+        d = master.data
         x, v = self.source.sample(d.time)
         self.target = x
-        b = self._body
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, self._vel, 0)
-        f = self.kp * (x[:3] - d.xpos[b]) + self.kd * (v[:3] - self._vel[3:6])
-        mujoco.mju_euler2Quat(self._quat_t, x[3:6], "xyz")  # R = Rx·Ry·Rz, as kinematics.rotation_xyz
-        mujoco.mju_mat2Quat(self._quat_h, d.xmat[b])
-        mujoco.mju_subQuat(self._err, self._quat_t, self._quat_h)  # rotation error in the handle frame
-        mujoco.mju_mulMatVec3(self._err_world, d.xmat[b], self._err)
-        tau = self.kr * self._err_world - self.dr * self._vel[0:3]
-        self.force, self.torque = f, tau
-        # The balanced gimbal has its COM at the control point, so xfrc_applied (at the COM) acts there.
-        d.xfrc_applied[b, 0:3] = f
-        d.xfrc_applied[b, 3:6] = tau
-        fq, fd = self._finger_qpos, self._finger_dof
-        d.qfrc_applied[fd] = self.finger_kp * (x[6:8] - d.qpos[fq]) + self.finger_kd * (v[6:8] - d.qvel[fd])
+        quat, mat, ctrl = self._quat, self._mat, self._ctrl
+        mujoco.mju_euler2Quat(quat, x[3:6], "xyz")  # R = Rx·Ry·Rz, as kinematics.rotation_xyz
+        mujoco.mju_quat2Mat(mat, quat)
         d.mocap_pos[self._mocap] = x[:3]
+        d.mocap_quat[self._mocap] = quat
+        ctrl[0:3] = self.kd * (v[:3] @ mat.reshape(3, 3))  # Rᵀ·v: the target velocity in the hand frame
+        ctrl[6:8] = self.finger_kp * x[6:8] + self.finger_kd * v[6:8]
+        d.ctrl[self._acts] = ctrl

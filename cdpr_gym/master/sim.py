@@ -19,9 +19,11 @@ from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, euler_from_rotation, rotation_xyz
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS, HandCommand, HandReading
 
-__all__ = ["SimMaster", "GimbalSpec", "SIDES", "GIMBAL_MASS", "build_mjcf"]
+__all__ = ["SimMaster", "GimbalSpec", "SIDES", "HAND_AXES", "GIMBAL_MASS", "build_mjcf"]
 
 SIDES = ("left", "right")
+#: The operator hand's actuated axes per side: handle position and rotation (hand frame), then the finger joints.
+HAND_AXES = ("x", "y", "z", "rx", "ry", "rz", "trigger", "rotation")
 GIMBAL_MASS = 0.328  # kg, the paper's gimbal (included in geometry.mass)
 # Share of the gimbal mass per body: roll ring, pitch ring, yaw ring + handle, trigger lever, rotation knob.
 _GIMBAL_SHARE = (0.25, 0.25, 0.35, 0.05, 0.10)
@@ -129,7 +131,8 @@ def _platform_xml(side: str, g: CdprGeometry, spec: GimbalSpec, hand_pos: np.nda
         "</body>",
         "</body></body></body></body>",
         f'<body name="{side}_hand" mocap="true" pos="{_f(hand_pos)}">'
-        '<geom type="sphere" size="0.02" rgba="0.95 0.75 0.6 0.5" contype="0" conaffinity="0"/></body>',
+        '<geom type="sphere" size="0.02" rgba="0.95 0.75 0.6 0.5" contype="0" conaffinity="0"/>'
+        f'<site name="{side}_hand_ref" size="0.002"/></body>',
     ]
     return out
 
@@ -165,6 +168,17 @@ def build_mjcf(
                 f'<general name="{side}_{j}_motor" joint="{side}_{j}" ctrllimited="false" '
                 f'gainprm="{spec.torque_constant:.6g}" forcelimited="true" forcerange="{-tau:.6g} {tau:.6g}"/>'
             )
+        # The operator's hand (master.operator.Operator): a spring-damper per axis from the handle's control point
+        # to the hand mocap (Cartesian: position and rotation in the hand frame) and on the two finger joints.
+        # force = ctrl − k·length − d·velocity; inert (k = d = ctrl = 0) until an Operator holds the handle.
+        for name, gear in zip(HAND_AXES[:6], np.eye(6), strict=True):
+            actuators.append(
+                f'<general name="{side}_hand_{name}" site="{side}_grip" refsite="{side}_hand_ref" gear="{_f(gear)}" '
+                'ctrllimited="false" biastype="affine" biasprm="0 0 0"/>'
+            )
+        for j in HAND_AXES[6:]:
+            actuators.append(f'<general name="{side}_hand_{j}" joint="{side}_{j}" ctrllimited="false" '
+                             'biastype="affine" biasprm="0 0 0"/>')
     return "\n".join(
         [
             '<mujoco model="dual_cdpr_master">',
@@ -210,6 +224,10 @@ class _Hand:
         self.gimbal_qpos = model.jnt_qposadr[joints]
         self.gimbal_dof = model.jnt_dofadr[joints]
         self.motors = np.array([name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{side}_{j}_motor") for j in GIMBAL_JOINTS])
+        hand = [name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{side}_hand_{a}") for a in HAND_AXES]
+        if hand != list(range(hand[0], hand[0] + len(HAND_AXES))):
+            raise RuntimeError("the operator hand actuators must be consecutive")
+        self.hand_actuators = slice(hand[0], hand[0] + len(HAND_AXES))
 
 
 class SimMaster:
