@@ -239,7 +239,8 @@ class SimMaster:
     `poll(t) -> dict` (cdpr_gym.master.inputs), default all released. cable_damping N·s/m, cable_friction N
     (Coulomb) and spool_armature kg: the geared winch's residual viscous and dry friction and reflected rotor
     inertia per cable. seed: for anchor error and noise.
-    Hooks in `pre_step` (callables(master)) run before every physics step (the operator model uses one).
+    Hooks in `pre_step` (callables(master)) run at the start of every `step()` call, i.e. once per control
+    period (the operator model uses one).
     """
 
     def __init__(
@@ -276,6 +277,14 @@ class SimMaster:
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._hands = {s: _Hand(self.model, s, g.m) for s, g in self.geometry.items()}
+        hands = [self._hands[s] for s in SIDES]
+        m_left = self.geometry["left"].m
+        self._cuts = {"left": slice(0, m_left), "right": slice(m_left, m_left + self.geometry["right"].m)}
+        self._tendons = np.concatenate([h.tendons for h in hands])  # both hands' encoders, read in one pass
+        self._gimbal_qpos = np.concatenate([h.gimbal_qpos for h in hands])
+        self._m_per_count = np.concatenate([np.full(self.geometry[s].m, self.geometry[s].encoder_resolution)
+                                            for s in SIDES])
+        self._counts_per_m = 1.0 / self._m_per_count
         self.buttons = dict(zip(SIDES, buttons, strict=False)) if buttons is not None else {s: None for s in SIDES}
         self.pre_step: list[Callable[[SimMaster], None]] = []
         self._gimbal_mode = {s: "current" for s in SIDES}
@@ -306,37 +315,41 @@ class SimMaster:
             self.data.mocap_pos[h.mocap] = g.home_pose[:3]
             self.set_gimbal_mode(s, "current")
         mujoco.mj_forward(self.model, self.data)
-        self._l_cal = {s: self.data.ten_length[h.tendons].copy() for s, h in self._hands.items()}
+        self._l_cal_both = self.data.ten_length[self._tendons].copy()
         #: nominal cable lengths at the calibration pose (what a home calibration gives the core as l0), m.
         self.l0 = {s: cable_lengths(g, g.home_pose) for s, g in self.geometry.items()}
 
     # -------------------------------------------------------------- device
-    def spool_counts(self, side: str) -> np.ndarray:
-        """Multi-turn spool encoder counts (m,) since calibration (int), with optional noise."""
-        g = self.geometry[side]
-        dl = self.data.ten_length[self._hands[side].tendons] - self._l_cal[side]
-        counts = dl / g.encoder_resolution
+    def _encoders(self) -> tuple[np.ndarray, np.ndarray]:
+        """Both hands' spool counts (2m,) int and gimbal readings (10,) rad, left then right, in one pass."""
+        counts = (self.data.ten_length[self._tendons] - self._l_cal_both) * self._counts_per_m
         if self.encoder_noise > 0:
             counts = counts + self._rng.normal(0.0, self.encoder_noise, counts.shape)
-        return np.rint(counts).astype(np.int64)
+        res = 2 * np.pi / self.gimbal_spec.encoder_counts
+        return np.rint(counts).astype(np.int64), np.rint(self.data.qpos[self._gimbal_qpos] / res) * res
+
+    def spool_counts(self, side: str) -> np.ndarray:
+        """Multi-turn spool encoder counts (m,) since calibration (int), with optional noise."""
+        return self._encoders()[0][self._cuts[side]]
 
     def gimbal_angles(self, side: str) -> np.ndarray:
         """Gimbal joint readings (5,) rad, quantised at the gimbal encoders' counts per rev."""
-        res = 2 * np.pi / self.gimbal_spec.encoder_counts
-        return np.rint(self.data.qpos[self._hands[side].gimbal_qpos] / res) * res
+        k = SIDES.index(side)
+        return self._encoders()[1][5 * k : 5 * k + 5]
 
     def read(self) -> tuple[HandReading, HandReading]:
         """(left, right) readings at the current sim time."""
         t = self.time
+        counts, gimbal = self._encoders()
+        delta_l = counts * self._m_per_count
         out = []
-        for s in SIDES:
-            counts = self.spool_counts(s)
+        for k, s in enumerate(SIDES):
             src = self.buttons[s]
             state = dict.fromkeys(PEDAL_BUTTONS, False)
             if src is not None:
                 state.update(src.poll(t))
-            out.append(HandReading(t, counts * self.geometry[s].encoder_resolution, counts, self.gimbal_angles(s),
-                                   state))
+            cut = self._cuts[s]
+            out.append(HandReading(t, delta_l[cut], counts[cut], gimbal[5 * k : 5 * k + 5], state))
         return out[0], out[1]
 
     def set_gimbal_mode(self, side: str, mode: str) -> None:
@@ -379,12 +392,13 @@ class SimMaster:
 
     # ------------------------------------------------------------- physics
     def step(self, n: int = 1) -> None:
-        """Advance the physics n steps; `pre_step` hooks run before each."""
+        """Advance the physics n steps (a control period); `pre_step` hooks run once before them, and the inputs
+        they set (the operator's hand target) hold over the n steps."""
         m, d = self.model, self.data
-        for _ in range(n):
+        if n > 0:
             for hook in self.pre_step:
                 hook(self)
-            mujoco.mj_step(m, d)
+            mujoco.mj_step(m, d, n)
         # keep derived quantities (tendon lengths, body poses) consistent with the new state
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
