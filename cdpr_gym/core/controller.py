@@ -19,10 +19,10 @@ from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
 __all__ = ["HandOutput", "HandController", "DualOutput", "DualController"]
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class HandOutput:
     """One hand's cycle. pose (6,) FK pose (last good one when FK failed); X_m, X_s (8,); wrench (6,) the
-    cables' target wrench; tensions (m,) N; currents (m,) A (clipped to the motor limit)."""
+    cables' target wrench; tensions (m,) N; currents (m,) A (clipped to the motor limit, computed on access)."""
 
     pose: np.ndarray
     fk_converged: bool
@@ -34,8 +34,13 @@ class HandOutput:
     halted: bool
     wrench: np.ndarray
     tensions: np.ndarray
-    currents: np.ndarray
     tension_feasible: bool
+    geometry: CdprGeometry
+
+    @property
+    def currents(self) -> np.ndarray:
+        """Spool motor currents (m,) A for the tensions."""
+        return tensions_to_currents(self.tensions, self.geometry)
 
 
 class HandController:
@@ -121,12 +126,12 @@ class HandController:
             halted=mo.halted,
             wrench=wrench,
             tensions=td.tensions,
-            currents=tensions_to_currents(td.tensions, g),
             tension_feasible=td.feasible,
+            geometry=g,
         )
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class DualOutput:
     """Both hands' cycle: action (16,) = left X_s ‖ right X_s, and each hand's output."""
 

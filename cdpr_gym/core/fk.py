@@ -24,7 +24,7 @@ __all__ = ["ForwardKinematics", "FkResult", "FkBatchResult"]
 _posv = lapack.get_lapack_funcs("posv", dtype=np.float64)  # Cholesky solve of the 6×6 normal equations
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class FkResult:
     """One solve. pose (6,) m/rad; residual: RMS length residual, m; restarts: extra seeds tried."""
 
@@ -141,7 +141,7 @@ class ForwardKinematics:
         n = self._n
         bounds = self._bounds[:n]
         q = q0.tolist()
-        q[:n] = [min(max(v, lo), hi) for v, (lo, hi) in zip(q, bounds)]
+        q[:n] = [lo if v < lo else hi if v > hi else v for v, (lo, hi) in zip(q, bounds)]  # clamp to bounds
         cache = self._cache
         if cache is None or max(abs(a - b) for a, b in zip(cache[0][:n], q)) > self.reuse_radius:
             r, J = self._evaluate(np.array(q), l_meas)
@@ -163,7 +163,7 @@ class ForwardKinematics:
             if size > 0.25 * last:  # not contracting fast enough: let LM take over
                 return None
             qn = q.copy()
-            qn[:n] = [min(max(v - dv, lo), hi) for v, dv, (lo, hi) in zip(q, x, bounds)]
+            qn[:n] = [lo if (u := v - dv) < lo else hi if u > hi else u for v, dv, (lo, hi) in zip(q, x, bounds)]
             rn = self._residual(qn, l_meas)
             cn = float(rn @ rn)
             if cn > cost:

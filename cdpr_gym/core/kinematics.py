@@ -117,19 +117,14 @@ def _structure_matrix_one(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarra
     (hot path). u_i = (A_i − q_t − R·B_i)/‖·‖, moment (R·B_i) × u_i."""
     x, y, z, a, b, c = pose.tolist()
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(a, b, c)
-    u_x, u_y, u_z, m_x, m_y, m_z = rows = ([], [], [], [], [], [])
+    columns: list[float] = []
     for (ax, ay, az), (bx, by, bz) in geometry.points:
         px, py, pz = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz, r20 * bx + r21 * by + r22 * bz
         ux, uy, uz = ax - x - px, ay - y - py, az - z - pz
         k = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
         ux, uy, uz = ux * k, uy * k, uz * k
-        u_x.append(ux)
-        u_y.append(uy)
-        u_z.append(uz)
-        m_x.append(py * uz - pz * uy)
-        m_y.append(pz * ux - px * uz)
-        m_z.append(px * uy - py * ux)
-    return np.array(rows)
+        columns += (ux, uy, uz, py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux)
+    return np.array(columns).reshape(-1, 6).T
 
 
 def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
 __all__ = ["HandMapping", "MappingOutput", "DualMapping"]
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class MappingOutput:
     """X_m (8,), X_s (8,) follower target, engaged (clutch closed), halted (target held this cycle)."""
 

@@ -24,7 +24,7 @@ __all__ = ["TensionResult", "distribute_tensions", "tensions_to_currents", "curr
 _posv = lapack.get_lapack_funcs("posv", dtype=np.float64)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class TensionResult:
     """tensions (m,) N, always within [f_min, f_max]; feasible: W·f = w reached (within `wrench_tol`);
     wrench_error: ‖W·f − w‖ (N, N·m); method: 'closed_form' or 'least_squares'."""

@@ -339,7 +339,7 @@ class FollowerEnv(gym.Env):
             qpos = self.data.qpos
             state = qpos[self._state_qadr]
             state[self._gripper_idx] = qpos[self._finger_qadr].mean(axis=1) / FINGER_OPEN
-            obs["agent_pos"] = np.clip(state, self._state_low, self._state_high)
+            obs["agent_pos"] = np.minimum(np.maximum(state, self._state_low), self._state_high)
         if self.obs_type == "state":
             obs["environment_state"] = self.environment_state()
         else:

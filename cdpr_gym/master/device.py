@@ -16,7 +16,7 @@ GIMBAL_JOINTS = ("roll", "pitch", "yaw", "trigger", "rotation")
 PEDAL_BUTTONS = ("clutch", "keep", "rerecord", "discard", "stop")
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class HandReading:
     """One hand's sensors at `timestamp` (s).
 
@@ -35,7 +35,7 @@ class HandReading:
     ok: bool = True
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class HandCommand:
     """One hand's actuator command.
 

@@ -379,9 +379,12 @@ class SimMaster:
                 lo, hi = self._gimbal_range
                 self.data.ctrl[h.motors] = np.clip(goal, lo, hi)
             else:
-                cur = np.zeros(5) if cmd.gimbal_current is None else np.asarray(cmd.gimbal_current, dtype=float)
-                lim = self.gimbal_spec.current_limit
-                self.data.ctrl[h.motors] = np.clip(cur, -lim, lim)
+                if cmd.gimbal_current is None:
+                    self.data.ctrl[h.motors] = 0.0
+                else:
+                    lim = self.gimbal_spec.current_limit
+                    cur = np.asarray(cmd.gimbal_current, dtype=float)
+                    self.data.ctrl[h.motors] = np.where(cur == cur, np.minimum(np.maximum(cur, -lim), lim), 0.0)  # NaN → 0
 
     def close(self) -> None:
         """Safe state: cables at f_min, gimbal motors off."""
