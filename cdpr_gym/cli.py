@@ -12,8 +12,8 @@ import sys
 
 # name -> (module, one-line help). Modules are imported only when their command runs.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("cdpr_gym.commands.demo", "run scripted bimanual teleop on the simulated default; write a video + summary"),
-    "workspace": ("cdpr_gym.commands.workspace", "wrench-feasible / near-zero-orientation workspace analysis, PNG plots"),
+    "demo": ("cdpr_gym.commands.demo", "run scripted bimanual teleop on the simulated default; write video + summary"),
+    "workspace": ("cdpr_gym.commands.workspace", "wrench-feasible / near-zero-orientation workspace analysis, PNGs"),
     "calibrate": ("cdpr_gym.commands.calibrate", "calibrate l0 (home pose or self-calibration) and gimbal offsets"),
     "bench": ("cdpr_gym.commands.bench", "benchmarks: core | env | record (ratios vs anchors, --json PATH)"),
     "experts": ("cdpr_gym.commands.experts", "run a scripted expert on a task and report its success rate"),

@@ -41,8 +41,9 @@ def test_round_trip_on_random_geometries_never_falsely_converges(seed):
 def test_restarts_continue_until_the_residual_reaches_noise_level():
     """A first LM run from the coarse start that ends above the noise level (here: cut to 3 iterations) is
     not reported; the solver restarts from orientation seeds around the best position until the residual is at
-    noise level. Warm-started solves never restart (they must stay cheap when lengths are inconsistent). (The shipped geometry has no wrong minimum within the pose bounds: a plain LM from the
-    coarse start finds the true pose for all sampled poses, see test_round_trip_from_the_coarse_start.)"""
+    noise level. Warm-started solves never restart (they must stay cheap when lengths are inconsistent).
+    (The shipped geometry has no wrong minimum within the pose bounds: a plain LM from the coarse start finds
+    the true pose for all sampled poses, see test_round_trip_from_the_coarse_start.)"""
     g = CdprGeometry.default("left")
     q = g.home_pose + np.array([0.15, -0.12, 0.2, 0.15, -0.13, 0.12])
     lengths = cable_lengths(g, q)

@@ -133,6 +133,48 @@ def test_write_clips_tensions_to_limits_and_rejects_bad_shapes():
         sm.write(HandCommand(np.zeros(8), gimbal_mode="torque"), HandCommand(np.zeros(8)))
 
 
+def test_write_turns_nan_or_infinite_gimbal_currents_into_safe_ones():
+    sm = SimMaster()
+    lim = sm.gimbal_spec.current_limit
+    cmd = HandCommand(np.full(8, 5.0), gimbal_current=np.array([np.nan, np.inf, -np.inf, 0.4, -9.0]))
+    sm.write(cmd, HandCommand(np.full(8, 5.0)))
+    np.testing.assert_array_equal(sm.data.ctrl[sm.hand("left").motors], [0.0, lim, -lim, 0.4, -lim])
+    np.testing.assert_array_equal(sm.data.ctrl[sm.hand("right").motors], np.zeros(5))
+
+
+def test_pre_step_hooks_run_once_per_control_period():
+    sm = SimMaster()
+    calls = []
+    sm.pre_step.append(lambda m: calls.append(m.time))
+    sm.step(2)
+    sm.step(3)
+    sm.step(0)
+    assert calls == pytest.approx([0.0, 0.002])
+    assert sm.time == pytest.approx(0.005)
+
+
+def test_operator_hand_is_a_spring_damper_and_lets_go_on_detach():
+    sm = SimMaster()
+    ctl = _controller(sm)
+    x0 = hand_target_at(sm, "left")
+    op = Operator(sm, "left", RateLimitedTarget(x0))
+    Operator(sm, "right")
+    _loop(sm, ctl, 200)
+    op.source.set_goal(x0 + [0.0, 0.0, -0.01, 0, 0, 0, 0, 0])  # hold the handle 1 cm lower than it sits
+    _loop(sm, ctl, 400)
+    # at rest the hand's force balances the cables (spring stretch × kp), felt as the reaction
+    stretch = op.target[:3] - sm.handle_pose("left")[0]
+    np.testing.assert_allclose(op.force, op.kp * stretch, atol=0.05)
+    np.testing.assert_allclose(op.felt_force, -op.force)
+    assert op.force[2] < 0.0  # pushing down against the cables' friction (the master is otherwise transparent)
+    op.detach()
+    before = sm.handle_pose("left")[0]
+    sm.data.mocap_pos[sm.hand("left").mocap] = before + [0.03, 0.0, -0.03]  # where a still-attached hand would pull
+    _loop(sm, ctl, 300)
+    assert np.linalg.norm(op.force) == 0.0
+    assert np.linalg.norm(sm.handle_pose("left")[0] - before) < 2e-3  # released: nothing pulls the handle
+
+
 def test_gimbal_position_mode_drives_joints():
     sm = SimMaster()
     ctl = _controller(sm)

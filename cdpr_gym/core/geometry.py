@@ -98,7 +98,8 @@ class CdprGeometry:
     @functools.cached_property
     def points(self) -> tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...]:
         """((A_i, B_i) for each cable) as Python floats, m: anchors and attachments for scalar hot paths."""
-        return tuple((tuple(a), tuple(b)) for a, b in zip(self.anchors.tolist(), self.attachments.tolist(), strict=True))
+        pairs = zip(self.anchors.tolist(), self.attachments.tolist(), strict=True)
+        return tuple((tuple(a), tuple(b)) for a, b in pairs)
 
     @functools.cached_property
     def attachment_skew(self) -> np.ndarray:

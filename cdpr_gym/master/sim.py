@@ -384,7 +384,8 @@ class SimMaster:
                 else:
                     lim = self.gimbal_spec.current_limit
                     cur = np.asarray(cmd.gimbal_current, dtype=float)
-                    self.data.ctrl[h.motors] = np.where(cur == cur, np.minimum(np.maximum(cur, -lim), lim), 0.0)  # NaN → 0
+                    clipped = np.minimum(np.maximum(cur, -lim), lim)
+                    self.data.ctrl[h.motors] = np.where(cur == cur, clipped, 0.0)  # NaN → 0 A
 
     def close(self) -> None:
         """Safe state: cables at f_min, gimbal motors off."""
