@@ -220,15 +220,15 @@ class ForwardKinematics:
         """
         l_meas = np.asarray(lengths, dtype=float)
         m = self.geometry.m
-        q0 = self.coarse_start.copy() if initial is None else np.array(initial, dtype=float)
+        q0 = self.coarse_start if initial is None else np.asarray(initial, dtype=float)  # read-only below
         if q0.shape != (6,) or not math.isfinite(sum(q0.tolist())):  # builtin sum: cheaper on tiny arrays
             q0 = self.coarse_start.copy()
             if initial is not None:
                 return FkResult(q0, False, 0, math.inf)
         if l_meas.shape != (m,) or not math.isfinite(sum(l_meas.tolist())):
-            return FkResult(q0, False, 0, math.inf)
+            return FkResult(q0.copy(), False, 0, math.inf)
         if self.translation_only:
-            q0[3:] = self.orientation
+            q0 = np.concatenate([q0[:3], self.orientation])
         q, cost, iters = self._lm(l_meas, q0)
         rms = math.sqrt(cost / m)
         restarts = 0

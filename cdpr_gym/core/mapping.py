@@ -12,10 +12,11 @@ a jump.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
-from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
+from cdpr_gym.core.kinematics import euler_from_rotation, rotation_entries, rotation_xyz
 
 __all__ = ["HandMapping", "MappingOutput", "DualMapping"]
 
@@ -57,12 +58,15 @@ class HandMapping:
         if not (np.isfinite(scale) and scale > 0):
             raise ValueError(f"mapping.scale: must be > 0, got {scale}")
         self.scale = float(scale)
-        self.rotation = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
-        if self.rotation.shape != (3, 3) or not np.allclose(self.rotation @ self.rotation.T, np.eye(3), atol=1e-9):
+        R = np.eye(3) if rotation is None else np.array(rotation, dtype=float)
+        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9):
             raise ValueError("mapping.rotation: must be a 3×3 rotation matrix")
+        R.flags.writeable = False
+        self._rotation = R
         offset = home[3:6] if orientation_offset is None else np.asarray(orientation_offset, dtype=float)
         self.orientation_offset = rotation_xyz(offset)
-        self._back = self.rotation.T @ self.orientation_offset  # R_mfᵀ·R_offset, constant
+        self._back = R.T @ self.orientation_offset  # R_mfᵀ·R_offset, constant
+        self._rotation9, self._back9 = tuple(R.ravel().tolist()), tuple(self._back.ravel().tolist())  # hot path
         if trigger_open == trigger_closed:
             raise ValueError("mapping.trigger_closed: must differ from trigger_open")
         self.trigger_open, self.trigger_closed = float(trigger_open), float(trigger_closed)
@@ -79,9 +83,29 @@ class HandMapping:
         self.X_s = self.home.copy()
         self._holding = False
 
+    @property
+    def rotation(self) -> np.ndarray:
+        """R_mf (3, 3), read-only: the master → follower frame rotation."""
+        return self._rotation
+
     def follower_orientation(self, gimbal_rpy: np.ndarray) -> np.ndarray:
         """Follower XYZ Euler angles (3,) rad for gimbal roll, pitch, yaw (rad), 1:1 through R_mf."""
-        return euler_from_rotation(self.rotation @ rotation_xyz(gimbal_rpy) @ self._back)
+        return np.array(self._follower_euler(*np.asarray(gimbal_rpy, dtype=float).tolist()))
+
+    def _follower_euler(self, a: float, b: float, c: float) -> tuple[float, float, float]:
+        """follower_orientation in scalar math: euler(R_mf · Rxyz(a, b, c) · R_mfᵀ·R_offset) (hot path)."""
+        g0, g1, g2, g3, g4, g5, g6, g7, g8 = rotation_entries(a, b, c)
+        k0, k1, k2, k3, k4, k5, k6, k7, k8 = self._back9
+        p = (g0 * k0 + g1 * k3 + g2 * k6, g0 * k1 + g1 * k4 + g2 * k7, g0 * k2 + g1 * k5 + g2 * k8,
+             g3 * k0 + g4 * k3 + g5 * k6, g3 * k1 + g4 * k4 + g5 * k7, g3 * k2 + g4 * k5 + g5 * k8,
+             g6 * k0 + g7 * k3 + g8 * k6, g6 * k1 + g7 * k4 + g8 * k7, g6 * k2 + g7 * k5 + g8 * k8)
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._rotation9
+        m00 = r0 * p[0] + r1 * p[3] + r2 * p[6]
+        m01 = r0 * p[1] + r1 * p[4] + r2 * p[7]
+        m02 = r0 * p[2] + r1 * p[5] + r2 * p[8]
+        m12 = r3 * p[2] + r4 * p[5] + r5 * p[8]
+        m22 = r6 * p[2] + r7 * p[5] + r8 * p[8]
+        return math.atan2(-m12, m22), math.asin(min(1.0, max(-1.0, m02))), math.atan2(-m01, m00)
 
     def gripper(self, trigger: float) -> float:
         """Gripper opening 0 (closed) … 1 (open) for a trigger angle, rad."""
@@ -107,28 +131,30 @@ class HandMapping:
     def update(self, q_t: np.ndarray, q_m: np.ndarray, engage: bool, inside: bool = True) -> MappingOutput:
         """One cycle: handle position q_t (3,) m, gimbal q_m (5,) rad, clutch state, fixture test."""
         q_t = np.asarray(q_t, dtype=float)
-        q_m = np.asarray(q_m, dtype=float)
         if engage and not self.engaged:  # re-latch: no jump
             self.q_t0 = q_t.copy()
             self.x_o = self.X_s[:3].copy()
             self._holding = False
         self.engaged = bool(engage)
-        dq = q_t - self.q_t0
-        X_m = np.concatenate((dq, q_m))
+        # scalar math from here: a handful of numbers per cycle (hot path)
+        x, y, z = q_t.tolist()
+        x0, y0, z0 = self.q_t0.tolist()
+        dx, dy, dz = x - x0, y - y0, z - z0
+        a, b, c, trigger, rotation = np.asarray(q_m, dtype=float).tolist()
+        X_m = np.array((dx, dy, dz, a, b, c, trigger, rotation))
         halted = not (self.engaged and inside)
         if halted:
             self._holding = True
             return MappingOutput(X_m, self.X_s.copy(), self.engaged, True)
-        offset = self.scale * (self.rotation @ dq)
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._rotation9
+        s = self.scale
+        offset = (s * (r0 * dx + r1 * dy + r2 * dz), s * (r3 * dx + r4 * dy + r5 * dz), s * (r6 * dx + r7 * dy + r8 * dz))
         if self._holding:  # back inside after a hold: continue from the held target
             self.x_o = self.X_s[:3] - offset
             self._holding = False
-        X_s = np.empty(8)
-        X_s[:3] = self.x_o + offset
-        X_s[3:6] = self.follower_orientation(q_m[:3])
-        _, _, _, trigger, rotation = q_m.tolist()
-        X_s[6] = self.gripper(trigger)
-        X_s[7] = self.redundant(rotation)
+        ox, oy, oz = self.x_o.tolist()
+        X_s = np.array((ox + offset[0], oy + offset[1], oz + offset[2], *self._follower_euler(a, b, c),
+                        self.gripper(trigger), self.redundant(rotation)))
         self.X_s = X_s
         return MappingOutput(X_m, X_s.copy(), True, False)
 
