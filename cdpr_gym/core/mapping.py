@@ -148,7 +148,8 @@ class HandMapping:
             return MappingOutput(X_m, self.X_s.copy(), self.engaged, True)
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._rotation9
         s = self.scale
-        offset = (s * (r0 * dx + r1 * dy + r2 * dz), s * (r3 * dx + r4 * dy + r5 * dz), s * (r6 * dx + r7 * dy + r8 * dz))
+        offset = (s * (r0 * dx + r1 * dy + r2 * dz), s * (r3 * dx + r4 * dy + r5 * dz),
+                  s * (r6 * dx + r7 * dy + r8 * dz))
         if self._holding:  # back inside after a hold: continue from the held target
             self.x_o = self.X_s[:3] - offset
             self._holding = False
