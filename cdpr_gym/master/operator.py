@@ -1,8 +1,9 @@
 """Operator model: a virtual hand holding each gimbal handle of the SimMaster.
 
-The hand pulls the handle toward a commanded hand target with a spring-damper (force at the control point via
-xfrc_applied, torque on the handle), and the fingers drive the trigger and rotation joints with joint PDs. The
-cable forces are felt as the reaction: `felt_force` = −(force the hand applies to the handle), N.
+The hand pulls the handle toward a commanded hand target with a spring-damper (force at the control point,
+torque on the handle: the master model's Cartesian hand actuators toward the hand mocap), and the fingers drive
+the trigger and rotation joints with joint spring-dampers. The cable forces are felt as the reaction:
+`felt_force` = −(force the hand applies to the handle), N.
 
 A hand target is an 8-vector [x, y, z, rx, ry, rz, trigger, rotation]: handle position (m, world), handle
 orientation (XYZ Euler, rad, world) and the two finger joints (rad). Target sources: `sample(t) -> (x8, v8)`.
