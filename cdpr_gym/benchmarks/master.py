@@ -3,7 +3,7 @@
 Loop per env step (20 ms): the operator model moves both hands along a scripted path; 20 master physics steps
 at 1 kHz with the shared core loop (FK → mapping → fixture → tensions) every substep (1 kHz) or every second
 (500 Hz, the scripted experts' and DESIGN's rate); then one follower env step (state obs, 20 physics steps at
-1 kHz). No rendering. Anchor: real time (1.0); target ≥ 5×. Best of `repeats` runs: the shared 2-core machine
+1 kHz). No rendering. Anchor: real time (1.0); target ≥ 5×. Best of five runs: the shared 2-core machine
 swings about 2× with load. Also the parts on their own (master physics with the operators, one core dual
 cycle), without anchors.
 Cases: {"case", "ours", "anchor", "unit", "ratio", "note"}.
@@ -39,7 +39,7 @@ def _setup(control_every: int):
     return env, sm, agent
 
 
-def full_loop_rtf(control_every: int, env_steps: int = 100, repeats: int = 3) -> float:
+def full_loop_rtf(control_every: int, env_steps: int = 100, repeats: int = 5) -> float:
     """Real-time factor of master + core + follower for `env_steps` env steps (best of `repeats`)."""
     best = 0.0
     for _ in range(repeats):
