@@ -109,11 +109,14 @@ class HandController:
         q_t = pose[:3]
         inside = self.fixture.contains(q_t)
         mo = self.mapping.update(q_t, gimbal, engage, inside and res.converged)
-        wrench = gravity_wrench(g, pose) if self.gravity_compensation else np.zeros(6)
-        wrench[:3] += self.fixture.force(q_t, t) + self.external_force
+        # the cables' wrench: gravity compensation + haptics (+ orientation hold), in scalar math (hot path)
+        fx, fy, fz = (self.fixture.force(q_t, t) + self.external_force).tolist()
+        gx, gy, gz, tx, ty, tz = gravity_wrench(g, pose).tolist() if self.gravity_compensation else (0.0,) * 6
         if self.orientation_hold is not None:
             k, d = self.orientation_hold
-            wrench[3:6] -= k * pose[3:6] + d * self._rate[3:6]
+            (a, b, c), (ra, rb, rc) = pose[3:6].tolist(), self._rate[3:6].tolist()
+            tx, ty, tz = tx - k * a - d * ra, ty - k * b - d * rb, tz - k * c - d * rc
+        wrench = np.array((gx + fx, gy + fy, gz + fz, tx, ty, tz))
         td = distribute_tensions(structure_matrix(g, pose), wrench, self._lo, self._hi)
         return HandOutput(
             pose=pose.copy(),
