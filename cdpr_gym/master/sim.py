@@ -321,21 +321,13 @@ class SimMaster:
 
     # -------------------------------------------------------------- device
     def _encoders(self) -> tuple[np.ndarray, np.ndarray]:
-        """Both hands' spool counts (2m,) int and gimbal readings (10,) rad, left then right, in one pass."""
+        """Both hands' multi-turn spool counts since calibration (2m,) int, with optional noise, and gimbal readings
+        (10,) rad quantised at the gimbal encoders' counts per rev; left then right, in one pass."""
         counts = (self.data.ten_length[self._tendons] - self._l_cal_both) * self._counts_per_m
         if self.encoder_noise > 0:
             counts = counts + self._rng.normal(0.0, self.encoder_noise, counts.shape)
         res = 2 * np.pi / self.gimbal_spec.encoder_counts
         return np.rint(counts).astype(np.int64), np.rint(self.data.qpos[self._gimbal_qpos] / res) * res
-
-    def spool_counts(self, side: str) -> np.ndarray:
-        """Multi-turn spool encoder counts (m,) since calibration (int), with optional noise."""
-        return self._encoders()[0][self._cuts[side]]
-
-    def gimbal_angles(self, side: str) -> np.ndarray:
-        """Gimbal joint readings (5,) rad, quantised at the gimbal encoders' counts per rev."""
-        k = SIDES.index(side)
-        return self._encoders()[1][5 * k : 5 * k + 5]
 
     def read(self) -> tuple[HandReading, HandReading]:
         """(left, right) readings at the current sim time."""
