@@ -224,10 +224,8 @@ class _Hand:
         self.gimbal_qpos = model.jnt_qposadr[joints]
         self.gimbal_dof = model.jnt_dofadr[joints]
         self.motors = np.array([name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{side}_{j}_motor") for j in GIMBAL_JOINTS])
-        hand = [name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{side}_hand_{a}") for a in HAND_AXES]
-        if hand != list(range(hand[0], hand[0] + len(HAND_AXES))):
-            raise RuntimeError("the operator hand actuators must be consecutive")
-        self.hand_actuators = slice(hand[0], hand[0] + len(HAND_AXES))
+        self.hand_actuators = np.array([name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{side}_hand_{a}")
+                                        for a in HAND_AXES])
 
 
 class SimMaster:
