@@ -37,16 +37,8 @@ class TensionResult:
 
 def _closed_form(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> np.ndarray | None:
     rank, m = W.shape
-    f_m = 0.5 * (lo + hi)
-    _, y, info = _posv(W @ W.T, w - W @ f_m)
-    if info != 0:
-        return None
-    f = f_m + W.T @ y
-    if float(np.maximum(lo - f, f - hi).max()) <= 0.0:  # the common case: no cable at a bound (hot path)
-        return f
-    f = np.empty(m)
-    idx = np.arange(m)  # cables still free
-    Wf, rhs, lo_f, hi_f = W, w, lo, hi
+    f = idx = None  # all cables free until the first one is fixed at a bound
+    Wf, rhs, f_m, lo_f, hi_f = W, w, 0.5 * (lo + hi), lo, hi
     while True:
         _, y, info = _posv(Wf @ Wf.T, rhs - Wf @ f_m)
         if info != 0:
@@ -57,10 +49,14 @@ def _closed_form(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, t
         viol = np.maximum(below, above)
         k = int(viol.argmax())
         if viol[k] <= tol:
+            if idx is None:  # the common case: no cable at a bound (hot path)
+                return f_free if viol[k] <= 0.0 else np.minimum(np.maximum(f_free, lo_f), hi_f)
             f[idx] = np.minimum(np.maximum(f_free, lo_f), hi_f)
             return f
-        if len(idx) <= rank:
+        if len(f_free) <= rank:
             return None
+        if idx is None:
+            f, idx = np.empty(m), np.arange(m)
         i = idx[k]
         f[i] = lo[i] if below[k] > above[k] else hi[i]
         rhs = rhs - W[:, i] * f[i]
