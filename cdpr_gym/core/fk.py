@@ -144,8 +144,9 @@ class ForwardKinematics:
         q[:n] = [lo if v < lo else hi if v > hi else v for v, (lo, hi) in zip(q, bounds)]  # clamp to bounds
         cache = self._cache
         if cache is None or max(abs(a - b) for a, b in zip(cache[0][:n], q)) > self.reuse_radius:
-            r, J = self._evaluate(np.array(q), l_meas)
-            self._remember(np.array(q), J)
+            qa = np.array(q)
+            r, J = self._evaluate(qa, l_meas)
+            self._remember(qa, J)
             if self._cache is None:
                 return None
         else:

@@ -22,6 +22,7 @@ __all__ = [
     "unit_vectors",
     "structure_matrix",
     "length_jacobian",
+    "euler_entries",
     "euler_from_rotation",
     "cross",
 ]
@@ -139,12 +140,17 @@ def length_jacobian(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
     return -np.concatenate([Wt[..., 0:3], Wt[..., 3:6] @ E], axis=-1)
 
 
+def euler_entries(r00: float, r01: float, r02: float, r12: float, r22: float) -> tuple[float, float, float]:
+    """XYZ Euler angles (rad) of R = Rx·Ry·Rz from the five entries they depend on, in scalar math."""
+    return math.atan2(-r12, r22), math.asin(min(1.0, max(-1.0, r02))), math.atan2(-r01, r00)
+
+
 def euler_from_rotation(R: np.ndarray) -> np.ndarray:
     """XYZ Euler angles (..., 3) rad of R = Rx·Ry·Rz (..., 3, 3); ry in [−π/2, π/2]."""
     R = np.asarray(R, dtype=float)
     if R.shape == (3, 3):
-        return np.array((math.atan2(-R[1, 2], R[2, 2]), math.asin(min(1.0, max(-1.0, R[0, 2]))),
-                         math.atan2(-R[0, 1], R[0, 0])))
+        (r00, r01, r02), (_, _, r12), (_, _, r22) = R.tolist()
+        return np.array(euler_entries(r00, r01, r02, r12, r22))
     ry = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
     rx = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
     rz = np.arctan2(-R[..., 0, 1], R[..., 0, 0])

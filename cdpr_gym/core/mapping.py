@@ -12,11 +12,10 @@ a jump.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
-from cdpr_gym.core.kinematics import euler_from_rotation, rotation_entries, rotation_xyz
+from cdpr_gym.core.kinematics import euler_entries, euler_from_rotation, rotation_entries, rotation_xyz
 
 __all__ = ["HandMapping", "MappingOutput", "DualMapping"]
 
@@ -105,7 +104,7 @@ class HandMapping:
         m02 = r0 * p[2] + r1 * p[5] + r2 * p[8]
         m12 = r3 * p[2] + r4 * p[5] + r5 * p[8]
         m22 = r6 * p[2] + r7 * p[5] + r8 * p[8]
-        return math.atan2(-m12, m22), math.asin(min(1.0, max(-1.0, m02))), math.atan2(-m01, m00)
+        return euler_entries(m00, m01, m02, m12, m22)
 
     def gripper(self, trigger: float) -> float:
         """Gripper opening 0 (closed) … 1 (open) for a trigger angle, rad."""
