@@ -29,8 +29,8 @@ def _move_toward(current: float, target: float, max_step: float) -> float:
 class ArmController:
     """DLS differential IK for one 8-DoF arm: rail carriage set directly, 6R arm solved for the 6-D pose.
 
-    `command()` maps the 8-D target [x, y, z, roll, pitch, yaw, gripper, rail] (m, rad, 0..1, m) to joint
-    position targets written into `data.ctrl`, respecting joint limits and joint-speed limits.
+    `command_arms([...])` maps each arm's 8-D target [x, y, z, roll, pitch, yaw, gripper, rail] (m, rad, 0..1, m)
+    to joint position targets written into `data.ctrl`, respecting joint limits and joint-speed limits.
     """
 
     def __init__(
@@ -108,15 +108,8 @@ class ArmController:
     ) -> tuple[np.ndarray, float]:
         """Joint angles (rad) after up to `iterations` DLS steps from `q` toward the pose; and the remaining
         position error (m). Uses `scratch` (an MjData of the same model) for kinematics only."""
-        err = np.inf
-        for _ in range(iterations):
-            self.set_kinematics(scratch, q, rail)
-            mujoco.mj_kinematics(self.model, scratch)
-            mujoco.mj_comPos(self.model, scratch)
-            q, err, done = self.dls_step(scratch, q, pos, mat)
-            if done:
-                break
-        return q, err
+        qs, errs = _dls_solve([self], scratch, [q], [rail], [pos], [mat], iterations)
+        return qs[0], float(errs[0])
 
     def rail_command(self, data: mujoco.MjData, target: float) -> float:
         """Next rail target (m): toward `target` within travel, rate-limited."""
@@ -128,10 +121,6 @@ class ArmController:
         data.ctrl[self.act_rail] = rail
         data.ctrl[self.act_arm] = q0 + np.clip(q - q0, -self.max_joint_step, self.max_joint_step)
         data.ctrl[self.act_fingers] = FINGER_OPEN * min(max(float(gripper), 0.0), 1.0)
-
-    def command(self, data: mujoco.MjData, scratch: mujoco.MjData, target: np.ndarray) -> float:
-        """Write joint targets for the 8-D task-space `target` into `data.ctrl`; return the IK position error (m)."""
-        return float(command_arms([self], data, scratch, target)[0])
 
     def joint_state(self, data: mujoco.MjData) -> np.ndarray:
         """Arm state, 8-D: [rail (m), j1..j6 (rad), gripper opening 0 = closed .. 1 = open]."""
@@ -148,32 +137,43 @@ class ArmController:
         data.ctrl[self.act_fingers] = FINGER_OPEN * gripper
 
 
-def command_arms(
-    arms: list[ArmController], data: mujoco.MjData, scratch: mujoco.MjData, targets: np.ndarray
-) -> np.ndarray:
-    """Write joint targets for each arm's 8-D target (`targets` = arm 0's 8 ‖ arm 1's 8 ...) into `data.ctrl`,
-    all arms sharing one kinematics pass per DLS iteration; returns each arm's IK position error (m)."""
+def _dls_solve(
+    arms: list[ArmController], scratch: mujoco.MjData, qs: list, rails: list, positions: list, mats: list,
+    iterations: int,
+) -> tuple[list, np.ndarray]:
+    """Up to `iterations` DLS steps for each arm from its joint angles `qs` (rad) toward its gripper pose, all
+    arms sharing one kinematics pass of `scratch` per step; (joint angles, position errors (m) before the last
+    step). An arm stops once its pose is reached."""
     model = arms[0].model
-    goals = [targets[8 * k : 8 * k + 8] for k in range(len(arms))]
-    rails = [arm.rail_command(data, g[7]) for arm, g in zip(arms, goals, strict=True)]
-    q0 = [data.ctrl[arm.act_arm].copy() for arm in arms]
-    mats = [rotation_xyz(g[3:6]) for g in goals]
-    qs = list(q0)
     errs = np.full(len(arms), np.inf)
     active = list(range(len(arms)))
-    for _ in range(max(arm.iterations for arm in arms)):
+    for _ in range(iterations):
         for k in active:
             arms[k].set_kinematics(scratch, qs[k], rails[k])
         mujoco.mj_kinematics(model, scratch)
         mujoco.mj_comPos(model, scratch)
         still = []
         for k in active:
-            qs[k], errs[k], done = arms[k].dls_step(scratch, qs[k], goals[k][:3], mats[k])
+            qs[k], errs[k], done = arms[k].dls_step(scratch, qs[k], positions[k], mats[k])
             if not done:
                 still.append(k)
         active = still
         if not active:
             break
+    return qs, errs
+
+
+def command_arms(
+    arms: list[ArmController], data: mujoco.MjData, scratch: mujoco.MjData, targets: np.ndarray
+) -> np.ndarray:
+    """Write joint targets for each arm's 8-D target (`targets` = arm 0's 8 ‖ arm 1's 8 ...) into `data.ctrl`,
+    all arms sharing one kinematics pass per DLS iteration; returns each arm's IK position error (m)."""
+    goals = [targets[8 * k : 8 * k + 8] for k in range(len(arms))]
+    rails = [arm.rail_command(data, g[7]) for arm, g in zip(arms, goals, strict=True)]
+    q0 = [data.ctrl[arm.act_arm].copy() for arm in arms]
+    mats = [rotation_xyz(g[3:6]) for g in goals]
+    qs, errs = _dls_solve(arms, scratch, list(q0), rails, [g[:3] for g in goals], mats,
+                          max(arm.iterations for arm in arms))
     for k, arm in enumerate(arms):
         arm.apply(data, q0[k], qs[k], rails[k], goals[k][6])
     return errs
