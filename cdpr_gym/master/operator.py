@@ -180,8 +180,9 @@ class Operator:
     kp N/m, kd N·s/m: hand translational stiffness/damping; kr N·m/rad, dr N·m·s/rad: wrist; finger_kp
     N·m/rad, finger_kd N·m·s/rad: trigger and rotation joints. source: a target source (default: hold the
     handle where it is). The springs are the master model's hand actuators (MuJoCo integrates their damping
-    implicitly); a pre-step hook moves the hand (mocap) to the target and feeds its velocity forward, so the
-    damping acts on the velocity error. `force`/`torque`: what the hand applied in the last step (N, N·m, world).
+    implicitly; the gains go into the model at construction); a pre-step hook moves the hand (mocap) to the
+    target and feeds its velocity forward, so the damping acts on the velocity error. `force`/`torque`: what the
+    hand applied in the last step (N, N·m, world).
     """
 
     def __init__(
@@ -203,13 +204,11 @@ class Operator:
         h = master.hand(side)
         self._mocap = h.mocap
         self._acts = h.hand_actuators
-        self._stiffness = np.array([kp] * 3 + [kr] * 3 + [finger_kp] * 2, dtype=float)
-        self._damping = np.array([kd] * 3 + [dr] * 3 + [finger_kd] * 2, dtype=float)
         self._ctrl = np.zeros(8)
         self._quat = np.empty(4)
         self._mat = np.empty(9)
         self.target = self.source.sample(master.time)[0].copy()
-        self._hold(self._stiffness, self._damping)
+        self._hold(np.array([kp] * 3 + [kr] * 3 + [finger_kp] * 2), np.array([kd] * 3 + [dr] * 3 + [finger_kd] * 2))
         master.pre_step.append(self.apply)
 
     def _hold(self, stiffness: np.ndarray, damping: np.ndarray) -> None:
