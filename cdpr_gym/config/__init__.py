@@ -1,0 +1,38 @@
+"""Shipped YAML configs (geometries, Dynamixel buses, emulator) and the one YAML loader every config uses."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cdpr_gym.errors import ConfigError
+
+__all__ = ["SIDES", "load_yaml", "shipped"]
+
+SIDES = ("left", "right")  # hand order everywhere: state, action, names
+
+
+def shipped(name: str) -> Path:
+    """Path of a shipped config file, e.g. `shipped("cdpr_left.yaml")`."""
+    return Path(str(resources.files("cdpr_gym.config").joinpath(name)))
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """A YAML file's top-level mapping. Missing file, bad YAML or a non-mapping is a ConfigError naming the file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    return data

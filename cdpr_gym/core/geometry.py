@@ -4,20 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from cdpr_gym.config import SIDES, load_yaml, shipped
+from cdpr_gym.errors import ConfigError
+
 __all__ = ["CdprGeometry", "ConfigError", "GRAVITY"]
 
 GRAVITY = 9.81  # m/s²
-
-
-class ConfigError(ValueError):
-    """A config value is wrong; the message starts with the field's dotted name."""
 
 
 def _array(data: dict, field: str, shape: tuple, prefix: str) -> np.ndarray:
@@ -219,11 +217,8 @@ class CdprGeometry:
     def from_yaml(cls, path: str | Path) -> CdprGeometry:
         """Load a geometry YAML file."""
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-        return cls.from_dict(data, prefix=None if not isinstance(data, dict) else data.get("name", path.stem))
+        data = load_yaml(path)
+        return cls.from_dict(data, prefix=data.get("name", path.stem))
 
     def to_yaml(self, path: str | Path) -> None:
         """Write this geometry as YAML."""
@@ -236,7 +231,6 @@ class CdprGeometry:
     @classmethod
     def default(cls, side: str = "left") -> CdprGeometry:
         """The shipped geometry of the paper-sized device: side 'left' or 'right'."""
-        if side not in ("left", "right"):
+        if side not in SIDES:
             raise ConfigError(f"side: expected 'left' or 'right', got {side!r}")
-        text = resources.files("cdpr_gym.config").joinpath(f"cdpr_{side}.yaml").read_text()
-        return cls.from_dict(yaml.safe_load(text))
+        return cls.from_yaml(shipped(f"cdpr_{side}.yaml"))
