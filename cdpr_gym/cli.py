@@ -1,6 +1,6 @@
 """The `cdpr` command: parses the subcommand name, then imports only that subcommand's module.
 
-Each subcommand module (cdpr_gym/commands/<name>.py, or recorder/policies for their commands) defines
+Each subcommand module (cdpr_gym/commands/<name>.py) defines
 `add_arguments(parser)` and `run(args) -> int`.
 """
 
@@ -18,11 +18,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("cdpr_gym.commands.bench", "benchmarks: core | env | record (ratios vs anchors, --json PATH)"),
     "experts": ("cdpr_gym.commands.experts", "run a scripted expert on a task and report its success rate"),
     "hw": ("cdpr_gym.commands.hw", "Dynamixel hardware: scan | emulate | bench"),
-    "record": ("recorder.commands", "record teleop demonstrations into a LeRobot v3.0 dataset"),
-    "replay": ("recorder.replay_command", "replay a recorded episode against the follower"),
-    "train": ("policies.commands_train", "train a lerobot policy on a recorded dataset"),
-    "eval": ("policies.commands_eval", "evaluate a trained policy in the follower env"),
-    "pipeline": ("policies.commands_pipeline", "record -> train -> eval -> report"),
+    "record": ("cdpr_gym.commands.record", "record teleop demonstrations into a LeRobot v3.0 dataset"),
+    "replay": ("cdpr_gym.commands.replay", "replay a recorded episode against the follower"),
+    "train": ("cdpr_gym.commands.train", "train a lerobot policy on a recorded dataset"),
+    "eval": ("cdpr_gym.commands.eval", "evaluate a trained policy in the follower env"),
+    "pipeline": ("cdpr_gym.commands.pipeline", "record -> train -> eval -> report"),
 }
 
 

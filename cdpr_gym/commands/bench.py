@@ -10,7 +10,7 @@ KINDS = {
     "core": "cdpr_gym.benchmarks.core",
     "env": "cdpr_gym.benchmarks.env",
     "master": "cdpr_gym.benchmarks.master",
-    "record": "recorder.bench",
+    "record": "cdpr_gym.benchmarks.record",
 }
 
 
