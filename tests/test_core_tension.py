@@ -11,6 +11,7 @@ from cdpr_gym.core import (
     structure_matrix,
     tensions_to_currents,
 )
+from cdpr_gym.errors import ValidationError
 from tests.strategies import random_geometry, random_poses
 
 
@@ -70,3 +71,23 @@ def test_currents_always_clipped_to_the_motor_limit():
     assert np.all(i >= 0) and np.all(i <= g.current_limit)
     ok = (f >= 0) & (f <= g.f_max)
     np.testing.assert_allclose(currents_to_tensions(i[ok], g), f[ok])
+
+
+def test_non_finite_tensions_follow_the_documented_rule():
+    g = CdprGeometry.default("left")
+    i = tensions_to_currents(np.array([np.nan, np.inf, -np.inf, 5.0]), g)
+    np.testing.assert_allclose(currents_to_tensions(i, g), [g.f_min, g.f_max, g.f_min, 5.0])
+    assert tensions_to_currents(np.array([np.inf]), g, current_limit=0.5)[0] == 0.5
+
+
+@pytest.mark.parametrize("f_min,f_max,why", [(5.0, 5.0, "below f_max"), (6.0, 5.0, "below f_max"),
+                                             (1.0, np.inf, "finite"), (np.nan, 25.0, "finite"),
+                                             (-np.inf, 25.0, "finite")])
+def test_bad_tension_limits_are_rejected(f_min, f_max, why):
+    g = CdprGeometry.default("left")
+    with pytest.raises(ValidationError, match=why):
+        distribute_tensions(structure_matrix(g, g.home_pose), np.zeros(6), f_min, f_max)
+    lo = np.full(8, 1.0)
+    lo[3] = 30.0  # one cable's limits crossed
+    with pytest.raises(ValidationError, match="below f_max"):
+        distribute_tensions(structure_matrix(g, g.home_pose), np.zeros(6), lo, 25.0)

@@ -18,6 +18,7 @@ from scipy.linalg import lapack
 from scipy.optimize import nnls
 
 from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.errors import ValidationError
 
 __all__ = ["TensionResult", "distribute_tensions", "tensions_to_currents", "currents_to_tensions"]
 
@@ -74,6 +75,7 @@ def distribute_tensions(
     """Tensions for the platform wrench `wrench` (6,) [N, N·m] given the structure matrix W (6, m).
 
     Never raises for an infeasible wrench: it returns the nearest feasible tensions with feasible=False.
+    Raises ValidationError when a limit is not finite or f_min >= f_max for some cable.
     """
     W = np.asarray(W, dtype=float)
     w = np.asarray(wrench, dtype=float)
@@ -83,6 +85,11 @@ def distribute_tensions(
     lo, hi = np.asarray(f_min, dtype=float), np.asarray(f_max, dtype=float)
     lo = np.full(m, lo) if lo.ndim == 0 else lo
     hi = np.full(m, hi) if hi.ndim == 0 else hi
+    span = hi - lo  # NaN or inf when a limit is not finite
+    if not math.isfinite(float(span.sum()) + float(lo.sum())):
+        raise ValidationError(f"distribute_tensions: tension limits must be finite, got f_min={f_min}, f_max={f_max}")
+    if not span.min() > 0.0:
+        raise ValidationError(f"distribute_tensions: f_min must be below f_max, got f_min={f_min}, f_max={f_max}")
     f = _closed_form(W, w, lo, hi, 1e-9)
     if f is not None:
         r = W @ f - w
@@ -122,10 +129,19 @@ def _nearest_feasible(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarr
     return np.minimum(np.maximum(f, lo), hi)
 
 
-def tensions_to_currents(tensions: np.ndarray, geometry: CdprGeometry) -> np.ndarray:
-    """Spool motor currents (A) for cable tensions (N): I = f·r/k_t, always clipped to [0, current_limit]."""
-    i = np.asarray(tensions, dtype=float) * (geometry.spool_radius / geometry.torque_constant)
-    return np.where((i > 0.0) & (i < math.inf), np.minimum(i, geometry.current_limit), 0.0)  # NaN, ±inf → 0 A
+def tensions_to_currents(
+    tensions: np.ndarray, geometry: CdprGeometry, current_limit: float | None = None
+) -> np.ndarray:
+    """Spool motor currents (A) for cable tensions (N): I = f·r/k_t, clipped to [0, current_limit] (default: the
+    geometry's). The one tension → current conversion (core and Dynamixel driver).
+
+    Non-finite tensions: NaN → f_min (pretension), +inf → f_max, −inf → f_min; finite ones are converted as given.
+    """
+    f = np.asarray(tensions, dtype=float)
+    if not np.isfinite(f).all():
+        f = np.where(np.isfinite(f), f, np.where(f == math.inf, geometry.f_max, geometry.f_min))
+    limit = geometry.current_limit if current_limit is None else current_limit
+    return np.clip(f * (geometry.spool_radius / geometry.torque_constant), 0.0, limit)
 
 
 def currents_to_tensions(currents: np.ndarray, geometry: CdprGeometry) -> np.ndarray:
