@@ -25,6 +25,8 @@ from pathlib import Path
 import av
 import pandas as pd
 
+from cdpr_gym.errors import DatasetError
+
 STAGING = ".cdpr_staging"
 EPISODES_JSONL = "meta/cdpr_episodes.jsonl"
 _META_FILES = ("meta/tasks.parquet", "meta/stats.json", "meta/info.json")  # info.json last: it commits
@@ -33,7 +35,7 @@ _STOP = object()
 __all__ = ["EpisodeWriter", "RecorderError", "read_episode_metadata", "recover", "video_frame_count"]
 
 
-class RecorderError(RuntimeError):
+class RecorderError(DatasetError):
     """A dataset could not be written or opened as asked; the message says what and where."""
 
 

@@ -19,6 +19,7 @@ from gymnasium import spaces
 
 from cdpr_gym.core.kinematics import euler_from_rotation
 from cdpr_gym.envs.tasks import SIDES, TASKS, Task
+from cdpr_gym.errors import UnknownNameError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.controller import ARM_JOINTS, FINGER_OPEN, command_arms
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
@@ -66,7 +67,7 @@ class FollowerEnv(gym.Env):
     ):
         self.task = TASKS[task]() if isinstance(task, str) and task in TASKS else task
         if not isinstance(self.task, Task):
-            raise ValueError(f"task: unknown task {task!r}; choose from {', '.join(TASKS)}")
+            raise UnknownNameError(f"task: unknown task {task!r}; choose from {', '.join(TASKS)}")
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type: {obs_type!r} is not one of {', '.join(OBS_TYPES)}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -74,7 +75,7 @@ class FollowerEnv(gym.Env):
         self.cameras = tuple(cameras)
         for cam in (*self.cameras, render_camera):
             if cam not in CAMERAS:
-                raise ValueError(f"cameras: unknown camera {cam!r}; choose from {', '.join(CAMERAS)}")
+                raise UnknownNameError(f"cameras: unknown camera {cam!r}; choose from {', '.join(CAMERAS)}")
         if "pixels" in obs_type and not self.cameras:
             raise ValueError("cameras: obs_type with pixels needs at least one camera")
         self.height, self.width = (int(v) for v in image_size)
