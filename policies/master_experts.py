@@ -187,10 +187,3 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
         "per_episode": per_episode,
     }
 
-
-if __name__ == "__main__":
-    import sys
-
-    t = sys.argv[1] if len(sys.argv) > 1 else "pick_place"
-    n = int(sys.argv[2]) if len(sys.argv) > 2 else 5
-    print(run_through_master(t, n, progress=lambda ep, ok: print(ep, ok, flush=True)))

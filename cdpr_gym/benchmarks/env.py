@@ -110,6 +110,3 @@ def run(camera_steps: int = 60, state_steps: int = 1000) -> list[dict]:
         ),
     ]
 
-
-if __name__ == "__main__":
-    print(json.dumps(run(), indent=2))

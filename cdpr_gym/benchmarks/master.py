@@ -91,7 +91,3 @@ def run() -> list[dict]:
                   "note": "DualController.cycle, one FK + tension solve per hand"})
     return cases
 
-
-if __name__ == "__main__":
-    for c in run():
-        print(c)
