@@ -1,7 +1,8 @@
 """The `cdpr` command: parses the subcommand name, then imports only that subcommand's module.
 
-Each subcommand module (cdpr_gym/commands/<name>.py) defines
-`add_arguments(parser)` and `run(args) -> int`.
+Each subcommand module (cdpr_gym/commands/<name>.py) defines `add_arguments(parser)` and `run(args) -> int`.
+The project's own errors (cdpr_gym.errors.CdprError) and bad arguments reach the user as one line,
+`cdpr <cmd>: <message>`, exit 2; `--debug` (before or after the command) shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -10,12 +11,14 @@ import argparse
 import importlib
 import sys
 
+from cdpr_gym.errors import CdprError
+
 # name -> (module, one-line help). Modules are imported only when their command runs.
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("cdpr_gym.commands.demo", "run scripted bimanual teleop on the simulated default; write video + summary"),
     "workspace": ("cdpr_gym.commands.workspace", "wrench-feasible / near-zero-orientation workspace analysis, PNGs"),
     "calibrate": ("cdpr_gym.commands.calibrate", "calibrate l0 (home pose or self-calibration) and gimbal offsets"),
-    "bench": ("cdpr_gym.commands.bench", "benchmarks: core | env | record (ratios vs anchors, --json PATH)"),
+    "bench": ("cdpr_gym.commands.bench", "run a benchmark against its anchors (`cdpr bench --help` lists them)"),
     "experts": ("cdpr_gym.commands.experts", "run a scripted expert on a task and report its success rate"),
     "hw": ("cdpr_gym.commands.hw", "Dynamixel hardware: scan | emulate | bench"),
     "record": ("cdpr_gym.commands.record", "record teleop demonstrations into a LeRobot v3.0 dataset"),
@@ -24,22 +27,34 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("cdpr_gym.commands.eval", "evaluate a trained policy in the follower env"),
     "pipeline": ("cdpr_gym.commands.pipeline", "record -> train -> eval -> report"),
 }
+DEBUG = "--debug"
 
 
-def _top_parser() -> argparse.ArgumentParser:
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, `<prog>: <message>`, exit 2 (usage: `<prog> --help`)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message} (see `{self.prog} --help`)\n")
+
+
+def _top_parser() -> Parser:
     lines = "\n".join(f"  {name:<10} {text}" for name, (_, text) in COMMANDS.items())
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="cdpr",
         description="cdpr-gym: dual CDPR teleoperation master, bimanual follower, LeRobot recording.",
         epilog=f"commands:\n{lines}\n\nrun `cdpr COMMAND --help` for a command's options",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument(DEBUG, action="store_true", help="show the traceback of an error instead of one line")
     parser.add_argument("command", nargs="?", help="one of: " + ", ".join(COMMANDS))
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    end = argv.index("--") if "--" in argv else len(argv)
+    debug = DEBUG in argv[:end]
+    argv = [a for a in argv[:end] if a != DEBUG] + argv[end:]
     top = _top_parser()
     if not argv or argv[0] in ("-h", "--help"):
         top.print_help()
@@ -55,10 +70,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"cdpr {name}: not available in this build ({module_name} missing)", file=sys.stderr)
             return 2
         raise
-    parser = argparse.ArgumentParser(prog=f"cdpr {name}", description=text)
+    parser = Parser(prog=f"cdpr {name}", description=text)
+    parser.add_argument(DEBUG, action="store_true", help="show the traceback of an error instead of one line")
     module.add_arguments(parser)
     args = parser.parse_args(argv[1:])
-    return int(module.run(args) or 0)
+    try:
+        return int(module.run(args) or 0)
+    except CdprError as exc:
+        if debug:
+            raise
+        print(f"cdpr {name}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -1,0 +1,54 @@
+"""Every `cdpr` subcommand: `<verb>.py` with `add_arguments(parser)` and `run(args)` (parse, call one library
+function, print). argparse lives only here and in cdpr_gym/cli.py; modules import heavy libraries inside `run`,
+so `cdpr X --help` stays light. The helpers below are shared argument types and error bridging."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from cdpr_gym.errors import CdprError
+
+__all__ = ["count", "image_size", "positive_int", "reraise"]
+
+
+def _bounded_int(low: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {value}")
+        return value
+
+    parse.__name__ = f"int>={low}"
+    return parse
+
+
+positive_int = _bounded_int(1)  # argparse type: an integer ≥ 1 (episodes, steps, cycles)
+count = _bounded_int(0)  # argparse type: an integer ≥ 0 (how many videos)
+
+
+def image_size(text: str) -> tuple[int, int]:
+    """argparse type: an image size `HxW` in pixels, e.g. 240x320."""
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HxW like 240x320, got {text!r}") from None
+    if h < 1 or w < 1:
+        raise argparse.ArgumentTypeError(f"height and width must be positive, got {text!r}")
+    return h, w
+
+
+@contextmanager
+def reraise(error: type[CdprError], *types: type[Exception]) -> Iterator[None]:
+    """Re-raise the plain exceptions `types` that a library raises for a user's ordinary mistakes (a missing
+    file, a value out of range) as the project's `error`, so the CLI prints them as one line."""
+    try:
+        yield
+    except CdprError:
+        raise
+    except types as exc:
+        raise error(str(exc)) from exc

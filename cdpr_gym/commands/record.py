@@ -7,12 +7,13 @@ import json
 import sys
 from pathlib import Path
 
-from cdpr_gym.envs.follower_env import CAMERAS
+from cdpr_gym.commands import image_size, positive_int, reraise
+from cdpr_gym.errors import CdprError, UnknownNameError, ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
-    parser.add_argument("--episodes", type=int, default=10, help="episodes to keep (added to the dataset)")
+    parser.add_argument("--episodes", type=positive_int, default=10, help="episodes to keep (added to the dataset)")
     parser.add_argument("--root", type=Path, required=True, help="dataset directory (created; --resume appends)")
     parser.add_argument("--master", default="sim", choices=("sim", "dynamixel", "none"),
                         help="action source: the simulated master, the real Dynamixel master, or none (the "
@@ -22,12 +23,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "keyboard for keep/rerecord/stop)")
     parser.add_argument("--resume", action="store_true", help="append to an existing dataset")
     parser.add_argument("--cameras", default="head",
-                        help=f"comma-separated cameras ({', '.join(CAMERAS)}) or 'none' for state only")
-    parser.add_argument("--image-size", default="240x320", help="camera image HxW in pixels")
+                        help="comma-separated cameras (head, left_wrist, ...; a wrong name lists them) or 'none' "
+                             "for state only")
+    parser.add_argument("--image-size", type=image_size, default=(240, 320), help="camera image HxW in pixels")
     parser.add_argument("--fps", type=int, default=50, help="frames per second; must divide 1000")
     parser.add_argument("--seed", type=int, help="seed of the first attempt, then +1 per attempt (default 0; on "
                         "--resume one past the dataset's last)")
-    parser.add_argument("--max-steps", type=int, help="max frames per episode (default: the task's limit)")
+    parser.add_argument("--max-steps", type=positive_int, help="max frames per episode (default: the task's limit)")
     parser.add_argument("--success-only", action="store_true", help="drop episodes that do not succeed")
     parser.add_argument("--start-gate", action="store_true",
                         help="start each episode once the operator's hands line up with the follower")
@@ -38,18 +40,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, help="write the end summary here")
 
 
-def _parse(args) -> dict:
-    cams = () if args.cameras.strip().lower() == "none" else tuple(c.strip() for c in args.cameras.split(",") if c)
+def _cameras(text: str) -> tuple[str, ...]:
+    """The --cameras list: names of the follower env's cameras, or none."""
+    from cdpr_gym.envs.follower_env import CAMERAS
+
+    cams = () if text.strip().lower() == "none" else tuple(c.strip() for c in text.split(",") if c)
     for c in cams:
         if c not in CAMERAS:
-            raise ValueError(f"cameras: unknown camera {c!r}; choose from {', '.join(CAMERAS)} or none")
-    try:
-        h, w = (int(v) for v in args.image_size.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"image-size: expected HxW like 240x320, got {args.image_size!r}") from None
-    if args.episodes < 1:
-        raise ValueError("episodes: must be at least 1")
-    return {"cameras": cams, "image_size": (h, w)}
+            raise UnknownNameError(f"cameras: unknown camera {c!r}; choose from {', '.join(CAMERAS)} or none")
+    return cams
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,19 +56,15 @@ def run(args: argparse.Namespace) -> int:
 
     from cdpr_gym.envs import resolve_task, task_name
     from recorder.session import RecordConfig, parse_events, record
-    from recorder.writer import RecorderError
 
-    try:
-        parsed = _parse(args)
+    cameras = _cameras(args.cameras)
+    with reraise(ValidationError, ValueError):
         cfg = RecordConfig(
             task=task_name(resolve_task(args.task)), root=args.root, episodes=args.episodes, master=args.master,
             operator=args.operator, fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
             success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
             scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
-            ports=tuple(p for p in (args.port or "").split(",") if p), **parsed)
-    except ValueError as exc:
-        print(f"cdpr record: {exc}", file=sys.stderr)
-        return 2
+            ports=tuple(p for p in (args.port or "").split(",") if p), cameras=cameras, image_size=args.image_size)
     if cfg.operator == "keyboard" or cfg.master == "dynamixel":
         print("keys: n = keep (save now), r = re-record, x = discard, q / Esc = stop"
               + (", space = clutch; right hand: w/s a/d e/c move, u/j i/k o/l rotate, t/g trigger, y/h rotation"
@@ -90,12 +85,10 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix(ok=f"{wins[0]}/{wins[1]}", note="discarded")
 
     try:
-        summary = record(cfg, progress)
-    except (RecorderError, ValueError, OSError) as exc:
+        with reraise(ValidationError, ValueError), reraise(CdprError, OSError):
+            summary = record(cfg, progress)
+    finally:
         bar.close()
-        print(f"cdpr record: {exc}", file=sys.stderr)
-        return 1
-    bar.close()
     print(f"episodes {summary['episodes']} (dataset total {summary['total_episodes']}), frames {summary['frames']}, "
           f"success rate {summary['success_rate']:.0%}, dropped frames {summary['dropped_frames']}, "
           f"discarded attempts {summary['discarded']}, "

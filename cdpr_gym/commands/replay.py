@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-import numpy as np
+from cdpr_gym.commands import image_size, reraise
+from cdpr_gym.errors import DatasetError, ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,19 +18,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="actions: re-simulate from the recorded actions; states: render the recorded states")
     parser.add_argument("--video", type=Path, help="write an mp4 (recorded | replayed side by side)")
     parser.add_argument("--cameras", default="head", help="states mode / --out: cameras to render (comma-separated)")
-    parser.add_argument("--image-size", help="states mode / --out: HxW to render at (default: as recorded)")
+    parser.add_argument("--image-size", type=image_size,
+                        help="states mode / --out: HxW to render at (default: as recorded)")
     parser.add_argument("--out", type=Path, help="re-render every episode into a new dataset here (with --cameras, "
                         "--image-size; --mode actions re-simulates bit-exactly, states renders the recorded states)")
     parser.add_argument("--json", type=Path, help="write the report here")
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from recorder.replay import replay_actions, replay_states, rerender
-    from recorder.writer import RecorderError, read_episode_metadata
+    from recorder.writer import read_episode_metadata
 
     cameras = tuple(c for c in args.cameras.split(",") if c)
-    try:
-        size = tuple(int(v) for v in args.image_size.lower().split("x")) if args.image_size else None
+    size = args.image_size
+    with reraise(DatasetError, FileNotFoundError, IndexError), reraise(ValidationError, ValueError):
         if args.out is not None:
             size = size or tuple(read_episode_metadata(args.root)[0]["image_size"])
             report = rerender(args.root, args.out, cameras, size, args.mode)
@@ -39,9 +42,6 @@ def run(args: argparse.Namespace) -> int:
         else:
             report = replay_states(args.root, args.episode, cameras, size, args.video)
             report.pop("frames")
-    except (RecorderError, ValueError, FileNotFoundError, IndexError) as exc:
-        print(f"cdpr replay: {exc}", file=sys.stderr)
-        return 1
     if args.out is not None:
         print(f"re-rendered {report['episodes']} episodes with {', '.join(cameras)} at {size[0]}x{size[1]} "
               f"({args.mode}) into {args.out}")

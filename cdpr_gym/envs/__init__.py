@@ -20,6 +20,7 @@ import gymnasium as gym
 
 from cdpr_gym.envs.follower_env import FollowerEnv
 from cdpr_gym.envs.tasks import TASKS, Handover, PickPlace, Task, TubeSorting
+from cdpr_gym.errors import UnknownNameError
 
 ENV_IDS = MappingProxyType(
     {
@@ -37,7 +38,7 @@ def resolve_task(name: str) -> str:
     if name in ENV_IDS.values():
         return name
     choices = ", ".join([*ENV_IDS, *ENV_IDS.values()])
-    raise ValueError(f"task: unknown task {name!r}; choose from {choices}")
+    raise UnknownNameError(f"task: unknown task {name!r}; choose from {choices}")
 
 
 def task_name(env_id: str) -> str:
