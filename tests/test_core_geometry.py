@@ -55,6 +55,8 @@ def _write(tmp_path, data):
         (lambda d: d.update(home_pose=[9, 0, 0, 0, 0, 0]), r"cdpr_left\.home_pose: outside"),
         (lambda d: d.update(colour="red"), r"cdpr_left\.colour: unknown field"),
         (lambda d: d.update(anchors=[[0, 0, 0]] * 3), r"cdpr_left\.anchors: need at least 6 cables"),
+        (lambda d: d.update(encoder_counts=4096.5), r"cdpr_left\.encoder_counts: expected an integer, got 4096\.5"),
+        (lambda d: d.update(mass=30.0), r"cdpr_left\.mass: tensions in \[f_min, f_max\] .* cannot hold"),
     ],
 )
 def test_bad_yaml_names_the_field(tmp_path, change, message):
@@ -76,3 +78,10 @@ def test_not_yaml_is_a_clear_error(tmp_path):
     path.write_text("anchors: [1, 2\n")
     with pytest.raises(ConfigError, match="not valid YAML"):
         CdprGeometry.from_yaml(path)
+
+
+def test_weight_check_at_home_uses_the_tension_limits():
+    g = CdprGeometry.default("left")
+    with pytest.raises(ConfigError, match=r"cdpr_left\.mass: .* cannot hold the platform's 5\.0 kg"):
+        g.replace(mass=5.0, f_max=6.0)
+    assert g.replace(mass=1.0).mass == 1.0  # heavier, still held by 8 cables up to 25 N

@@ -72,7 +72,7 @@ def self_calibrate(
 
     def unpack(x):
         dA = x[m + 6 * K :].reshape(m, 3) if anchors else np.zeros((m, 3))
-        return x[:m], x[m : m + 6 * K].reshape(K, 6), geometry.replace(anchors=A0 + dA), dA
+        return x[:m], x[m : m + 6 * K].reshape(K, 6), geometry.replace(anchors=A0 + dA, validate=False), dA
 
     def fun(x):
         l0_, q, g, dA = unpack(x)

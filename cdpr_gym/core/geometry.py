@@ -51,6 +51,14 @@ def _scalar(data: dict, field: str, prefix: str, positive: bool = True, default:
     return value
 
 
+def _integer(data: dict, field: str, prefix: str, default: int) -> int:
+    """A positive integer field; 4096.5 (or any non-integer) is a ConfigError rather than truncated."""
+    value = _scalar(data, field, prefix, default=default)
+    if value != int(value):
+        raise ConfigError(f"{prefix}.{field}: expected an integer, got {data[field]!r}")
+    return int(value)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class CdprGeometry:
     """One hand's CDPR. Lengths m, angles rad, forces N, mass kg, current A.
@@ -81,11 +89,15 @@ class CdprGeometry:
     encoder_counts: int = 4096
 
     def __post_init__(self) -> None:
+        self._freeze()
+        self.validate()
+
+    def _freeze(self) -> None:
+        """Store the array fields as read-only float arrays."""
         for field in ("anchors", "attachments", "pose_lower", "pose_upper", "home_pose", "com", "fixture_radii"):
             arr = np.array(getattr(self, field), dtype=float)
             arr.setflags(write=False)
             object.__setattr__(self, field, arr)
-        self.validate()
 
     # ----------------------------------------------------------------- derived
     @property
@@ -166,11 +178,21 @@ class CdprGeometry:
             raise ConfigError(f"{p}.fixture_radii: all radii must be > 0")
         if int(self.encoder_counts) != self.encoder_counts or self.encoder_counts <= 0:
             raise ConfigError(f"{p}.encoder_counts: must be a positive integer, got {self.encoder_counts}")
-        from cdpr_gym.core.kinematics import structure_matrix  # local: kinematics imports this module
+        # local imports: kinematics, haptics and tension import this module
+        from cdpr_gym.core.haptics import gravity_wrench
+        from cdpr_gym.core.kinematics import structure_matrix
+        from cdpr_gym.core.tension import distribute_tensions
 
-        sv = np.linalg.svd(structure_matrix(self, self.home_pose), compute_uv=False)
+        W = structure_matrix(self, self.home_pose)
+        sv = np.linalg.svd(W, compute_uv=False)
         if sv[-1] < 1e-6 * sv[0]:
             raise ConfigError(f"{p}.anchors: structure matrix at home_pose is rank deficient (σ_min={sv[-1]:.2e})")
+        hold = distribute_tensions(W, gravity_wrench(self, self.home_pose), self.f_min, self.f_max)
+        if not hold.feasible:
+            raise ConfigError(
+                f"{p}.mass: tensions in [f_min, f_max] = [{self.f_min}, {self.f_max}] N cannot hold the platform's "
+                f"{self.mass} kg at home_pose (wrench error {hold.wrench_error:.3g}); lower mass or raise f_max"
+            )
 
     # -------------------------------------------------------------------- YAML
     @classmethod
@@ -202,7 +224,7 @@ class CdprGeometry:
             mass=_scalar(data, "mass", p),
             com=_array(data, "com", (3,), p),
             fixture_radii=_array(data, "fixture_radii", (3,), p),
-            encoder_counts=int(_scalar(data, "encoder_counts", p, default=4096)),
+            encoder_counts=_integer(data, "encoder_counts", p, default=4096),
         )
 
     def to_dict(self) -> dict:
@@ -224,9 +246,18 @@ class CdprGeometry:
         """Write this geometry as YAML."""
         Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None))
 
-    def replace(self, **changes: Any) -> CdprGeometry:
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
+    def replace(self, *, validate: bool = True, **changes: Any) -> CdprGeometry:
+        """A copy with some fields changed, validated unless validate=False (an optimiser's trial point, e.g. the
+        self-calibration's anchor guesses, which may be far from a buildable robot)."""
+        if validate:
+            return dataclasses.replace(self, **changes)
+        trial = object.__new__(CdprGeometry)
+        for f in dataclasses.fields(self):
+            object.__setattr__(trial, f.name, changes.pop(f.name, getattr(self, f.name)))
+        if changes:
+            raise TypeError(f"replace: unknown fields {sorted(changes)}")
+        trial._freeze()
+        return trial
 
     @classmethod
     def default(cls, side: str = "left") -> CdprGeometry:
