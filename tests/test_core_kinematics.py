@@ -81,3 +81,23 @@ def test_structure_matrix_is_minus_length_jacobian_transpose():
     u = unit_vectors(g, q)
     rb = (rotation_xyz(q[3:]) @ g.attachments.T).T
     np.testing.assert_allclose(W @ f, np.concatenate([(f[:, None] * u).sum(0), np.cross(rb, f[:, None] * u).sum(0)]))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_structure_matrix_batch_equals_single_pose(seed):
+    """The batched numpy path and the scalar one-pose path agree row by row (forces and moments), and both
+    match the definition column i = [u_i; (R·B_i) × u_i]."""
+    rng = np.random.default_rng(seed)
+    g = random_geometry(rng)
+    q = random_poses(g, rng, 12, max_angle_deg=30)
+    batch = structure_matrix(g, q.reshape(3, 4, 6))
+    assert batch.shape == (3, 4, 6, 8)
+    for k, pose in enumerate(q):
+        single = structure_matrix(g, pose)
+        rb = g.attachments @ rotation_xyz(pose[3:]).T
+        u = g.anchors - pose[:3] - rb
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        np.testing.assert_allclose(single, np.vstack([u.T, np.cross(rb, u).T]), atol=1e-14)
+        np.testing.assert_allclose(batch[k // 4, k % 4, :3], single[:3], atol=1e-14)
+        np.testing.assert_allclose(batch[k // 4, k % 4, 3:], single[3:], atol=1e-14)
+    np.testing.assert_allclose(length_jacobian(g, q), [length_jacobian(g, p) for p in q], atol=1e-14)
