@@ -11,13 +11,15 @@ import json
 import time
 from pathlib import Path
 
+from cdpr_gym.commands import image_size, positive_int
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover (or an env id)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for demo.mp4 and summary.json")
-    parser.add_argument("--fps", type=int, default=25, help="video frames per second (env runs at 50 Hz)")
-    parser.add_argument("--size", default="240x320", help="video frame size per view, HxW")
+    parser.add_argument("--fps", type=positive_int, default=25, help="video frames per second (env runs at 50 Hz)")
+    parser.add_argument("--size", type=image_size, default=(240, 320), help="video frame size per view, HxW")
     parser.add_argument("--no-video", action="store_true", help="summary only")
     parser.add_argument("--json", type=Path, default=None, help="also write the summary here")
 
@@ -31,12 +33,7 @@ def run(args) -> int:
     from policies.experts import make_expert
     from policies.master_experts import MasterRig, teleop_episode
 
-    try:
-        h, w = (int(v) for v in args.size.lower().split("x"))
-    except ValueError:
-        raise SystemExit(f"cdpr demo: --size must look like 240x320, got {args.size!r}") from None
-    if args.fps <= 0 or h <= 0 or w <= 0:
-        raise SystemExit("cdpr demo: --fps and --size must be positive")
+    h, w = args.size
     env_id = resolve_task(args.task)
     video = not args.no_video
     env = gym.make(env_id, obs_type="pixels_agent_pos" if video else "state", cameras=("head",), image_size=(h, w))

@@ -6,8 +6,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
+
+from cdpr_gym.commands import count, positive_int, reraise
+from cdpr_gym.errors import DatasetError, ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -17,9 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="checkpoint (pretrained_model, step dir or run dir), a dataset root to replay, or 'expert'",
     )
     parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
-    parser.add_argument("--episodes", type=int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
+    parser.add_argument("--episodes", type=positive_int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (replay: the dataset's seeds)")
-    parser.add_argument("--videos", type=int, default=0, help="write mp4s of the first K episodes")
+    parser.add_argument("--videos", type=count, default=0, help="write mp4s of the first K episodes")
     parser.add_argument("--video-dir", type=Path, help="where videos go (default: next to --json, else ./eval_videos)")
     parser.add_argument("--device", help="torch device for a checkpoint (default cuda if available, else cpu)")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
@@ -33,28 +35,18 @@ def run(args: argparse.Namespace) -> int:
     from policies.agents import ReplayAgent, make_agent
     from policies.evaluate import evaluate
 
-    try:
-        task = task_name(resolve_task(args.task))
-    except ValueError as exc:
-        print(f"cdpr eval: {exc}", file=sys.stderr)
-        return 2
-    if args.episodes < 1 or args.videos < 0:
-        print("cdpr eval: --episodes must be >= 1 and --videos >= 0", file=sys.stderr)
-        return 2
+    task = task_name(resolve_task(args.task))
     if args.threads is not None:
         import torch
 
         torch.set_num_threads(args.threads)
-    try:
+    with reraise(ValidationError, ValueError), reraise(DatasetError, FileNotFoundError):
         agent = make_agent(args.policy, task=task, device=args.device)
         seeds = None
         if isinstance(agent, ReplayAgent):
             seeds = agent.seeds[: args.episodes]
         video_dir = args.video_dir or (args.json.parent / "videos" if args.json else Path("eval_videos"))
         result = evaluate(agent, task, args.episodes, args.seed, seeds, args.videos, video_dir)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"cdpr eval: {exc}", file=sys.stderr)
-        return 2
     summary = {"policy": str(args.policy), **result.to_dict()}
     lo, hi = result.ci95
     print(f"{task}: {sum(result.successes)}/{result.episodes} = {result.success_rate:.1%} (95% CI {lo:.1%}..{hi:.1%})")

@@ -7,10 +7,12 @@ import json
 import sys
 from pathlib import Path
 
+from cdpr_gym.commands import positive_int
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
-    parser.add_argument("--episodes", type=int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
+    parser.add_argument("--episodes", type=positive_int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed")
     parser.add_argument("--direct", action="store_true", help="feed the expert's targets straight to the env")
     parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate} here")
@@ -19,14 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from cdpr_gym.envs import resolve_task, task_name
 
-    try:
-        task = task_name(resolve_task(args.task))
-    except ValueError as exc:
-        print(f"cdpr experts: {exc}", file=sys.stderr)
-        return 2
-    if args.episodes < 1:
-        print("cdpr experts: --episodes must be at least 1", file=sys.stderr)
-        return 2
+    task = task_name(resolve_task(args.task))
     if not args.direct:
         try:
             from policies.master_experts import run_through_master

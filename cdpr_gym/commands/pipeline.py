@@ -5,21 +5,24 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
+
+from cdpr_gym.commands import count, positive_int, reraise
+from cdpr_gym.errors import DatasetError, ValidationError
 
 KEYS = ("demos", "train_steps", "train_minutes", "eval_episodes", "success_rate")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover, or a full env id")
-    parser.add_argument("--demos", type=int, default=50, help="scripted demonstrations to record (seeds 0..N-1)")
+    parser.add_argument("--demos", type=positive_int, default=50,
+                        help="scripted demonstrations to record (seeds 0..N-1)")
     parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="training preset (see cdpr train)")
     parser.add_argument("--policy", choices=("act", "diffusion"), default="act", help="lerobot policy type")
-    parser.add_argument("--steps", type=int, help="training steps (default: the preset's)")
-    parser.add_argument("--eval-episodes", type=int, default=50, help="evaluation episodes")
+    parser.add_argument("--steps", type=positive_int, help="training steps (default: the preset's)")
+    parser.add_argument("--eval-episodes", type=positive_int, default=50, help="evaluation episodes")
     parser.add_argument("--eval-seed", type=int, default=1000, help="first evaluation seed (away from demo seeds)")
-    parser.add_argument("--videos", type=int, default=2, help="evaluation episodes written as mp4")
+    parser.add_argument("--videos", type=count, default=2, help="evaluation episodes written as mp4")
     parser.add_argument(
         "--master",
         choices=("sim", "none"),
@@ -40,11 +43,8 @@ def run(args: argparse.Namespace) -> int:
     from cdpr_gym.envs import resolve_task, task_name
     from policies.pipeline import run_pipeline
 
-    if args.demos < 1 or args.eval_episodes < 1 or args.videos < 0:
-        print("cdpr pipeline: --demos and --eval-episodes must be >= 1, --videos >= 0", file=sys.stderr)
-        return 2
-    try:
-        task = task_name(resolve_task(args.task))
+    task = task_name(resolve_task(args.task))
+    with reraise(ValidationError, ValueError, FileExistsError), reraise(DatasetError, FileNotFoundError):
         if args.threads is not None:
             import torch
 
@@ -63,9 +63,6 @@ def run(args: argparse.Namespace) -> int:
             args.threads,
             args.workers,
         )
-    except (ValueError, FileNotFoundError, FileExistsError) as exc:
-        print(f"cdpr pipeline: {exc}", file=sys.stderr)
-        return 2
     lo, hi = summary["ci95"]
     print(
         f"{task}: {summary['success_rate']:.1%} (95% CI {lo:.1%}..{hi:.1%}) over {summary['eval_episodes']} "

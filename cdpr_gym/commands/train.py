@@ -5,15 +5,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
+
+from cdpr_gym.commands import positive_int, reraise
+from cdpr_gym.errors import DatasetError, ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--root", type=Path, help="dataset root (LeRobot v3.0; not needed with --resume)")
     parser.add_argument("--policy", choices=("act", "diffusion"), default="act", help="lerobot policy type")
     parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="cpu: state-based, small; gpu: images")
-    parser.add_argument("--steps", type=int, help="total optimizer steps (default: the preset's)")
+    parser.add_argument("--steps", type=positive_int, help="total optimizer steps (default: the preset's)")
     parser.add_argument("--batch-size", type=int, help="batch size (default: the preset's)")
     parser.add_argument("--out", type=Path, help="run directory (default outputs/train/<dataset>_<policy>_<preset>)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
@@ -27,10 +29,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from policies.train import train
 
-    if args.steps is not None and args.steps < 1:
-        print("cdpr train: --steps must be at least 1", file=sys.stderr)
-        return 2
-    try:
+    with reraise(ValidationError, ValueError, FileExistsError), reraise(DatasetError, FileNotFoundError):
         result = train(
             args.root,
             args.policy,
@@ -43,9 +42,6 @@ def run(args: argparse.Namespace) -> int:
             args.seed,
             workers=args.workers,
         )
-    except (ValueError, FileNotFoundError, FileExistsError) as exc:
-        print(f"cdpr train: {exc}", file=sys.stderr)
-        return 2
     summary = {
         "out": str(result.out),
         "checkpoint": str(result.checkpoint),

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from cdpr_gym.errors import ValidationError
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("--side", choices=["left", "right", "both"], default="both")
@@ -20,10 +22,12 @@ def run(args) -> int:
     import numpy as np
 
     from cdpr_gym.core import CdprGeometry
-    from cdpr_gym.core.workspace import analyse_workspace, plot_workspace
+    from cdpr_gym.commands.plots import plot_workspace, progress_bar
+    from cdpr_gym.core.workspace import analyse_workspace
 
     if args.spacing <= 0 or args.haptic_force < 0:
-        raise SystemExit("cdpr workspace: --spacing must be > 0 and --haptic-force ≥ 0")
+        raise ValidationError(f"--spacing must be > 0 and --haptic-force ≥ 0, got {args.spacing} m and "
+                              f"{args.haptic_force} N")
     if args.geometry:
         geometries = [CdprGeometry.from_yaml(args.geometry)]
     else:
@@ -33,7 +37,8 @@ def run(args) -> int:
     summary = {}
     for g in geometries:
         res = analyse_workspace(g, spacing=args.spacing, haptic_force=args.haptic_force,
-                                orientation_range=np.deg2rad(args.orientation_deg), progress=True)
+                                orientation_range=np.deg2rad(args.orientation_deg),
+                                progress=progress_bar(f"{g.name} orientations"))
         png = args.out / f"{g.name}_workspace.png"
         plot_workspace(res, g, str(png))
         s = res.summary()
