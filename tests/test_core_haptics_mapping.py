@@ -94,9 +94,9 @@ def test_follower_holds_outside_the_fixture_and_resumes_without_jump():
     np.testing.assert_allclose(d.X_s[:3] - c.X_s[:3], [0.01, 0, 0], atol=1e-12)
 
 
-def test_frame_rotation_orientation_gripper_and_redundant():
+def test_frame_rotation_orientation_gripper_and_rail():
     Rz90 = rotation_xyz([0, 0, np.pi / 2])
-    m = _mapping(rotation=Rz90, redundant_gain=0.1, redundant_range=(-0.2, 0.2))
+    m = _mapping(frame=Rz90, rail_gain=0.1, rail_range=(-0.2, 0.2))
     m.update([0, 0, 0], np.zeros(5), True)
     out = m.update([0.01, 0, 0], np.array([0.2, 0.0, 0.0, 0.6, 1.0]), True)
     np.testing.assert_allclose(out.X_s[:3], [0.3, 0.21, 0.9], atol=1e-12)  # master x → follower y
@@ -121,15 +121,15 @@ def test_dual_mapping_gives_16d_left_then_right():
 def test_bad_mapping_config_names_the_field():
     with pytest.raises(ValueError, match="mapping.scale"):
         _mapping(scale=0.0)
-    with pytest.raises(ValueError, match="mapping.rotation"):
-        _mapping(rotation=np.ones((3, 3)))
+    with pytest.raises(ValueError, match="mapping.frame"):
+        _mapping(frame=np.ones((3, 3)))
     with pytest.raises(ValueError, match="mapping.follower_home"):
         HandMapping(np.zeros(7))
 
 
 def test_master_target_inverts_the_mapping():
     R = rotation_xyz([0.1, -0.2, np.pi / 2])
-    m = _mapping(scale=1.5, rotation=R, orientation_offset=[0.2, 0.1, -0.3], redundant_gain=0.1)
+    m = _mapping(scale=1.5, frame=R, orientation_offset=[0.2, 0.1, -0.3], rail_gain=0.1)
     m.update([0.02, -0.01, 0.4], np.zeros(5), True)
     q_m = np.array([0.15, -0.1, 0.2, 0.3, 0.7])
     out = m.update([0.05, 0.02, 0.45], q_m, True)

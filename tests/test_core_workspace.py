@@ -3,8 +3,9 @@
 import numpy as np
 from scipy.optimize import linprog
 
+from cdpr_gym.commands.plots import plot_workspace
 from cdpr_gym.core import CdprGeometry, structure_matrix
-from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, plot_workspace, wrench_set
+from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, wrench_set
 
 
 def _lp_feasible(g, pose, wrenches):

@@ -172,6 +172,6 @@ class DualController:
         """Follower feedback: contact forces (2, 3) N (left, right) rendered on the handles (master frame)."""
         if contact_force is not None:
             f = np.asarray(contact_force, dtype=float).reshape(2, 3)
-            self.left.external_force = self.left.mapping.rotation.T @ f[0]
-            self.right.external_force = self.right.mapping.rotation.T @ f[1]
+            self.left.external_force = self.left.mapping.frame.T @ f[0]
+            self.right.external_force = self.right.mapping.frame.T @ f[1]
 

@@ -1,12 +1,12 @@
 """Clutch and master→follower mapping (the paper's eqs. for X_m and X_s), per hand and for both hands.
 
 Per hand: X_m = [q_t − q_t0, q_m] (8,) and the follower target
-X_s = [x_o + s·R_mf·(q_t − q_t0), orientation, gripper, redundant] (8,), where the gimbal's roll/pitch/yaw map
-1:1 through the fixed master→follower frame rotation R_mf, the trigger (rad) maps to the gripper opening
-(0 closed … 1 open) and the rotation joint (rad) to the redundant joint (m). Engaging latches q_t0 at the
-current handle position and x_o at the current follower target, so the follower never jumps. While the handle
-is outside the fixture (or FK failed) the follower target is held; on return x_o is re-latched, again without
-a jump.
+X_s = [x_o + s·R_mf·(q_t − q_t0), orientation, gripper, rail] (8,), where the gimbal's roll/pitch/yaw map
+1:1 through the fixed master→follower frame rotation R_mf (`frame`), the trigger (rad) maps to the gripper
+opening (0 closed … 1 open) and the gimbal's rotation joint (rad) to the follower's rail carriage (m).
+Engaging latches q_t0 at the current handle position and x_o at the current follower target, so the follower
+never jumps. While the handle is outside the fixture (or FK failed) the follower target is held; on return x_o
+is re-latched, again without a jump.
 """
 
 from __future__ import annotations
@@ -33,23 +33,24 @@ class MappingOutput:
 class HandMapping:
     """One hand's clutch and mapping.
 
-    scale: translation scaling s (follower m per master m). rotation: R_mf (3, 3). follower_home (8,): the
-    follower target before the first engage. orientation_offset (3,) rad: follower orientation at gimbal zero
-    (XYZ Euler). trigger_open/trigger_closed: trigger angles (rad) of gripper 1 and 0. redundant_gain (m/rad),
-    redundant_offset (m), redundant_range (lo, hi) m.
+    scale: translation scaling s (follower m per master m). frame: R_mf (3, 3), the master → follower frame
+    rotation. follower_home (8,): the follower target before the first engage. orientation_offset (3,) rad:
+    follower orientation at gimbal zero (XYZ Euler). trigger_open/trigger_closed: trigger angles (rad) of
+    gripper 1 and 0. rail_gain (m/rad), rail_offset (m), rail_range (lo, hi) m: rail carriage per gimbal
+    rotation joint angle.
     """
 
     def __init__(
         self,
         follower_home: np.ndarray,
         scale: float = 1.0,
-        rotation: np.ndarray | None = None,
+        frame: np.ndarray | None = None,
         orientation_offset: np.ndarray | None = None,
         trigger_open: float = 0.0,
         trigger_closed: float = 0.6,
-        redundant_gain: float = 0.1,
-        redundant_offset: float = 0.0,
-        redundant_range: tuple[float, float] = (-np.inf, np.inf),
+        rail_gain: float = 0.1,
+        rail_offset: float = 0.0,
+        rail_range: tuple[float, float] = (-np.inf, np.inf),
     ) -> None:
         home = np.asarray(follower_home, dtype=float)
         if home.shape != (8,) or not np.all(np.isfinite(home)):
@@ -57,20 +58,20 @@ class HandMapping:
         if not (np.isfinite(scale) and scale > 0):
             raise ValueError(f"mapping.scale: must be > 0, got {scale}")
         self.scale = float(scale)
-        R = np.eye(3) if rotation is None else np.array(rotation, dtype=float)
+        R = np.eye(3) if frame is None else np.array(frame, dtype=float)
         if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9):
-            raise ValueError("mapping.rotation: must be a 3×3 rotation matrix")
+            raise ValueError("mapping.frame: must be a 3×3 rotation matrix")
         R.flags.writeable = False
-        self._rotation = R
+        self._frame = R
         offset = home[3:6] if orientation_offset is None else np.asarray(orientation_offset, dtype=float)
         self.orientation_offset = rotation_xyz(offset)
         self._back = R.T @ self.orientation_offset  # R_mfᵀ·R_offset, constant
-        self._rotation9, self._back9 = tuple(R.ravel().tolist()), tuple(self._back.ravel().tolist())  # hot path
+        self._frame9, self._back9 = tuple(R.ravel().tolist()), tuple(self._back.ravel().tolist())  # hot path
         if trigger_open == trigger_closed:
             raise ValueError("mapping.trigger_closed: must differ from trigger_open")
         self.trigger_open, self.trigger_closed = float(trigger_open), float(trigger_closed)
-        self.redundant_gain, self.redundant_offset = float(redundant_gain), float(redundant_offset)
-        self.redundant_range = tuple(map(float, redundant_range))
+        self.rail_gain, self.rail_offset = float(rail_gain), float(rail_offset)
+        self.rail_range = tuple(map(float, rail_range))
         self.home = home.copy()
         self.reset()
 
@@ -83,9 +84,9 @@ class HandMapping:
         self._holding = False
 
     @property
-    def rotation(self) -> np.ndarray:
+    def frame(self) -> np.ndarray:
         """R_mf (3, 3), read-only: the master → follower frame rotation."""
-        return self._rotation
+        return self._frame
 
     def follower_orientation(self, gimbal_rpy: np.ndarray) -> np.ndarray:
         """Follower XYZ Euler angles (3,) rad for gimbal roll, pitch, yaw (rad), 1:1 through R_mf."""
@@ -98,7 +99,7 @@ class HandMapping:
         p = (g0 * k0 + g1 * k3 + g2 * k6, g0 * k1 + g1 * k4 + g2 * k7, g0 * k2 + g1 * k5 + g2 * k8,
              g3 * k0 + g4 * k3 + g5 * k6, g3 * k1 + g4 * k4 + g5 * k7, g3 * k2 + g4 * k5 + g5 * k8,
              g6 * k0 + g7 * k3 + g8 * k6, g6 * k1 + g7 * k4 + g8 * k7, g6 * k2 + g7 * k5 + g8 * k8)
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._rotation9
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._frame9
         m00 = r0 * p[0] + r1 * p[3] + r2 * p[6]
         m01 = r0 * p[1] + r1 * p[4] + r2 * p[7]
         m02 = r0 * p[2] + r1 * p[5] + r2 * p[8]
@@ -111,20 +112,20 @@ class HandMapping:
         g = (trigger - self.trigger_closed) / (self.trigger_open - self.trigger_closed)
         return float(min(1.0, max(0.0, g)))
 
-    def redundant(self, rotation: float) -> float:
-        """Redundant joint target (m) for the gimbal rotation joint angle (rad)."""
-        lo, hi = self.redundant_range
-        return float(min(hi, max(lo, self.redundant_offset + self.redundant_gain * rotation)))
+    def rail(self, rotation: float) -> float:
+        """Rail carriage target (m) for the gimbal rotation joint angle (rad)."""
+        lo, hi = self.rail_range
+        return float(min(hi, max(lo, self.rail_offset + self.rail_gain * rotation)))
 
     def master_target(self, X_s: np.ndarray) -> np.ndarray:
         """The inverse mapping: handle position (3,) m and gimbal joints (5,) rad, as [q_t, q_m] (8,), that
         command the follower target X_s (8,) with the current latch (q_t0, x_o)."""
         X_s = np.asarray(X_s, dtype=float)
         out = np.empty(8)
-        out[:3] = self.q_t0 + self.rotation.T @ (X_s[:3] - self.x_o) / self.scale
-        out[3:6] = euler_from_rotation(self.rotation.T @ rotation_xyz(X_s[3:6]) @ self._back.T)
+        out[:3] = self.q_t0 + self.frame.T @ (X_s[:3] - self.x_o) / self.scale
+        out[3:6] = euler_from_rotation(self.frame.T @ rotation_xyz(X_s[3:6]) @ self._back.T)
         out[6] = self.trigger_closed + float(np.clip(X_s[6], 0.0, 1.0)) * (self.trigger_open - self.trigger_closed)
-        out[7] = (X_s[7] - self.redundant_offset) / self.redundant_gain
+        out[7] = (X_s[7] - self.rail_offset) / self.rail_gain
         return out
 
     def update(self, q_t: np.ndarray, q_m: np.ndarray, engage: bool, inside: bool = True) -> MappingOutput:
@@ -145,7 +146,7 @@ class HandMapping:
         if halted:
             self._holding = True
             return MappingOutput(X_m, self.X_s.copy(), self.engaged, True)
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._rotation9
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._frame9
         s = self.scale
         offset = (s * (r0 * dx + r1 * dy + r2 * dz), s * (r3 * dx + r4 * dy + r5 * dz),
                   s * (r6 * dx + r7 * dy + r8 * dz))
@@ -154,7 +155,7 @@ class HandMapping:
             self._holding = False
         ox, oy, oz = self.x_o.tolist()
         X_s = np.array((ox + offset[0], oy + offset[1], oz + offset[2], *self._follower_euler(a, b, c),
-                        self.gripper(trigger), self.redundant(rotation)))
+                        self.gripper(trigger), self.rail(rotation)))
         self.X_s = X_s
         return MappingOutput(X_m, X_s.copy(), True, False)
 

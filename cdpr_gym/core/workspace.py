@@ -5,20 +5,22 @@ each haptic force vertex) lies in the available wrench zonotope {W·f : f_min �
 (hyperplane shifting, the capacity margin of CASPR/ARACHNIS): for every 5 columns of W the normal c to them
 bounds the zonotope by |cᵀ(w − W·f_mid)| ≤ Σ_i |cᵀ w_i|·(f_max − f_min)/2.
 The zero-orientation workspace holds the platform at zero orientation; the orientation workspace allows any
-sampled orientation within ±`orientation_range`.
+sampled orientation within ±`orientation_range`. Pure numpy: progress goes to a callback, plots are the
+command's (cdpr_gym.commands.plots).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 
 from cdpr_gym.core.geometry import GRAVITY, CdprGeometry
 from cdpr_gym.core.kinematics import rotation_xyz, structure_matrix
 
-__all__ = ["WorkspaceResult", "wrench_set", "capacity_margin", "analyse_workspace", "fit_ellipsoid", "plot_workspace"]
+__all__ = ["WorkspaceResult", "wrench_set", "capacity_margin", "analyse_workspace", "fit_ellipsoid"]
 
 
 def wrench_set(geometry: CdprGeometry, haptic_force: float, orientation: np.ndarray | None = None) -> np.ndarray:
@@ -107,13 +109,13 @@ def analyse_workspace(
     haptic_force: float = 5.0,
     orientation_range: float = np.deg2rad(15.0),
     orientation_samples: int = 2,
-    progress: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> WorkspaceResult:
     """Sample the box pose_lower..pose_upper at `spacing` (m) and test wrench feasibility (see module doc).
 
     haptic_force: largest fixture force (N) to render anywhere; the orientation workspace tries a grid of
-    orientation_samples per axis over ±orientation_range (rad)."""
-    from tqdm import tqdm
+    orientation_samples per axis over ±orientation_range (rad). progress(done, total) is called after each
+    sampled orientation."""
 
     lo, hi = geometry.pose_lower[:3], geometry.pose_upper[:3]
     axes = [np.arange(lo[k] + spacing / 2, hi[k], spacing) for k in range(3)]
@@ -124,15 +126,14 @@ def analyse_workspace(
     orient = zero.copy()
     angles = np.linspace(-orientation_range, orientation_range, orientation_samples)
     grid = list(itertools.product(angles, repeat=3))
-    for o in tqdm(grid, desc=f"{geometry.name} orientations", disable=not progress, leave=False):
+    for done, o in enumerate(grid, start=1):
         o = np.array(o)
-        if not np.any(o):
-            continue
         todo = ~orient
-        if not todo.any():
-            break
-        p = np.hstack([points[todo], np.tile(o, (int(todo.sum()), 1))])
-        orient[np.flatnonzero(todo)] = capacity_margin(geometry, p, wrench_set(geometry, haptic_force, o)) >= 0
+        if np.any(o) and todo.any():
+            p = np.hstack([points[todo], np.tile(o, (int(todo.sum()), 1))])
+            orient[np.flatnonzero(todo)] = capacity_margin(geometry, p, wrench_set(geometry, haptic_force, o)) >= 0
+        if progress is not None:
+            progress(done, len(grid))
     cell = spacing**3 * 1000.0
     centre = geometry.home_pose[:3]
     aspect = geometry.fixture_radii / geometry.fixture_radii.max()
@@ -149,41 +150,3 @@ def analyse_workspace(
         fixture_margin=fixture_scale - 1.0,
         fixture_inside=fixture_scale > 1.0,
     )
-
-
-def plot_workspace(result: WorkspaceResult, geometry: CdprGeometry, path: str) -> None:
-    """PNG: mid-plane slices (xz, yz, xy) of both workspaces, the fixture ellipsoid and the anchors."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    c = geometry.home_pose[:3]
-    r = geometry.fixture_radii
-    fig, axs = plt.subplots(1, 3, figsize=(15, 5.2))
-    t = np.linspace(0, 2 * np.pi, 200)
-    for ax, (i, j, k) in zip(axs, [(0, 2, 1), (1, 2, 0), (0, 1, 2)]):
-        sl = np.abs(result.points[:, k] - c[k]) <= result.spacing / 2 + 1e-9
-        if not sl.any():
-            near = np.argmin(np.abs(result.points[:, k] - c[k]))
-            sl = np.isclose(result.points[:, k], result.points[near, k])
-        p = result.points[sl]
-        ax.scatter(p[result.orientation[sl], i], p[result.orientation[sl], j], s=6, c="#b9d7ea",
-                   label="orientation WFW")
-        ax.scatter(p[result.zero_orientation[sl], i], p[result.zero_orientation[sl], j], s=6, c="#2e86c1",
-                   label="zero-orientation WFW")
-        ax.plot(c[i] + r[i] * np.cos(t), c[j] + r[j] * np.sin(t), "r-", lw=2, label="virtual fixture")
-        ax.scatter(geometry.anchors[:, i], geometry.anchors[:, j], marker="s", c="k", label="anchors")
-        names = "xyz"
-        ax.set_xlabel(f"{names[i]} (m)")
-        ax.set_ylabel(f"{names[j]} (m)")
-        ax.set_aspect("equal")
-        ax.set_title(f"{names[i]}{names[j]} slice at {names[k]} = {c[k]:.3f} m")
-    axs[0].legend(loc="lower left", fontsize=8)
-    fig.suptitle(
-        f"{geometry.name}: zero-orientation WFW {result.zero_orientation_litres:.1f} L, "
-        f"orientation WFW {result.orientation_litres:.1f} L"
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

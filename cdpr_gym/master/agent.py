@@ -30,23 +30,23 @@ def make_controller(
     geometries: tuple[CdprGeometry, CdprGeometry],
     follower_home: np.ndarray,
     scale: float = 1.0,
-    rotation: np.ndarray | None = None,
+    frame: np.ndarray | None = None,
     l0: tuple[np.ndarray, np.ndarray] | None = None,
     orientation_hold: tuple[float, float] | None = (1.0, 0.03),
     **mapping_kwargs,
 ) -> DualController:
     """The core DualController for two geometries and a follower home action (16,); scale: follower m per
-    master m; rotation: master→follower frame (default R_MASTER_TO_FOLLOWER); l0: per-hand cable lengths at
-    calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the core's platform
-    orientation hold, None for a passive orientation; mapping_kwargs go to both HandMappings (trigger, redundant
-    gains)."""
+    master m; frame: R_mf, the master→follower frame rotation (default R_MASTER_TO_FOLLOWER); l0: per-hand
+    cable lengths at calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the core's platform
+    orientation hold, None for a passive orientation; mapping_kwargs go to both HandMappings (trigger angles,
+    rail gain / offset / range)."""
     home = np.asarray(follower_home, dtype=float)
     if home.shape != (16,):
         raise ValueError(f"follower_home: expected shape (16,), got {home.shape}")
-    R = R_MASTER_TO_FOLLOWER if rotation is None else rotation
+    R = R_MASTER_TO_FOLLOWER if frame is None else frame
     hands = []
     for k, g in enumerate(geometries):
-        mapping = HandMapping(home[8 * k : 8 * k + 8], scale=scale, rotation=R, **mapping_kwargs)
+        mapping = HandMapping(home[8 * k : 8 * k + 8], scale=scale, frame=R, **mapping_kwargs)
         hands.append(HandController(g, mapping, l0=None if l0 is None else l0[k], orientation_hold=orientation_hold))
     return DualController(*hands)
 
