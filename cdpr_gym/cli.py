@@ -18,7 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("cdpr_gym.commands.demo", "run scripted bimanual teleop on the simulated default; write video + summary"),
     "workspace": ("cdpr_gym.commands.workspace", "wrench-feasible / near-zero-orientation workspace analysis, PNGs"),
     "calibrate": ("cdpr_gym.commands.calibrate", "calibrate l0 (home pose or self-calibration) and gimbal offsets"),
-    "bench": ("cdpr_gym.commands.bench", "run a benchmark against its anchors (`cdpr bench --help` lists them)"),
+    "bench": ("cdpr_gym.commands.bench", "run a benchmark against its anchors; `cdpr bench --help` lists them"),
     "experts": ("cdpr_gym.commands.experts", "run a scripted expert on a task and report its success rate"),
     "hw": ("cdpr_gym.commands.hw", "Dynamixel hardware: scan | emulate | bench"),
     "record": ("cdpr_gym.commands.record", "record teleop demonstrations into a LeRobot v3.0 dataset"),

@@ -1,22 +1,21 @@
-"""`cdpr bench KIND [--json PATH]`: run a benchmark and print its cases (ours vs anchor, ratio > 1 = better)."""
+"""`cdpr bench NAME [--json PATH]`: run a registered benchmark and print its cases (ours vs anchor, ratio > 1 =
+better). The registry is cdpr_gym.benchmarks.BENCHMARKS."""
 
 from __future__ import annotations
 
-import importlib
+import argparse
 import json
 from pathlib import Path
 
-KINDS = {
-    "core": "cdpr_gym.benchmarks.core",
-    "env": "cdpr_gym.benchmarks.env",
-    "master": "cdpr_gym.benchmarks.master",
-    "record": "cdpr_gym.benchmarks.record",
-}
+from cdpr_gym.benchmarks import BENCHMARKS
 
 
-def add_arguments(parser) -> None:
-    parser.add_argument("kind", choices=sorted(KINDS), help="what to measure")
-    parser.add_argument("--json", type=Path, default=None, help="write the list of cases here")
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.description = "run a benchmark and print its cases: ours vs the anchor, ratio > 1 = ours better"
+    parser.epilog = "benchmarks:\n" + "\n".join(f"  {name:<8} {text}" for name, (_, text) in BENCHMARKS.items())
+    parser.add_argument("name", choices=list(BENCHMARKS), metavar="NAME", help="one of: " + ", ".join(BENCHMARKS))
+    parser.add_argument("--json", type=Path, default=None, help="write the cases (or the whole report) here")
 
 
 def print_cases(cases: list[dict]) -> None:
@@ -28,10 +27,12 @@ def print_cases(cases: list[dict]) -> None:
         print(f"{c['case']:<44} {c['ours']:>12.4g} {anchor:>12} {c['unit']:>8} {ratio:>8}")
 
 
-def run(args) -> int:
-    cases = importlib.import_module(KINDS[args.kind]).run()
-    print_cases(cases)
+def run(args: argparse.Namespace) -> int:
+    from cdpr_gym.benchmarks import run as run_benchmark
+
+    result = run_benchmark(args.name)
+    print_cases(result["cases"] if isinstance(result, dict) else result)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(cases, indent=2))
+        args.json.write_text(json.dumps(result, indent=2))
     return 0
