@@ -1,11 +1,20 @@
-"""Env benchmark plumbing (tiny step counts; rates are not asserted)."""
+"""Env benchmark plumbing (tiny step counts; no rate targets asserted)."""
+
+import math
+import time
 
 from cdpr_gym.benchmarks import env as bench
 
 
 def test_ours_rates_are_measured_for_both_cases():
-    assert bench.ours_steps_per_second("state", 3) > 0
-    assert bench.ours_steps_per_second("pixels_agent_pos", 2) > 0
+    rates = {}
+    for obs_type, steps in (("state", 20), ("pixels_agent_pos", 3)):
+        t0 = time.perf_counter()
+        rates[obs_type] = bench.ours_steps_per_second(obs_type, steps)
+        wall = time.perf_counter() - t0
+        # both timed runs of `steps` steps happen inside the call, and the rate is the better one's
+        assert 2 * steps / wall < rates[obs_type] < math.inf
+    assert rates["pixels_agent_pos"] < rates["state"]  # a rendered 480x640 camera costs time
 
 
 def test_case_ratio_and_missing_anchor():

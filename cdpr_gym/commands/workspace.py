@@ -21,8 +21,8 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from cdpr_gym.core import CdprGeometry
     from cdpr_gym.commands.plots import plot_workspace, progress_bar
+    from cdpr_gym.core import CdprGeometry
     from cdpr_gym.core.workspace import analyse_workspace
 
     if args.spacing <= 0 or args.haptic_force < 0:

@@ -1,0 +1,58 @@
+"""Bad input on the `cdpr` CLI: one line on stderr, `cdpr <cmd>: <message>`, exit 2; `--debug` re-raises."""
+
+import pytest
+
+from cdpr_gym.cli import main
+from cdpr_gym.errors import DatasetError, UnknownNameError
+
+
+def _one_line_error(capsys, argv: list[str]) -> str:
+    """Run `cdpr argv`; the single stderr line after checking the exit status is 2 and nothing else was said."""
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse rejects the value before the command runs
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith(f"cdpr {argv[0]}: "), err
+    return lines[0]
+
+
+def test_missing_geometry_file(capsys, tmp_path):
+    line = _one_line_error(capsys, ["workspace", "--geometry", str(tmp_path / "missing.yaml")])
+    assert "missing.yaml" in line
+
+
+def test_unknown_task(capsys, tmp_path):
+    assert "unknown task 'bogus'" in _one_line_error(capsys, ["demo", "--task", "bogus", "--out", str(tmp_path)])
+    line = _one_line_error(capsys, ["record", "--task", "bogus", "--root", str(tmp_path / "ds")])
+    assert "unknown task 'bogus'" in line and "pick_place" in line
+    assert not (tmp_path / "ds").exists()
+
+
+def test_unknown_camera(capsys, tmp_path):
+    line = _one_line_error(capsys, ["record", "--task", "pick_place", "--root", str(tmp_path / "ds"),
+                                    "--cameras", "head,nose"])
+    assert "unknown camera 'nose'" in line and "left_wrist" in line
+    assert not (tmp_path / "ds").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "-3"])
+def test_record_rejects_non_positive_max_steps(capsys, tmp_path, value):
+    line = _one_line_error(capsys, ["record", "--task", "pick_place", "--root", str(tmp_path / "ds"),
+                                    "--max-steps", value])
+    assert "--max-steps" in line and value in line
+    assert not (tmp_path / "ds").exists()
+
+
+def test_replay_of_a_missing_dataset(capsys):
+    assert "/nonexistent" in _one_line_error(capsys, ["replay", "--root", "/nonexistent", "--episode", "0"])
+
+
+def test_debug_shows_the_error_itself(tmp_path):
+    with pytest.raises(DatasetError):
+        main(["--debug", "replay", "--root", "/nonexistent", "--episode", "0"])
+    with pytest.raises(UnknownNameError):
+        main(["record", "--task", "bogus", "--root", str(tmp_path / "ds"), "--debug"])
