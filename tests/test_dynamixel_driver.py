@@ -270,8 +270,10 @@ def test_goal_current_never_above_limit_nor_pushing(tensions, gimbal):
     goal, _ = hand.command_currents(HandCommand(tensions=np.array(tensions), gimbal_current=np.array(gimbal)))
     for d, g, t in zip(cfg.hands["left"].directions, goal[:8], tensions, strict=True):
         assert abs(g) <= 1470 and g * d <= 0  # pull only: against the pay-out direction
-        if t > 0:
+        if 0 < t < math.inf:
             assert abs(g) == pytest.approx(min(ma(t), 1470), abs=1)
+        elif not math.isfinite(t):  # tensions_to_currents's rule: NaN, -inf -> f_min, +inf -> f_max
+            assert abs(g) == pytest.approx(ma(25.0 if t == math.inf else 1.0), abs=1)
     assert all(abs(g) <= lim for g, lim in zip(goal[8:], (600, 600, 600, 400, 600), strict=True))
 
 
@@ -292,6 +294,19 @@ def test_emulated_goal_current_never_above_limit(live_hand, tensions):
     state = emu.control("state")
     assert state["stats"]["rejected_writes"] == 0
     assert all(state["max_goal_current"][str(i)] <= 1470 for i in SPOOLS)
+
+
+def test_non_finite_tensions_reach_the_bus_by_the_core_rule(live_hand):
+    """NaN and -inf tensions give the pretension's goal current (f_min), +inf the one of f_max: read back from the
+    emulated motors' Goal Current."""
+    emu, hand = live_hand
+    tensions = np.array([np.nan, np.inf, -np.inf, 5.0, 0.0, -3.0, 1e6, 2.0])
+    hand.write(HandCommand(tensions=tensions))
+    hand.read()
+    goal = {int(k): v["goal_current"] for k, v in emu.control("state")["motors"].items()}
+    want = [ma(1.0), ma(25.0), ma(1.0), ma(5.0), 0, 0, 1470, ma(2.0)]
+    for dxl_id, d, w in zip(SPOOLS, BASE["hands"]["left"]["spools"]["directions"], want, strict=True):
+        assert goal[dxl_id] == pytest.approx(-d * w, abs=1), dxl_id
 
 
 def test_host_watchdog_and_bus_watchdog(emu):

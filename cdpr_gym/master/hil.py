@@ -35,9 +35,10 @@ import yaml
 from cdpr_gym.core.geometry import ConfigError
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.device import HandCommand
-from cdpr_gym.master.dynamixel import GIMBAL_MODEL, SPOOL_MODEL, DynamixelConfig, DynamixelMaster, HandConfig
-from cdpr_gym.master.emulator import POSITION_MODES, PULSE_RAD, Emulator, EmulatorConfig
+from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster, HandConfig
+from cdpr_gym.master.emulator import Emulator, EmulatorConfig
 from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
+from cdpr_gym.master.protocol import GIMBAL_MODEL, POSITION_MODES, PULSE_RAD, SPOOL_MODEL
 from cdpr_gym.master.sim import SIDES, SimMaster
 
 __all__ = ["HilPhysics", "SimPlant", "HilRig", "hil_agent", "track", "square_motion", "write_config", "main"]

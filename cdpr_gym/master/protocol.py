@@ -1,13 +1,18 @@
-"""Dynamixel Protocol 2.0: CRC-16, byte stuffing, packet build/parse, X330 control tables.
+"""Dynamixel Protocol 2.0 and the X330 motors: the one module the driver and the emulator share.
 
-Used by the emulator and the tests; the driver talks through the real dynamixel-sdk.
+Wire format (CRC-16, byte stuffing, packet build/parse), the XL330-M077 / XC330-M181 control table and model
+defaults, their units (pulse ↔ rad, velocity and current units), operating modes, and the per-cycle state block.
+The driver sends packets through the real dynamixel-sdk; the emulator and the tests use the codec here.
 Packet: FF FF FD 00 | ID | LEN_L LEN_H | INST | PARAM… | CRC_L CRC_H, LEN = len(INST..CRC) after stuffing.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import struct
+
+import numpy as np
 
 __all__ = [
     "HEADER",
@@ -25,11 +30,26 @@ __all__ = [
     "PacketParser",
     "Item",
     "ITEMS",
+    "TABLE_SIZE",
     "Model",
     "MODELS",
+    "SPOOL_MODEL",
+    "GIMBAL_MODEL",
+    "PULSES_PER_REV",
+    "PULSE_RAD",
+    "VEL_RAD_S",
+    "UNITS_PER_AMP",
+    "MODE_CURRENT",
+    "MODE_POSITION",
+    "POSITION_MODES",
+    "OPERATING_MODES",
     "STATE_ADDR",
     "STATE_LEN",
+    "STATE_DTYPE",
     "decode_state",
+    "decode_states",
+    "STATUS_ADDR",
+    "STATUS_LEN",
     "HW_ERROR_BITS",
     "decode_hw_error",
 ]
@@ -303,17 +323,43 @@ MODELS: dict[int, Model] = {
     ),
 }
 
-# The per-cycle state block: Present Current (int16, ~1 mA) + Velocity (int32, 0.229 rpm) + Position (int32, pulse).
+SPOOL_MODEL = 1190  # XL330-M077: the cable spools
+GIMBAL_MODEL = 1230  # XC330-M181: the gimbal joints
+
+# ------------------------------------------------------------------------------------------------- units
+PULSES_PER_REV = 4096  # Present/Goal Position pulses per output-shaft revolution
+PULSE_RAD = 2.0 * math.pi / PULSES_PER_REV  # rad per position pulse
+VEL_RAD_S = 0.229 * 2.0 * math.pi / 60.0  # rad/s per velocity unit (0.229 rpm)
+UNITS_PER_AMP = 1000  # current units (Goal/Present Current, Current Limit) per A: 1 mA on X330
+
+# Operating Mode (address 11): 0 current, 1 velocity, 3 position, 4 extended position, 5 current-based position
+# (multi-turn, Goal Current bounds the effort), 16 PWM.
+MODE_CURRENT = 0
+MODE_POSITION = 5
+POSITION_MODES = (3, 4, 5)
+OPERATING_MODES = (0, 1, 3, 4, 5, 16)
+
+# The per-cycle state block: Present Current (int16, 1/UNITS_PER_AMP A) + Velocity (int32, VEL_RAD_S) +
+# Position (int32, PULSE_RAD) at 126..135, one 10-byte record per motor.
 STATE_ADDR = 126
 STATE_LEN = 10
-_STATE = struct.Struct("<hii")
+STATE_DTYPE = np.dtype([("current", "<i2"), ("velocity", "<i4"), ("position", "<i4")])
+
+
+def decode_states(data: bytes | bytearray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Signed (current, velocity, position) int64 arrays in raw units from consecutive 10-byte state blocks."""
+    block = np.frombuffer(bytes(data), dtype=STATE_DTYPE)
+    return block["current"].astype(np.int64), block["velocity"].astype(np.int64), block["position"].astype(np.int64)
 
 
 def decode_state(data: bytes | bytearray | list) -> tuple[int, int, int]:
-    """Signed (current mA, velocity 0.229 rpm units, position pulses) from the 10-byte block at 126."""
-    return _STATE.unpack_from(bytes(data))
+    """Signed (current mA, velocity 0.229 rpm units, position pulses) of one motor's 10-byte block."""
+    return tuple(int(a[0]) for a in decode_states(bytes(data)[:STATE_LEN]))
 
 
+# Hardware Error Status (70) .. Bus Watchdog (98): the periodic health read.
+STATUS_ADDR = 70
+STATUS_LEN = 29
 HW_ERROR_BITS = {0: "input_voltage", 2: "overheating", 3: "motor_encoder", 4: "electrical_shock", 5: "overload"}
 
 

@@ -1,0 +1,94 @@
+"""Both hands on their own Dynamixel buses as one MasterDevice, the two buses driven in parallel."""
+
+from __future__ import annotations
+
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from cdpr_gym.config import SIDES
+from cdpr_gym.errors import ConfigError
+from cdpr_gym.master.device import HandCommand, HandReading
+from cdpr_gym.master.dynamixel.config import DynamixelConfig, load_calibration
+from cdpr_gym.master.dynamixel.hand import DynamixelFault, DynamixelHand
+
+__all__ = ["DynamixelMaster"]
+
+
+class DynamixelMaster:
+    """Both hands on Dynamixel buses, as a MasterDevice. calibration: YAML path (default: config.calibration).
+
+    read()/write() drive the two buses in parallel (the right hand on a worker thread); call them from one thread.
+    """
+
+    def __init__(self, config: DynamixelConfig | str | Path | None = None, calibration: str | Path | None = None):
+        if config is None:
+            config = DynamixelConfig.default()
+        elif not isinstance(config, DynamixelConfig):
+            config = DynamixelConfig.from_yaml(config)
+        missing = set(SIDES) - set(config.hands)
+        if missing:
+            raise ConfigError(f"dynamixel.hands.{sorted(missing)[0]}: missing (the master needs both hands)")
+        self.config = config
+        path = calibration or config.calibration
+        self.calibration = load_calibration(path) if path else {}
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dxl-right")  # the buses run in parallel
+        for side, cal in self.calibration.items():
+            if cal.l0.shape != (len(config.hands[side].spool_ids),):
+                raise ConfigError(f"{path}: {side}.l0: {cal.l0.size} lengths for {len(config.hands[side].spool_ids)} "
+                                  "spools")
+        self.hands = {}
+        for side in SIDES:
+            cal = self.calibration.get(side)
+            self.hands[side] = DynamixelHand(config.hands[side], config, None if cal is None else cal.gimbal_offsets)
+        try:
+            for hand in self.hands.values():
+                hand.start()
+        except Exception:
+            self.close()
+            raise
+
+    @property
+    def l0(self) -> dict[str, np.ndarray | None]:
+        """Calibrated cable lengths at delta_l = 0 per side (None without a calibration)."""
+        return {s: (c.l0 if (c := self.calibration.get(s)) else None) for s in SIDES}
+
+    def _both(self, fn) -> tuple:
+        """fn(hand) for left (this thread) and right (the worker) at once; on a fault both hands go safe."""
+        future = self._pool.submit(fn, self.hands["right"])
+        out, faults = {}, []
+        try:
+            out["left"] = fn(self.hands["left"])
+        except DynamixelFault as exc:
+            faults.append(exc)
+        try:
+            out["right"] = future.result()
+        except DynamixelFault as exc:
+            faults.append(exc)
+        if faults:
+            for hand in self.hands.values():
+                if hand.fault is None and hand.port is not None:
+                    with hand._lock:
+                        hand._apply_safe()
+            raise faults[0]
+        return out["left"], out["right"]
+
+    def read(self) -> tuple[HandReading, HandReading]:
+        """(left, right) readings; a fault on one hand puts the other safe too and raises DynamixelFault."""
+        return self._both(DynamixelHand.read)
+
+    def write(self, left: HandCommand, right: HandCommand) -> None:
+        """Send both hands' commands."""
+        cmds = {"left": left, "right": right}
+        self._both(lambda h: h.write(cmds[h.hand.side]))
+
+    def close(self) -> None:
+        """Both hands safe, torque off, ports closed."""
+        for hand in self.hands.values():
+            try:
+                hand.close()
+            except Exception as exc:  # close the other hand even if this bus is gone
+                warnings.warn(f"{hand.hand.side}: close failed: {exc}", stacklevel=2)
+        self._pool.shutdown(wait=True)
