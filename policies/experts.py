@@ -18,9 +18,10 @@ from types import MappingProxyType
 
 import numpy as np
 
+from cdpr_gym.config import SIDES
 from cdpr_gym.envs import FollowerEnv, task_name
 from cdpr_gym.envs.follower_env import HOME_POS
-from cdpr_gym.envs.tasks import SIDES, TASKS, TubeSorting
+from cdpr_gym.envs.tasks import TASKS, TubeSorting
 
 RAIL_CENTRE = MappingProxyType({"left": 0.30, "right": -0.30})  # rail centre y (m) of each arm's carriage
 RAIL_LIMIT = 0.15  # carriage travel either side of the rail centre (m)
@@ -129,8 +130,8 @@ class ScriptedExpert:
         """Object poses (name → [x, y, z, qw, qx, qy, qz]) and zone centres (name → [x, y]) from an env or obs."""
         env = getattr(obs_or_env, "unwrapped", obs_or_env)
         if isinstance(env, FollowerEnv):
-            if env.task.name != self.task:
-                raise ValueError(f"env: expert for {self.task!r} got an env of task {env.task.name!r}")
+            if env.task_def.name != self.task:
+                raise ValueError(f"env: expert for {self.task!r} got an env of task {env.task_def.name!r}")
             vec = env.environment_state()
         elif isinstance(obs_or_env, dict) and "environment_state" in obs_or_env:
             vec = np.asarray(obs_or_env["environment_state"], dtype=float)

@@ -8,6 +8,7 @@
   (bit-exact) or from the recorded states.
 
 Either can write an mp4: the recorded video (when the episode has one) side by side with the replay's render.
+Datasets are opened through recorder.dataset (feature keys, metadata, an explicit video backend).
 """
 
 from __future__ import annotations
@@ -17,36 +18,35 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from recorder.dataset import ACTION, ENV_STATE, IMAGES, STATE, open_dataset, read_episode_metadata
 from recorder.session import make_env
-from recorder.writer import RecorderError, read_episode_metadata
+from recorder.writer import RecorderError
 
 __all__ = ["load_episode", "replay_actions", "replay_states", "rerender"]
 
 
 def load_episode(root: str | Path, episode: int):
     """(lerobot dataset of that episode, its cdpr metadata dict, {feature: (T, ...) numpy array}) of episode k."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     root = Path(root)
     metas = read_episode_metadata(root)
     meta = next((m for m in metas if m["episode_index"] == episode), None)
     if meta is None:
         raise RecorderError(f"{root}: no episode {episode} (episodes: 0..{len(metas) - 1})")
-    ds = LeRobotDataset("local/cdpr", root=root, episodes=[episode])
+    ds = open_dataset(root, episodes=[episode])
     table = ds.hf_dataset.with_format("numpy")
     cols = [k for k, f in ds.features.items() if f["dtype"] not in ("video", "image", "string")]
     data = {c: np.stack(table[c]) for c in cols}
     mask = data["episode_index"] == episode
     data = {c: v[mask] for c, v in data.items()}
-    if len(data["action"]) != meta["length"]:
-        raise RecorderError(f"{root}: episode {episode} has {len(data['action'])} frames, metadata says "
+    if len(data[ACTION]) != meta["length"]:
+        raise RecorderError(f"{root}: episode {episode} has {len(data[ACTION])} frames, metadata says "
                             f"{meta['length']}")
     return ds, meta, data
 
 
 def _recorded_frames(ds, camera: str | None, length: int) -> list[np.ndarray] | None:
     """Decoded recorded video frames (uint8 HWC) of the loaded episode's camera, or None."""
-    key = f"observation.images.{camera}"
+    key = IMAGES + str(camera)
     if camera is None or key not in ds.meta.video_keys:
         return None
     return [(ds[i][key].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8) for i in range(length)]
@@ -69,8 +69,8 @@ def _simulate(meta: dict, data: dict, cameras: tuple[str, ...], size) -> dict:
         obs, _ = env.reset(seed=meta["seed"])
         env.set_sim_state(np.asarray(meta["initial_sim_state"], dtype=np.float64))
         divergence, frames, success = [], {c: [] for c in cameras}, False
-        for k, action in enumerate(data["action"]):
-            divergence.append(float(np.abs(obs["agent_pos"].astype(np.float32) - data["observation.state"][k]).max()))
+        for k, action in enumerate(data[ACTION]):
+            divergence.append(float(np.abs(obs["agent_pos"].astype(np.float32) - data[STATE][k]).max()))
             for c in cameras:
                 frames[c].append(obs["pixels"][c])
             obs, _, _, _, info = env.step(action)
@@ -115,16 +115,16 @@ def _render_states(meta: dict, data: dict, cameras: tuple[str, ...], size) -> di
     frames: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
     try:
         env.reset(seed=meta["seed"])
-        objects = [(env.model.joint(o).qposadr[0], i) for i, o in enumerate(env.task.objects)]
-        n_obj = 7 * len(env.task.objects)
-        for state, env_state in zip(data["observation.state"], data["observation.environment_state"], strict=True):
+        objects = [(env.model.joint(o).qposadr[0], i) for i, o in enumerate(env.task_def.objects)]
+        n_obj = 7 * len(env.task_def.objects)
+        for state, env_state in zip(data[STATE], data[ENV_STATE], strict=True):
             for k, arm in enumerate(env.arms):
                 s = state[8 * k : 8 * k + 8].astype(np.float64)
                 arm.set_joints(env.data, s[0], s[1:7], s[7])
             env.head.set_angles(env.data, float(state[16]), float(state[17]))
             for adr, i in objects:
                 env.data.qpos[adr : adr + 7] = env_state[7 * i : 7 * i + 7]
-            for j, z in enumerate(env.task.zones):
+            for j, z in enumerate(env.task_def.zones):
                 env.set_zone(z, env_state[n_obj + 2 * j : n_obj + 2 * j + 2])
             mujoco.mj_forward(env.model, env.data)
             for cam in cameras:
@@ -148,7 +148,7 @@ def replay_states(root: str | Path, episode: int, cameras: tuple[str, ...] = ("h
         cam = cameras[0]
         recorded = _recorded_frames(ds, cam, len(frames[cam])) if tuple(meta["image_size"]) == size else None
         _write_video(Path(video), meta["fps"], recorded, frames[cam])
-    return {"root": str(root), "episode": episode, "mode": "states", "steps": len(data["action"]),
+    return {"root": str(root), "episode": episode, "mode": "states", "steps": len(data[ACTION]),
             "cameras": list(cameras), "image_size": list(size), "frames": frames,
             "video": str(video) if video else None}
 
@@ -171,12 +171,11 @@ def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_
         for meta in metas:
             ds, _, data = load_episode(root, meta["episode_index"])
             if writer is None:
-                features = {k: f for k, f in ds.features.items() if k.startswith(("action", "observation."))
+                features = {k: f for k, f in ds.features.items() if k.startswith((ACTION, "observation."))
                             and f["dtype"] != "video"}
                 h, w = image_size
-                features.update({f"observation.images.{c}": {"dtype": "video", "shape": (h, w, 3),
-                                                              "names": ["height", "width", "channels"]}
-                                 for c in cameras})
+                features.update({IMAGES + c: {"dtype": "video", "shape": (h, w, 3),
+                                              "names": ["height", "width", "channels"]} for c in cameras})
                 writer = EpisodeWriter(out, meta["fps"], features)
             if mode == "actions":
                 sim = _simulate(meta, data, tuple(cameras), image_size)
@@ -186,10 +185,10 @@ def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_
                 frames = sim["frames"]
             else:
                 frames = _render_states(meta, data, tuple(cameras), image_size)
-            keys = [k for k in features if not k.startswith("observation.images.")]
+            keys = [k for k in features if not k.startswith(IMAGES)]
             for t in range(meta["length"]):
                 frame = {k: data[k][t] for k in keys}
-                frame.update({f"observation.images.{c}": frames[c][t] for c in cameras})
+                frame.update({IMAGES + c: frames[c][t] for c in cameras})
                 writer.add_frame({**frame, "task": meta["task_text"]})
             writer.save_episode({**{k: v for k, v in meta.items() if k != "episode_index"}, "cameras": list(cameras),
                                  "image_size": list(image_size), "rendered_from": str(root), "render_mode": mode})

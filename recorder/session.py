@@ -95,8 +95,8 @@ def make_env(task: str, cameras: tuple[str, ...], image_size: tuple[int, int], f
 
 def environment_state(env) -> np.ndarray:
     """Object poses [x, y, z, qw, qx, qy, qz] and zone centres [x, y] (m) in env.environment_state_names order."""
-    parts = [np.concatenate([env.object_pos(o), env.object_quat(o)]) for o in env.task.objects]
-    parts += [env.zone_pos(z) for z in env.task.zones]
+    parts = [np.concatenate([env.object_pos(o), env.object_quat(o)]) for o in env.task_def.objects]
+    parts += [env.zone_pos(z) for z in env.task_def.zones]
     return np.concatenate(parts)
 
 

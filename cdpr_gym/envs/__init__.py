@@ -18,7 +18,6 @@ from types import MappingProxyType
 
 import gymnasium as gym
 
-from cdpr_gym.envs.follower_env import FollowerEnv
 from cdpr_gym.envs.tasks import TASKS, Handover, PickPlace, Task, TubeSorting
 from cdpr_gym.errors import UnknownNameError
 
@@ -59,6 +58,16 @@ def _register() -> None:
 
 
 _register()
+
+
+def __getattr__(name: str):
+    """`FollowerEnv` on first use, so registering the envs (`import cdpr_gym`) loads no MuJoCo."""
+    if name == "FollowerEnv":
+        from cdpr_gym.envs.follower_env import FollowerEnv
+
+        return FollowerEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ENV_IDS",

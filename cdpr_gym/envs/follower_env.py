@@ -17,8 +17,9 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from cdpr_gym.config import SIDES
 from cdpr_gym.core.kinematics import euler_from_rotation
-from cdpr_gym.envs.tasks import SIDES, TASKS, Task
+from cdpr_gym.envs.tasks import TASKS, Task
 from cdpr_gym.errors import UnknownNameError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.controller import ARM_JOINTS, FINGER_OPEN, command_arms
@@ -65,8 +66,8 @@ class FollowerEnv(gym.Env):
         head_tracking: bool = True,
         render_camera: str = "head",
     ):
-        self.task = TASKS[task]() if isinstance(task, str) and task in TASKS else task
-        if not isinstance(self.task, Task):
+        self.task_def = TASKS[task]() if isinstance(task, str) and task in TASKS else task
+        if not isinstance(self.task_def, Task):
             raise UnknownNameError(f"task: unknown task {task!r}; choose from {', '.join(TASKS)}")
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type: {obs_type!r} is not one of {', '.join(OBS_TYPES)}")
@@ -93,7 +94,7 @@ class FollowerEnv(gym.Env):
         self.head_tracking = head_tracking
         self._head_command = (0.0, 0.0)
 
-        self.model, self._xml = load_scene(self.task.scene)
+        self.model, self._xml = load_scene(self.task_def.scene)
         self.model.opt.timestep = PHYSICS_DT
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)
@@ -110,17 +111,17 @@ class FollowerEnv(gym.Env):
         )
         self._gripper_idx = np.array([7, 15])
         self._finger_qadr = np.array([arm.finger_qadr for arm in self.arms])
-        self._obj_qadr = {o: self.model.jnt_qposadr[self.model.joint(o).id] for o in self.task.objects}
-        self._obj_dofadr = {o: self.model.jnt_dofadr[self.model.joint(o).id] for o in self.task.objects}
-        self._zone_mocap = {z: self.model.body_mocapid[self.model.body(z).id] for z in self.task.zones}
+        self._obj_qadr = {o: self.model.jnt_qposadr[self.model.joint(o).id] for o in self.task_def.objects}
+        self._obj_dofadr = {o: self.model.jnt_dofadr[self.model.joint(o).id] for o in self.task_def.objects}
+        self._zone_mocap = {z: self.model.body_mocapid[self.model.body(z).id] for z in self.task_def.zones}
 
         self.state_names = [f"{s}_{j}" for s in SIDES for j in ("rail", *ARM_JOINTS, "gripper")] + [
             "head_pan",
             "head_tilt",
         ]
         self.environment_state_names = [
-            f"{o}_{c}" for o in self.task.objects for c in ("x", "y", "z", "qw", "qx", "qy", "qz")
-        ] + [f"{z}_{c}" for z in self.task.zones for c in ("x", "y")]
+            f"{o}_{c}" for o in self.task_def.objects for c in ("x", "y", "z", "qw", "qx", "qy", "qz")
+        ] + [f"{z}_{c}" for z in self.task_def.zones for c in ("x", "y")]
         self.action_names = [f"{s}_{f}" for s in SIDES for f in ACTION_FIELDS]
         self._action_low = np.concatenate([ARM_ACTION_LOW, ARM_ACTION_LOW])
         self._action_high = np.concatenate([ARM_ACTION_HIGH, ARM_ACTION_HIGH])
@@ -149,7 +150,7 @@ class FollowerEnv(gym.Env):
                     side_of_body[b] = k
         self._geom_side = side_of_body[m.geom_bodyid]
         self._pads = {m.geom(f"{s}_pad_{f}").id: (k, f) for k, s in enumerate(SIDES) for f in ("a", "b")}
-        self._object_geom = {o: m.geom(o).id for o in self.task.objects}
+        self._object_geom = {o: m.geom(o).id for o in self.task_def.objects}
 
     def _make_observation_space(self) -> spaces.Dict:
         lo, hi = [], []
@@ -172,6 +173,16 @@ class FollowerEnv(gym.Env):
         if self.obs_type == "pixels":
             return spaces.Dict({"pixels": pixels})
         return spaces.Dict({"pixels": pixels, "agent_pos": agent})
+
+    @property
+    def task(self) -> str:
+        """The task's instruction (`Task.instruction`), what lerobot's eval calls the task (`env.call("task")`)."""
+        return self.task_def.instruction
+
+    @property
+    def task_description(self) -> str:
+        """The task's instruction, what lerobot's eval prefers as the policy's language input."""
+        return self.task_def.instruction
 
     # ----------------------------------------------------------------- helpers for tasks and experts
     def set_object(self, name: str, pos: Sequence[float], yaw: float) -> None:
@@ -274,7 +285,7 @@ class FollowerEnv(gym.Env):
             arm.set_joints(d, 0.0, q, 1.0)
         mid = np.mean([HOME_POS[s] for s in SIDES], axis=0)
         self.head.set_angles(d, *self.head.aim_angles(mid))
-        self.task.reset(self, self.np_random)
+        self.task_def.reset(self, self.np_random)
         mujoco.mj_step(m, d, SETTLE_STEPS)
         self._read_contacts()
         self._ik_error[:] = 0.0
@@ -305,7 +316,7 @@ class FollowerEnv(gym.Env):
             self.head.command(d, *self._head_command)
         mujoco.mj_step(m, d, self.n_substeps)
         self._read_contacts()
-        reward, success = self.task.evaluate(self)
+        reward, success = self.task_def.evaluate(self)
         if self.render_mode == "human":
             self.render()
         return self._observation(), float(reward), bool(success), False, self._info(success)
