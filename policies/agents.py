@@ -6,6 +6,8 @@ Every agent has `env_kwargs()` (what `gym.make` needs so the env produces the ag
     agent = make_agent("runs/act/checkpoints/last/pretrained_model")   # or a dataset root, or "expert"
     env = gym.make(resolve_task("pick_place"), **agent.env_kwargs())
     obs, _ = env.reset(seed=0); agent.reset(0); action = agent.act(obs)
+
+Dataset keys, metadata and opening come from recorder.dataset (the one place the format is written down).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from policies.train import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE
+from recorder.dataset import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE, episode_seeds, open_dataset, open_metadata
 
 ENV_NAMES = {STATE: "state_names", ENV_STATE: "environment_state_names", ACTION: "action_names"}
 
@@ -35,10 +37,8 @@ def checkpoint_features(checkpoint: Path) -> dict:
     for parent in checkpoint.parents[:3]:
         if (parent / FEATURES_FILE).is_file():
             return json.loads((parent / FEATURES_FILE).read_text())
-    from lerobot.datasets import LeRobotDatasetMetadata
-
     cfg = json.loads((checkpoint / "train_config.json").read_text())
-    meta = LeRobotDatasetMetadata(cfg["dataset"]["repo_id"], root=cfg["dataset"]["root"])
+    meta = open_metadata(cfg["dataset"]["root"])
     return {"features": meta.features, "tasks": list(meta.tasks.index), "fps": meta.fps}
 
 
@@ -137,44 +137,13 @@ class PolicyAgent:
         return action.reshape(-1).cpu().numpy().astype(np.float32)
 
 
-def episode_seeds(root: str | Path) -> list[int]:
-    """Env reset seed of each episode of a dataset: the recorder's per-episode seed, else the episode index."""
-    from lerobot.datasets import LeRobotDatasetMetadata
-
-    from recorder.writer import read_episode_metadata
-
-    meta = read_episode_metadata(root)
-    if meta:
-        return [int(m["seed"]) for m in meta]
-    return list(range(LeRobotDatasetMetadata("local/replay", root=root).total_episodes))
-
-
-def dataset_success(root: str | Path) -> list[bool]:
-    """Per-episode success a dataset recorded: the recorder's per-episode metadata, else `next.success`."""
-    from lerobot.datasets import LeRobotDataset
-
-    from recorder.writer import read_episode_metadata
-
-    meta = read_episode_metadata(root)
-    if meta:
-        return [bool(m["success"]) for m in meta]
-    ds = LeRobotDataset("local/replay", root=root, video_backend="pyav")
-    if "next.success" not in ds.features:
-        raise ValueError(f"root: {root} has neither recorder episode metadata nor a 'next.success' feature")
-    cols = ds.hf_dataset.select_columns(["episode_index", "next.success"]).with_format("numpy")[:]
-    ep, ok = np.asarray(cols["episode_index"]).reshape(-1), np.asarray(cols["next.success"]).reshape(-1)
-    return [bool(ok[ep == e].any()) for e in range(ds.meta.total_episodes)]
-
-
 class ReplayAgent:
     """Replays a dataset's recorded actions: `reset(seed)` picks the episode recorded with that env seed
     (`seeds`); after its last frame the last action is held."""
 
     def __init__(self, root: str | Path):
-        from lerobot.datasets import LeRobotDataset
-
         self.root = Path(root)
-        ds = LeRobotDataset("local/replay", root=self.root, video_backend="pyav")
+        ds = open_dataset(self.root)
         self.features = ds.meta.features
         cols = ds.hf_dataset.select_columns(["episode_index", ACTION]).with_format("numpy")[:]
         ep, actions = np.asarray(cols["episode_index"]).reshape(-1), np.stack(cols[ACTION]).astype(np.float32)

@@ -19,13 +19,15 @@ from pathlib import Path
 def record_demos(task: str, demos: int, root: Path, master: str = "sim", cameras: tuple[str, ...] = ()) -> dict:
     """Record `demos` scripted episodes with the recorder (seeds 0..N-1), or reuse a complete dataset at `root`;
     returns {"episodes", "success_rate", "minutes", "master"}."""
+    from policies.experts import make_expert
+    from recorder.dataset import read_episode_metadata
     from recorder.session import RecordConfig, record
-    from recorder.writer import read_episode_metadata
 
     meta = read_episode_metadata(root)
     t0 = time.perf_counter()
     if not meta:
-        record(RecordConfig(task=task, root=root, episodes=demos, master=master, operator="scripted", cameras=cameras))
+        record(RecordConfig(task=task, root=root, episodes=demos, master=master, operator="scripted", cameras=cameras,
+                            expert_factory=make_expert))
         meta = read_episode_metadata(root)
     elif len(meta) != demos:
         raise ValueError(f"out: {root} holds {len(meta)} episodes, not {demos}; choose another --out")

@@ -10,7 +10,7 @@ no pretrained backbone download, no Hub push.
 
 Presets: `cpu` is state-based (`observation.state` + `observation.environment_state`), small and CPU-friendly;
 `gpu` is image-based (`observation.state` + every `observation.images.*`), lerobot's full-size models.
-When the dataset holds features the policy does not use (the recorder's `observation.master.*`, cameras for a
+When the dataset holds features the policy does not use (the recorder's `master.*` and `replay.*`, cameras for a
 state-based run), training reads a copy holding only the policy's features, `OUT.dataset` (lerobot's
 `remove_feature`): lerobot's loader reads and decodes every feature of every sample, which here costs more
 than the optimizer step. Next to the checkpoints the run keeps `dataset_features.json` (the dataset's
@@ -28,10 +28,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-FEATURES_FILE = "dataset_features.json"
+from recorder.dataset import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE, open_dataset, open_metadata, video_backend
+
 CURVE_FILE = "learning_curve.csv"
 MINUTES_FILE = "train_minutes.txt"
-STATE, ENV_STATE, IMAGES, ACTION = "observation.state", "observation.environment_state", "observation.images.", "action"
 
 # Per preset: which inputs, training-loop settings and per-policy config overrides (lerobot field names).
 PRESETS: dict[str, dict] = {
@@ -145,7 +145,6 @@ def make_config(
     replace fields of the policy config (e.g. {"dim_model": 128}); workers: dataloader processes (default: preset)."""
     from lerobot.configs.default import DatasetConfig
     from lerobot.configs.train import TrainPipelineConfig
-    from lerobot.datasets import LeRobotDatasetMetadata
 
     if policy not in POLICIES:
         raise ValueError(f"policy: {policy!r} is not one of {', '.join(POLICIES)}")
@@ -156,10 +155,10 @@ def make_config(
         raise FileNotFoundError(f"root: {root} is not a LeRobot dataset (no meta/info.json)")
     p = PRESETS[preset]
     repo_id = f"local/{root.name}"
-    meta = LeRobotDatasetMetadata(repo_id, root=root)
+    meta = open_metadata(root)
     out = Path(out) if out is not None else Path("outputs/train") / f"{root.name}_{policy}_{preset}"
     return TrainPipelineConfig(
-        dataset=DatasetConfig(repo_id=repo_id, root=str(root), video_backend="pyav"),
+        dataset=DatasetConfig(repo_id=repo_id, root=str(root), video_backend=video_backend()),
         policy=_policy_config(policy, p, meta, overrides),
         output_dir=out,
         job_name=f"{policy}_{preset}",
@@ -199,26 +198,24 @@ def read_curve(out: str | Path) -> list[tuple[int, float]]:
 
 def _use_training_view(cfg, out: Path) -> None:
     """Point cfg.dataset at `OUT.dataset`, a copy of the dataset with only the policy's features, if it has others."""
-    from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
     from lerobot.datasets.dataset_tools import remove_feature
     from lerobot.utils.constants import DEFAULT_FEATURES
 
-    meta = LeRobotDatasetMetadata(cfg.dataset.repo_id, root=cfg.dataset.root)
+    meta = open_metadata(cfg.dataset.root)
     used = {*cfg.policy.input_features, *cfg.policy.output_features, *DEFAULT_FEATURES}
     extra = [k for k in meta.features if k not in used]
     if not extra:
         return
     view = out.parent / f"{out.name}.dataset"
     if not (view / "meta" / "info.json").is_file():
-        src = LeRobotDataset(cfg.dataset.repo_id, root=cfg.dataset.root, video_backend="pyav")
+        src = open_dataset(cfg.dataset.root)
         remove_feature(src, extra, output_dir=view, repo_id=cfg.dataset.repo_id)
     cfg.dataset.root = str(view)
 
 
 def _write_features(cfg, out: Path) -> None:
-    from lerobot.datasets import LeRobotDatasetMetadata
-
-    meta = LeRobotDatasetMetadata(cfg.dataset.repo_id, root=cfg.dataset.root)
+    """OUT/dataset_features.json: the training dataset's root, fps, tasks and the features the policy uses."""
+    meta = open_metadata(cfg.dataset.root)
     keys = [*cfg.policy.input_features, *cfg.policy.output_features]
     info = {
         "root": str(cfg.dataset.root),

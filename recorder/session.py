@@ -10,7 +10,9 @@ Episode control: an episode ends on task success, at max_steps, or on an event: 
 scene), `stop` (save it and end the session). Events come from the
 master's pedals / keyboard or, headless, from `scripted_events` {(attempt, step): event}. `success_only` drops
 failed attempts; `start_gate` waits (follower still) until the operator's hands line up with the follower;
-`reset_time` s of wall time pass between episodes (the operator resets the scene / hands).
+`reset_time` s of wall time pass between episodes (the operator resets the scene / hands). Every frame's
+task text is the task's own instruction (`Task.instruction`). The scripted operator's expert comes from
+`RecordConfig.expert_factory` (the command layer passes policies.experts.make_expert).
 """
 
 from __future__ import annotations
@@ -28,15 +30,8 @@ import mujoco
 import numpy as np
 
 from cdpr_gym.envs import TASKS, resolve_task, task_name
-from recorder.sources import make_source
+from recorder.sources import EVENTS, ExpertFactory, make_source
 from recorder.writer import EpisodeWriter, read_episode_metadata
-
-EVENTS = ("keep", "rerecord", "discard", "stop")
-TASK_TEXT = {
-    "pick_place": "Pick up each cube and place it on its zone.",
-    "tube_sorting": "Sort the tubes into the rack by colour.",
-    "handover": "Pick up the bar with the right arm, hand it to the left arm and place it on the zone.",
-}
 
 __all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events"]
 
@@ -45,7 +40,8 @@ __all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events
 class RecordConfig:
     """One recording session. fps must divide 1000 (1 ms physics steps); image_size (H, W) px; cameras ()
     = state only; max_steps None = the task's episode limit scaled to fps; seed: first attempt's seed (None: 0,
-    or on resume one past the dataset's last seed)."""
+    or on resume one past the dataset's last seed); expert_factory(task, control_dt=s): the scripted operator's
+    expert (needed for operator 'scripted')."""
 
     task: str
     root: Path
@@ -65,6 +61,7 @@ class RecordConfig:
     scripted_events: dict = dataclasses.field(default_factory=dict)
     dynamixel_config: Path | None = None
     ports: tuple[str, ...] = ()
+    expert_factory: ExpertFactory | None = None
 
 
 def parse_events(text: str | None) -> dict[tuple[int, int], str]:
@@ -120,7 +117,7 @@ def _episode_metadata(cfg: RecordConfig, env, source, seed: int, attempt: int, s
     return {
         "task": task_name(cfg.task),
         "env_id": resolve_task(cfg.task),
-        "task_text": TASK_TEXT[task_name(cfg.task)],
+        "task_text": TASKS[task_name(cfg.task)].instruction,
         "seed": seed,
         "attempt": attempt,
         "fps": cfg.fps,
@@ -145,7 +142,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     progress(event dict) is called per frame ('frame') and per episode outcome ('saved'/'discarded')."""
     short = task_name(cfg.task)
     env = make_env(short, cfg.cameras, cfg.image_size, cfg.fps)
-    source = make_source(env, short, cfg.master, cfg.operator, cfg.dynamixel_config, cfg.ports)
+    source = make_source(env, short, cfg.master, cfg.operator, cfg.dynamixel_config, cfg.ports, cfg.expert_factory)
     max_steps = cfg.max_steps or round(TASKS[short].max_episode_steps * 0.02 * cfg.fps)
     features = build_features(env, cfg.cameras, cfg.image_size, source.features())
     try:
@@ -157,7 +154,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     first_seed = cfg.seed
     if first_seed is None:
         first_seed = max((m["seed"] for m in read_episode_metadata(cfg.root)), default=-1) + 1 if cfg.resume else 0
-    text = TASK_TEXT[short]
+    text = TASKS[short].instruction
     cam_keys = [(c, f"observation.images.{c}") for c in cfg.cameras]
     stats = {"kept": 0, "successes": 0, "frames": 0, "attempts": 0, "discarded": 0,
              "overhead_s": 0.0, "wait_s": [], "period_s": []}

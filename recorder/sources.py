@@ -9,25 +9,32 @@ line up; False if stop was pressed), `features()` (the `observation.master.*` le
 - DirectExpert: the scripted expert's targets straight to the env (no master).
 - MasterSource: the dual master through the shared core loop (MasterAgent), a real device's human operator.
 - ScriptedSimMaster / KeyboardSimMaster: the sim master, the operator's hands driven by the scripted expert
-  (policies.master_experts) or by the keyboard.
+  (through cdpr_gym.master.teleop's rig) or by the keyboard.
+
+The scripted expert reaches the recorder as a factory, `expert_factory(task, control_dt=...) -> expert`
+(the command layer passes policies.experts.make_expert): the recorder does not import policies.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
+from cdpr_gym.config import SIDES
+from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.agent import MasterAgent, make_controller
-from cdpr_gym.master.device import GIMBAL_JOINTS
+from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS
 from cdpr_gym.master.inputs import KeyboardButtons
 from cdpr_gym.master.operator import KeyboardTarget, Operator, hand_target_at
-from policies.experts import make_expert
 
-SIDES = ("left", "right")
-EVENT_BUTTONS = ("keep", "rerecord", "discard", "stop")
+ExpertFactory = Callable[..., object]  # (task, control_dt=s) -> expert with reset(seed) and act(env) -> (16,)
+EVENTS = tuple(b for b in PEDAL_BUTTONS if b != "clutch")  # episode events: keep, rerecord, discard, stop
 EVENT_KEYS = {"n": "keep", "r": "rerecord", "x": "discard", "q": "stop", "\x1b": "stop"}  # momentary keys
 FLAGS = ("clutch", "engaged", "inside", "halted")
 
-__all__ = ["DirectExpert", "KeyboardSimMaster", "MasterSource", "ReadingTap", "ScriptedSimMaster", "make_source"]
+__all__ = ["EVENTS", "DirectExpert", "KeyboardSimMaster", "MasterSource", "ReadingTap", "ScriptedSimMaster",
+           "make_source"]
 
 
 def _vec(names: list[str]) -> dict:
@@ -37,8 +44,8 @@ def _vec(names: list[str]) -> dict:
 class DirectExpert:
     """The task's scripted expert fed straight to the follower (no master; no observation.master.*)."""
 
-    def __init__(self, task: str, control_dt: float) -> None:
-        self.expert = make_expert(task, control_dt=control_dt)
+    def __init__(self, task: str, control_dt: float, expert_factory: ExpertFactory) -> None:
+        self.expert = expert_factory(task, control_dt=control_dt)
 
     def features(self) -> dict:
         return {}
@@ -162,7 +169,7 @@ class MasterSource:
     def events(self) -> set[str]:
         if self.tap.last is None:
             return set()
-        return {b for r in self.tap.last for b in EVENT_BUTTONS if r.buttons.get(b, False)}
+        return {b for r in self.tap.last for b in EVENTS if r.buttons.get(b, False)}
 
     def tick(self) -> None:
         self.agent.act()
@@ -188,32 +195,25 @@ class MasterSource:
 
 
 class ScriptedSimMaster(MasterSource):
-    """The sim master with policies.master_experts' scripted operator: the operator's hands follow the task
-    expert's follower targets through the inverse mapping (with by-eye correction and clutch re-centring)."""
+    """The sim master with the teleop rig's scripted operator (cdpr_gym.master.teleop): the operator's hands
+    follow the task expert's follower targets through the inverse mapping (with by-eye correction and clutch
+    re-centring)."""
 
     operator_kind = "scripted"
 
-    def __init__(self, env, task: str) -> None:
-        from policies.master_experts import MasterRig
+    def __init__(self, env, task: str, expert_factory: ExpertFactory) -> None:
+        from cdpr_gym.master.teleop import MasterRig
 
         self.rig = MasterRig(env)
         self.rig.agent.master = ReadingTap(self.rig.master)
         super().__init__(self.rig.agent, (self.rig.master.geometry["left"], self.rig.master.geometry["right"]), "sim")
-        self.expert = make_expert(task, control_dt=env.control_dt)
-        self._action = self._desired = None
+        self.expert = expert_factory(task, control_dt=env.control_dt)
 
     def reset(self, env, seed: int) -> None:
-        self.expert.reset(seed)
-        self.rig.reset()
-        self._action = self.agent.act()  # the first cycle engages both hands at home
-        self._desired = self.expert.act(env)
+        self.rig.start(env, self.expert, seed)
 
     def act(self, env) -> np.ndarray:
-        if not self.rig.operator.busy:  # the expert waits while a hand re-centres
-            self._desired = self.expert.act(env)
-        self.rig.operator.update(np.asarray(self._desired, dtype=float), np.asarray(self._action, dtype=float))
-        self._action = self.agent.act()
-        return self._action
+        return self.rig.act(env)
 
 
 class KeyboardSimMaster(MasterSource):
@@ -242,16 +242,19 @@ class KeyboardSimMaster(MasterSource):
 
 
 def make_source(env, task: str, master: str = "sim", operator: str = "scripted", dynamixel_config=None,
-                ports: tuple[str, ...] = ()):
+                ports: tuple[str, ...] = (), expert_factory: ExpertFactory | None = None):
     """The action source for `cdpr record --master none|sim|dynamixel --operator scripted|keyboard`;
-    dynamixel_config: driver YAML (default the shipped one); ports: (left, right) serial ports overriding it."""
+    dynamixel_config: driver YAML (default the shipped one); ports: (left, right) serial ports overriding it;
+    expert_factory: makes the scripted operator's expert (needed for operator 'scripted')."""
+    if operator == "scripted" and master != "dynamixel" and expert_factory is None:
+        raise ValidationError("expert_factory: the scripted operator needs one (e.g. policies.experts.make_expert)")
     if master == "none":
         if operator != "scripted":
             raise ValueError("operator: --master none records the scripted expert only")
-        return DirectExpert(task, env.control_dt)
+        return DirectExpert(task, env.control_dt, expert_factory)
     if master == "sim":
         if operator == "scripted":
-            return ScriptedSimMaster(env, task)
+            return ScriptedSimMaster(env, task, expert_factory)
         if operator == "keyboard":
             return KeyboardSimMaster(env)
         raise ValueError(f"operator: {operator!r} is not one of scripted, keyboard")

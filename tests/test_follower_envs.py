@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from cdpr_gym.envs import ENV_IDS, resolve_task
+from cdpr_gym.errors import UnknownNameError
 from policies.experts import make_expert
 
 SMALL = (96, 128)
@@ -177,7 +178,8 @@ def test_cli_experts_direct_writes_json(tmp_path):
     assert experts.run(args) == 0
     report = json.loads(out.read_text())
     assert report == {"task": "pick_place", "episodes": 1, "successes": 1, "success_rate": 1.0}
-    assert experts.run(Namespace(task="nope", episodes=1, seed=0, direct=True, json=None)) == 2
+    with pytest.raises(UnknownNameError, match="nope"):  # the CLI prints it as one line, exit 2
+        experts.run(Namespace(task="nope", episodes=1, seed=0, direct=True, json=None))
 
 
 def test_cli_experts_without_master_exits_2(capsys, monkeypatch):

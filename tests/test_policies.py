@@ -11,11 +11,12 @@ import pytest
 
 from cdpr_gym.cli import main as cdpr
 from cdpr_gym.envs import resolve_task
-from policies.agents import PolicyAgent, ReplayAgent, check_env_features, dataset_success
+from policies.agents import PolicyAgent, ReplayAgent, check_env_features
 from policies.evaluate import evaluate, wilson_interval
+from policies.experts import make_expert
 from policies.train import make_config, read_curve, train
+from recorder.dataset import dataset_success, read_episode_metadata
 from recorder.session import RecordConfig, record
-from recorder.writer import read_episode_metadata
 
 TASK = "pick_place"
 
@@ -24,7 +25,7 @@ TASK = "pick_place"
 def dataset(tmp_path_factory):
     """Two full state-only pick-and-place episodes of the direct scripted expert (seeds 0, 1), their success."""
     root = tmp_path_factory.mktemp("data") / "pick_place"
-    record(RecordConfig(task=TASK, root=root, episodes=2, master="none", cameras=()))
+    record(RecordConfig(task=TASK, root=root, episodes=2, master="none", cameras=(), expert_factory=make_expert))
     return root, [m["success"] for m in read_episode_metadata(root)]
 
 
@@ -113,7 +114,8 @@ def test_gpu_preset_trains_on_images_and_the_agent_renders_them(tmp_path):
     root = tmp_path / "img"
     record(
         RecordConfig(
-            task=TASK, root=root, episodes=1, master="none", cameras=("head",), image_size=(48, 64), max_steps=5
+            task=TASK, root=root, episodes=1, master="none", cameras=("head",), image_size=(48, 64), max_steps=5,
+            expert_factory=make_expert,
         )
     )
     cfg = make_config(root, "act", "gpu", steps=1, out=tmp_path / "run")

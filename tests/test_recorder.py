@@ -17,6 +17,7 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from cdpr_gym.envs import resolve_task
+from policies.experts import make_expert
 from recorder.replay import replay_actions, replay_states, rerender
 from recorder.session import RecordConfig, make_env, record
 from recorder.writer import STAGING, RecorderError, read_episode_metadata, recover, video_frame_count
@@ -35,7 +36,8 @@ def session(tmp_path_factory):
     """Three kept episodes of pick_place through the sim master with two cameras; attempt 1 is re-recorded
     (same scene again), attempt 2 discarded (next scene)."""
     root = tmp_path_factory.mktemp("rec") / "ds"
-    cfg = RecordConfig(task="pick_place", root=root, episodes=3, master="sim", cameras=CAMS, image_size=SIZE,
+    cfg = RecordConfig(expert_factory=make_expert,
+                       task="pick_place", root=root, episodes=3, master="sim", cameras=CAMS, image_size=SIZE,
                        max_steps=STEPS, scripted_events={(1, 4): "rerecord", (2, 6): "discard"})
     summary = record(cfg)
     return root, summary
@@ -138,7 +140,8 @@ def test_state_replay_rerenders_other_cameras_and_sizes(session):
 def test_resume_appends(session, tmp_path):
     root = tmp_path / "ds"
     shutil.copytree(session[0], root)
-    cfg = RecordConfig(task="pick_place", root=root, episodes=1, master="sim", cameras=CAMS, image_size=SIZE,
+    cfg = RecordConfig(expert_factory=make_expert,
+                       task="pick_place", root=root, episodes=1, master="sim", cameras=CAMS, image_size=SIZE,
                        max_steps=STEPS, resume=True)
     s = record(cfg)
     assert s["episodes"] == 1 and s["total_episodes"] == 4
@@ -147,13 +150,16 @@ def test_resume_appends(session, tmp_path):
     assert ds[3 * STEPS]["episode_index"].item() == 3
     assert read_episode_metadata(root)[-1]["seed"] == 4  # continues after the last recorded seed
     with pytest.raises(RecorderError, match="not empty"):
-        record(RecordConfig(task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
+        record(RecordConfig(expert_factory=make_expert,
+                            task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
                             image_size=SIZE, max_steps=STEPS))
     with pytest.raises(RecorderError, match="observation.images.left_wrist"):
-        record(RecordConfig(task="pick_place", root=root, episodes=1, master="sim", cameras=("head",),
+        record(RecordConfig(expert_factory=make_expert,
+                            task="pick_place", root=root, episodes=1, master="sim", cameras=("head",),
                             image_size=SIZE, max_steps=STEPS, resume=True))
     with pytest.raises(RecorderError, match="observation.master.cable_lengths"):
-        record(RecordConfig(task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
+        record(RecordConfig(expert_factory=make_expert,
+                            task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
                             image_size=SIZE, max_steps=STEPS, resume=True))
 
 
@@ -211,7 +217,8 @@ def test_sigkill_mid_session_keeps_every_saved_episode(tmp_path):
     assert [video_frame_count(p) for p in _mp4s(root, "head")][:n] == [8] * n
     assert ds[len(ds) - 1]["episode_index"].item() == n - 1
     # resume cleans up after the kill and appends
-    s = record(RecordConfig(task="pick_place", root=root, episodes=1, master="none", cameras=("head",),
+    s = record(RecordConfig(expert_factory=make_expert,
+                            task="pick_place", root=root, episodes=1, master="none", cameras=("head",),
                             image_size=(32, 40), max_steps=8, resume=True))
     assert s["total_episodes"] == n + 1
     assert LeRobotDataset("local/test", root=root).num_episodes == n + 1
@@ -232,10 +239,12 @@ def test_sigint_finalises_cleanly(tmp_path):
 
 def test_success_only_start_gate_and_state_only(tmp_path):
     # too short to succeed: every attempt is dropped, nothing is published
-    s = record(RecordConfig(task="pick_place", root=tmp_path / "a", episodes=1, master="none", cameras=(),
+    s = record(RecordConfig(expert_factory=make_expert,
+                            task="pick_place", root=tmp_path / "a", episodes=1, master="none", cameras=(),
                             max_steps=5, success_only=True, max_attempts=2))
     assert s["episodes"] == 0 and s["discarded"] == 2 and s["attempts"] == 2
-    s = record(RecordConfig(task="handover", root=tmp_path / "b", episodes=1, master="sim", cameras=(),
+    s = record(RecordConfig(expert_factory=make_expert,
+                            task="handover", root=tmp_path / "b", episodes=1, master="sim", cameras=(),
                             max_steps=5, start_gate=True))
     ds = LeRobotDataset("local/test", root=tmp_path / "b")
     assert s["episodes"] == 1 and len(ds) == 5 and not ds.meta.video_keys
@@ -258,7 +267,8 @@ def test_dynamixel_master_against_emulators(tmp_path):
     config = tmp_path / "dxl.yaml"
     config.write_text(shipped.read_text().replace("latency_timer_ms: 1 ", "latency_timer_ms: 5 "))
     with EmulatorProcess() as left, EmulatorProcess() as right:
-        s = record(RecordConfig(task="pick_place", root=tmp_path / "ds", episodes=1, master="dynamixel",
+        s = record(RecordConfig(expert_factory=make_expert,
+                                task="pick_place", root=tmp_path / "ds", episodes=1, master="dynamixel",
                                 operator="keyboard", cameras=(), max_steps=5, dynamixel_config=config,
                                 ports=(left.port, right.port)))
     assert s["episodes"] == 1 and s["frames"] == 5

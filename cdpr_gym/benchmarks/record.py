@@ -89,7 +89,8 @@ def run() -> list[dict]:
         bare.append(_loop()["fps"])
         t0 = time.perf_counter()
         ours = record(RecordConfig(task=TASK, root=tmp / "ours", episodes=EPISODES, master="none",
-                                   cameras=CAMERAS, image_size=SIZE, fps=FPS, max_steps=STEPS))
+                                   cameras=CAMERAS, image_size=SIZE, fps=FPS, max_steps=STEPS,
+                                   expert_factory=make_expert))
         ours_total = time.perf_counter() - t0
         bare.append(_loop()["fps"])
     finally:

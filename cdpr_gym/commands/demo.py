@@ -30,8 +30,8 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from cdpr_gym.envs import resolve_task, task_name
+    from cdpr_gym.master.teleop import MasterRig, teleop_episode
     from policies.experts import make_expert
-    from policies.master_experts import MasterRig, teleop_episode
 
     h, w = args.size
     env_id = resolve_task(args.task)

@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from cdpr_gym.envs import resolve_task, task_name
+    from policies.experts import make_expert
     from recorder.session import RecordConfig, parse_events, record
 
     cameras = _cameras(args.cameras)
@@ -64,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
             operator=args.operator, fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
             success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
             scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
-            ports=tuple(p for p in (args.port or "").split(",") if p), cameras=cameras, image_size=args.image_size)
+            ports=tuple(p for p in (args.port or "").split(",") if p), cameras=cameras, image_size=args.image_size,
+            expert_factory=make_expert)
     if cfg.operator == "keyboard" or cfg.master == "dynamixel":
         print("keys: n = keep (save now), r = re-record, x = discard, q / Esc = stop"
               + (", space = clutch; right hand: w/s a/d e/c move, u/j i/k o/l rotate, t/g trigger, y/h rotation"

@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from recorder.replay import replay_actions, replay_states, rerender
-    from recorder.writer import read_episode_metadata
+    from recorder.dataset import read_episode_metadata
 
     cameras = tuple(c for c in args.cameras.split(",") if c)
     size = args.image_size

@@ -2,7 +2,8 @@
 
 A task reads and writes the simulation only through the env's helpers (`FollowerEnv.object_pos`, `touching`,
 `grasping`, ...). Any memory a task needs across steps lives in `MjData.userdata`, so it is part of the
-saved simulation state.
+saved simulation state. `Task.instruction` is the task's one text, carried by every recorded frame and given
+to language-conditioned policies.
 """
 
 from __future__ import annotations
@@ -13,15 +14,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cdpr_gym.config import SIDES
+
 if TYPE_CHECKING:
     from cdpr_gym.envs.follower_env import FollowerEnv
-
-SIDES = ("left", "right")
 
 
 class Task:
     """Base task: `scene` names the MJCF under follower/assets, `objects` the free bodies reported in the
-    environment state (pose x, y, z, qw, qx, qy, qz), `zones` the target zones (x, y)."""
+    environment state (pose x, y, z, qw, qx, qy, qz), `zones` the target zones (x, y), `instruction` the
+    task in one sentence (the dataset's task text)."""
 
     name = ""
     scene = ""
@@ -89,7 +91,9 @@ class TubeSorting(Task):
 
     name = "tube_sorting"
     scene = "tube_sorting"
-    instruction = "Sort the tubes into the rack: red tubes in the front row, blue tubes in the back row."
+    instruction = (
+        "Stand each tube upright in the rack, the red tubes in the row nearer the arms and the blue tubes behind."
+    )
     max_episode_steps = 700
     objects = ("tube_red_0", "tube_red_1", "tube_blue_0", "tube_blue_1")
     half_height = 0.06  # tube half length (m)
@@ -149,7 +153,9 @@ class Handover(Task):
 
     name = "handover"
     scene = "handover"
-    instruction = "Pick up the yellow bar with the right arm, hand it to the left arm and place it on the yellow zone."
+    instruction = (
+        "Pick up the yellow bar with the right arm, hand it over to the left arm and lay it on the yellow zone."
+    )
     max_episode_steps = 650
     objects = ("bar",)
     zones = ("zone_bar",)

@@ -1,7 +1,7 @@
 """Pedal / button inputs shared by the simulated and the real master.
 
 A button source has `poll(t) -> dict[str, bool]` for the names in PEDAL_BUTTONS (clutch, keep, rerecord,
-stop); t is the caller's clock, s. Sources: ManualButtons (set from code), ScriptedButtons (a timeline),
+discard, stop); t is the caller's clock, s. Sources: ManualButtons (set from code), ScriptedButtons (a timeline),
 KeyboardButtons (non-blocking terminal keys), EvdevPedal (a USB foot pedal, when `evdev` is installed), and
 AnyButtons (OR of several).
 """
