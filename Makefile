@@ -10,10 +10,10 @@ export HF_HUB_OFFLINE ?= 1
 
 .PHONY: demo test lint bench bench-anchors clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml cdpr_gym/plugins/lerobot_robot_cdpr/pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -e '.[dev]' -e cdpr_gym/plugins/lerobot_robot_cdpr  # + the lerobot plugins
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -1,0 +1,151 @@
+"""lerobot robot `cdpr_follower_sim`: the bimanual MuJoCo follower as a lerobot Robot (lerobot-record,
+lerobot-teleoperate, lerobot-replay).
+
+    --robot.type=cdpr_follower_sim --robot.task=pick_place [--robot.fps=50] [--robot.seed=0]
+    [--robot.cameras='{head: {type: cdpr_sim, width: 320, height: 240, fps: 50}}']
+
+Action: the 16 named follower targets (`left_x` ... `right_rail`, FollowerEnv.action_names). Observation: the
+18 named joint readings (FollowerEnv.state_names) and one H×W×3 image per camera. Each `send_action` advances the
+simulation by exactly 1/fps s, so `--dataset.fps` must equal `--robot.fps` (it must divide 1000). The scene
+resets itself (next seed) when the task succeeds or its step limit passes, as an operator resets a real table.
+The connected follower is `connected()`: the cdpr_master teleoperator's scripted operator watches that scene
+and takes its step events (halts, contact forces) as haptic feedback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import gymnasium as gym
+import numpy as np
+from lerobot.cameras import CameraConfig
+from lerobot.robots import Robot, RobotConfig
+
+from cdpr_gym.envs import TASKS, resolve_task, task_name
+from cdpr_gym.errors import DeviceError
+
+_CONNECTED: list[CdprFollowerSim] = []
+
+
+def connected() -> CdprFollowerSim | None:
+    """The connected sim follower of this process, if any."""
+    return _CONNECTED[-1] if _CONNECTED else None
+
+
+@CameraConfig.register_subclass("cdpr_sim")
+@dataclass
+class CdprSimCameraConfig(CameraConfig):
+    """A camera of the follower scene, rendered by MuJoCo (head, left_wrist, right_wrist, overview)."""
+
+    width: int = 320
+    height: int = 240
+    fps: int = 50
+
+
+@RobotConfig.register_subclass("cdpr_follower_sim")
+@dataclass(kw_only=True)
+class CdprFollowerSimConfig(RobotConfig):
+    """task: pick_place | tube_sorting | handover (or an env id); fps: env steps per second (divides 1000);
+    seed: the first scene's seed (+1 per scene); cameras: name → size (all the same size; {} = state only);
+    max_steps: steps per scene (0 = the task's limit scaled to fps)."""
+
+    task: str = "pick_place"
+    fps: int = 50
+    seed: int = 0
+    max_steps: int = 0
+    cameras: dict[str, CameraConfig] = field(default_factory=lambda: {"head": CdprSimCameraConfig()})
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        sizes = {(c.height, c.width) for c in self.cameras.values()}
+        if len(sizes) > 1:
+            raise ValueError(f"robot.cameras: all cameras render at one size, got {sorted(sizes)}")
+
+
+class CdprFollowerSim(Robot):
+    """The follower env behind lerobot's Robot interface; `env` is the FollowerEnv (unwrapped)."""
+
+    config_class = CdprFollowerSimConfig
+    name = "cdpr_follower_sim"
+
+    def __init__(self, config: CdprFollowerSimConfig) -> None:
+        super().__init__(config)
+        self.config = config
+        self.cameras = dict(config.cameras)
+        self.task = task_name(resolve_task(config.task))
+        (size,) = {(c.height, c.width) for c in self.cameras.values()} or {(240, 320)}
+        obs = {"obs_type": "pixels_agent_pos", "cameras": tuple(self.cameras)} if self.cameras else {
+            "obs_type": "state"}
+        self.env = gym.make(resolve_task(self.task), image_size=size, control_dt=1.0 / config.fps,
+                            disable_env_checker=True, max_episode_steps=None, **obs).unwrapped
+        self.max_steps = config.max_steps or round(TASKS[self.task].max_episode_steps * 0.02 * config.fps)
+        self.scene = -1  # scenes reset so far - 1; the scene's seed is config.seed + scene
+        self.steps = 0
+        self.last_info: dict | None = None  # the last step's info (is_success, contact_force, follower_halted)
+        self._obs: dict | None = None
+
+    @property
+    def seed(self) -> int:
+        """Seed of the current scene."""
+        return self.config.seed + self.scene
+
+    @cached_property
+    def observation_features(self) -> dict:
+        feats: dict = {n: float for n in self.env.state_names}
+        for cam, c in self.cameras.items():
+            feats[cam] = (c.height, c.width, 3)
+        return feats
+
+    @cached_property
+    def action_features(self) -> dict:
+        return {n: float for n in self.env.action_names}
+
+    @property
+    def is_connected(self) -> bool:
+        return self in _CONNECTED
+
+    def connect(self, calibrate: bool = True) -> None:
+        if self.is_connected:
+            raise DeviceError(f"{self.name}: already connected")
+        self._next_scene()
+        _CONNECTED.append(self)
+
+    def _next_scene(self) -> None:
+        self.scene += 1
+        self._obs, self.last_info = self.env.reset(seed=self.seed)
+        self.steps = 0
+
+    @property
+    def is_calibrated(self) -> bool:
+        return True
+
+    def calibrate(self) -> None:
+        pass
+
+    def configure(self) -> None:
+        pass
+
+    def get_observation(self) -> dict:
+        if not self.is_connected:
+            raise DeviceError(f"{self.name}: not connected")
+        out = {n: float(v) for n, v in zip(self.env.state_names, self._obs["agent_pos"], strict=True)}
+        for cam in self.cameras:
+            out[cam] = self._obs["pixels"][cam]
+        return out
+
+    def send_action(self, action: dict) -> dict:
+        """Step the follower by 1/fps s toward the named targets; a new scene after success or max_steps."""
+        if not self.is_connected:
+            raise DeviceError(f"{self.name}: not connected")
+        a = np.array([action[n] for n in self.env.action_names], dtype=np.float64)
+        self._obs, _, terminated, _, self.last_info = self.env.step(a)
+        self.steps += 1
+        if terminated or self.steps >= self.max_steps:
+            self._next_scene()
+        return action
+
+    def disconnect(self) -> None:
+        if self.is_connected:
+            _CONNECTED.remove(self)
+        self.env.close()
