@@ -28,8 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from recorder.replay import replay_actions, replay_states, rerender
     from recorder.dataset import read_episode_metadata
+    from recorder.replay import replay_actions, replay_states, rerender
 
     cameras = tuple(c for c in args.cameras.split(",") if c)
     size = args.image_size
