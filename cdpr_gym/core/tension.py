@@ -85,11 +85,11 @@ def distribute_tensions(
     lo, hi = np.asarray(f_min, dtype=float), np.asarray(f_max, dtype=float)
     lo = np.full(m, lo) if lo.ndim == 0 else lo
     hi = np.full(m, hi) if hi.ndim == 0 else hi
-    span = hi - lo  # NaN or inf when a limit is not finite
-    if not math.isfinite(float(span.sum()) + float(lo.sum())):
-        raise ValidationError(f"distribute_tensions: tension limits must be finite, got f_min={f_min}, f_max={f_max}")
-    if not span.min() > 0.0:
-        raise ValidationError(f"distribute_tensions: f_min must be below f_max, got f_min={f_min}, f_max={f_max}")
+    # f_max − f_min is inf or NaN exactly when a limit is not finite
+    if not all(0.0 < d < math.inf for d in (hi - lo).tolist()):
+        finite = np.isfinite(lo).all() and np.isfinite(hi).all()
+        why = "f_min must be below f_max" if finite else "must be finite"
+        raise ValidationError(f"distribute_tensions: tension limits: {why}, got f_min={f_min}, f_max={f_max}")
     f = _closed_form(W, w, lo, hi, 1e-9)
     if f is not None:
         r = W @ f - w
