@@ -1,24 +1,21 @@
-"""A Dynamixel Protocol 2.0 bus emulator serving XL330-M077 / XC330-M181 motors on a pty.
+"""The Dynamixel Protocol 2.0 bus emulator: XL330-M077 / XC330-M181 control tables served on a pty.
 
 Only the far end of the tty is emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
 Served: PING (incl. broadcast), READ, WRITE, SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ,
 BULK_WRITE, REBOOT, CLEAR; status return level, return delay time, EEPROM lock while torque is
 on, error bits (alert on hardware error), bus watchdog, mode-switch side effects, fault injection.
 
-Motor physics is a pluggable `Plant` (SI units); the default `MotorPlant` is a first-order DC motor.
-
-Run it in-process on a thread (`Emulator(config).start_thread()` → pty path) or as a process
-(`cdpr hw emulate --config PATH`, or `EmulatorProcess(config)`): the process prints the pty path on its first
-stdout line, then serves until killed; it takes JSON control commands one per stdin line and answers each with
-one JSON stdout line (see `Emulator.control`).
+The motors' physics is a pluggable `Plant` (cdpr_gym.master.motor; default `MotorPlant`). Run the bus in-process
+on a thread (`Emulator(config).start_thread()` → pty path) or as a process (`cdpr hw emulate --config PATH`, or
+`EmulatorProcess(config)`): the process prints the pty path on its first stdout line, then serves until killed;
+it takes JSON control commands one per stdin line and answers each with one JSON stdout line (see
+`Emulator.control`).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
-import math
 import os
 import random
 import select
@@ -30,18 +27,29 @@ import threading
 import time
 import tty
 from pathlib import Path
-from typing import Protocol
 
 import numpy as np
 import yaml
 
-from cdpr_gym.core.geometry import ConfigError
+from cdpr_gym.config import load_yaml
+from cdpr_gym.errors import ConfigError, DeviceError
+from cdpr_gym.master.motor import MotorPlant, Plant
 from cdpr_gym.master.protocol import (
     ALERT_BIT,
     BROADCAST_ID,
+    GIMBAL_MODEL,
     ITEMS,
+    MODE_CURRENT,
+    MODE_ONE_TURN,
+    MODE_POSITION,
     MODELS,
+    OPERATING_MODES,
+    PULSE_RAD,
+    PULSES_PER_REV,
+    SPOOL_MODEL,
     TABLE_SIZE,
+    UNITS_PER_AMP,
+    VEL_RAD_S,
     Err,
     Inst,
     Packet,
@@ -50,76 +58,11 @@ from cdpr_gym.master.protocol import (
     build_status,
 )
 
-__all__ = ["Plant", "MotorPlant", "EmulatorConfig", "Emulator", "EmulatorProcess", "main"]
+__all__ = ["EmulatorConfig", "EmulatedMotor", "Emulator", "EmulatorProcess", "serve_process"]
 
-PULSE_RAD = 2.0 * math.pi / 4096  # rad per position pulse
-VEL_RAD_S = 0.229 * 2.0 * math.pi / 60.0  # rad/s per velocity unit (0.229 rpm)
-POSITION_MODES = (3, 4, 5)
 GOAL_ITEMS = ("goal_pwm", "goal_current", "goal_velocity", "goal_position")
 _ADDR_ITEM = {a: it for it in ITEMS.values() for a in range(it.addr, it.addr + it.size)}
 _NAME_BY_ADDR = {it.addr: n for n, it in ITEMS.items()}
-
-
-class Plant(Protocol):
-    """Motor physics behind the emulated bus, in SI units, one entry per motor in `Emulator.ids` order.
-
-    step(dt, goal_current, mode, goal_position, torque_on) advances the motors by dt (s) and returns
-    (position rad, velocity rad/s, current A), each (n,), position continuous (multi-turn, output shaft).
-    Inputs (n,): goal_current A — the current command in mode 0, the current bound in position modes
-    (mode 5: |Goal Current|, modes 3/4: Current Limit), 0 when the bus watchdog has tripped;
-    mode — Operating Mode (0 current, 1 velocity, 3 position, 4 extended position, 5 current-based position,
-    16 PWM); goal_position rad in the same frame as the returned positions; torque_on bool.
-    Optional: set_position(i, rad) lets the `set_position` control command move motor i (tests, scripted hands).
-
-    A HIL plant binds these to a simulated master. With the driver's conventions (dynamixel.yaml): spool i's
-    angle θ_i = θ_i0 + direction_i·(l_i − l_i0)/spool_radius and its cable tension
-    T_i = max(0, −direction_i·I_i)·torque_constant/spool_radius (I_i = goal_current in mode 0); gimbal joint j's
-    motor angle = sign_j·(q_j + offset_j). step() runs on the serving thread every loop turn (at least every
-    physics_dt) and before each batch of received packets is answered.
-    """
-
-    def step(
-        self, dt: float, goal_current: np.ndarray, mode: np.ndarray, goal_position: np.ndarray, torque_on: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
-
-
-# Per-model toy parameters from the eManual at 5 V: torque/current N·m/A, stall torque N·m, no-load speed rad/s.
-_MOTOR = {1190: (0.146, 0.215, 383 * 2 * math.pi / 60), 1230: (0.333, 0.60, 129 * 2 * math.pi / 60)}
-
-
-class MotorPlant:
-    """First-order DC motors: current lags its command (tau_e s), J·dω/dt = kt·I − b·ω (unloaded output shaft).
-
-    Position modes close a PD loop on the motor current, bounded by the current bound. Torque off: I = 0.
-    """
-
-    def __init__(self, models: list[int], tau_e: float = 0.001, tau_m: float = 0.02, kp: float = 8.0, kd: float = 0.3):
-        kt, stall, w0 = np.array([_MOTOR[m] for m in models]).T
-        self.kt = kt  # N·m/A
-        self.b = stall / w0  # N·m·s/rad: stall torque reached at zero speed, none at no-load speed
-        self.J = self.b * tau_m  # kg·m²
-        self.tau_e, self.kp, self.kd = tau_e, kp, kd  # s, A/rad, A·s/rad
-        n = len(models)
-        self.position = np.zeros(n)
-        self.velocity = np.zeros(n)
-        self.current = np.zeros(n)
-
-    def set_position(self, i: int, rad: float) -> None:
-        """Put motor i at `rad`, at rest."""
-        self.position[i] = rad
-        self.velocity[i] = 0.0
-
-    def step(self, dt, goal_current, mode, goal_position, torque_on):
-        pos_mode = np.isin(mode, POSITION_MODES)
-        pd = self.kp * (goal_position - self.position) - self.kd * self.velocity
-        cmd = np.where(pos_mode, np.clip(pd, -goal_current, goal_current), goal_current)
-        cmd = np.where(torque_on & (pos_mode | (mode == 0)), cmd, 0.0)
-        self.current += (cmd - self.current) * min(1.0, dt / self.tau_e)
-        h = min(dt, 0.0005)  # semi-implicit Euler substeps for the stiff position loop
-        for _ in range(max(1, int(math.ceil(dt / h)))):
-            self.velocity += h * (self.kt * self.current - self.b * self.velocity) / self.J
-            self.position += h * self.velocity
-        return self.position.copy(), self.velocity.copy(), self.current.copy()
 
 
 # ------------------------------------------------------------------------------------------------- config
@@ -193,12 +136,12 @@ class EmulatorConfig:
     @classmethod
     def from_yaml(cls, path: str | Path) -> EmulatorConfig:
         """Load an emulator YAML file."""
-        return cls.from_dict(yaml.safe_load(Path(path).read_text()))
+        return cls.from_dict(load_yaml(path))
 
     @classmethod
     def default(cls) -> EmulatorConfig:
         """One hand of the shipped device: 8 XL330-M077 spools (ids 1..8), 5 XC330-M181 gimbal (ids 9..13)."""
-        return cls(motors={**{i: 1190 for i in range(1, 9)}, **{i: 1230 for i in range(9, 14)}})
+        return cls(motors={**dict.fromkeys(range(1, 9), SPOOL_MODEL), **dict.fromkeys(range(9, 14), GIMBAL_MODEL)})
 
 
 # ------------------------------------------------------------------------------------------------- motors
@@ -216,7 +159,7 @@ class EmulatedMotor:
 
     @property
     def id(self) -> int:
-        return self.table[7]
+        return self.table[ITEMS["id"].addr]
 
     def get(self, name: str) -> int:
         it = ITEMS[name]
@@ -229,9 +172,10 @@ class EmulatedMotor:
 
     def reset_ram(self) -> None:
         """Power-on RAM state (reboot): defaults, torque off, errors cleared, position within one turn."""
-        self.table[64:] = bytes(TABLE_SIZE - 64)
+        ram = ITEMS["torque_enable"].addr  # RAM area: torque_enable onwards
+        self.table[ram:] = bytes(TABLE_SIZE - ram)
         for name, value in self.model.defaults.items():
-            if ITEMS[name].addr >= 64:
+            if ITEMS[name].addr >= ram:
                 self.set(name, value)
 
     def write(self, addr: int, data: bytes) -> int:
@@ -259,7 +203,7 @@ class EmulatedMotor:
             return Err.DATA_RANGE
         if "goal_current" in touched and abs(val("goal_current")) > limit:
             return Err.DATA_RANGE
-        if "operating_mode" in touched and val("operating_mode") not in (0, 1, 3, 4, 5, 16):
+        if "operating_mode" in touched and val("operating_mode") not in OPERATING_MODES:
             return Err.DATA_RANGE
         if "torque_enable" in touched and val("torque_enable") not in (0, 1):
             return Err.DATA_RANGE
@@ -277,7 +221,7 @@ class EmulatedMotor:
             self.set("profile_acceleration", 0)
             self.set("goal_current", self.get("current_limit"))
             self.set("goal_pwm", self.get("pwm_limit"))
-        if torque_on and self.get("operating_mode") == 3:
+        if torque_on and self.get("operating_mode") == MODE_ONE_TURN:
             self.one_turn_reset()
         if "bus_watchdog" in touched:
             self.watchdog_ms = 0.0
@@ -285,7 +229,7 @@ class EmulatedMotor:
 
     def one_turn_reset(self) -> None:
         """Bring Present Position within one turn (position mode entry, reboot)."""
-        self.turn_offset -= (self.get("present_position") // 4096) * 4096
+        self.turn_offset -= (self.get("present_position") // PULSES_PER_REV) * PULSES_PER_REV
 
 
 # ----------------------------------------------------------------------------------------------- emulator
@@ -334,14 +278,14 @@ class Emulator:
             mode[k] = m.get("operating_mode")
             torque[k] = bool(m.get("torque_enable"))
             tripped = m.get("bus_watchdog") == -1
-            if mode[k] == 0:
-                goal_current[k] = 0.0 if tripped else m.get("goal_current") / 1000.0
+            if mode[k] == MODE_CURRENT:
+                goal_current[k] = 0.0 if tripped else m.get("goal_current") / UNITS_PER_AMP
             else:
-                bound = abs(m.get("goal_current")) if mode[k] == 5 else m.get("current_limit")
-                goal_current[k] = bound / 1000.0
+                bound = abs(m.get("goal_current")) if mode[k] == MODE_POSITION else m.get("current_limit")
+                goal_current[k] = bound / UNITS_PER_AMP
             offset = m.get("homing_offset") + m.turn_offset
             goal_pos[k] = (m.get("goal_position") - offset) * PULSE_RAD
-            if tripped and mode[k] != 0:
+            if tripped and mode[k] != MODE_CURRENT:
                 goal_pos[k] = (m.get("present_position") - offset) * PULSE_RAD
             wd = m.get("bus_watchdog")
             if wd > 0 and torque[k]:
@@ -356,7 +300,7 @@ class Emulator:
             present = int(round(pos[k] / PULSE_RAD)) + m.get("homing_offset") + m.turn_offset
             m.set("present_position", present)
             m.set("present_velocity", int(round(vel[k] / VEL_RAD_S)))
-            m.set("present_current", max(-32768, min(32767, int(round(cur[k] * 1000)))))
+            m.set("present_current", max(-32768, min(32767, int(round(cur[k] * UNITS_PER_AMP)))))
             m.set("moving", int(abs(m.get("present_velocity")) > m.get("moving_threshold")))
             m.set("realtime_tick", tick)
 
@@ -614,7 +558,7 @@ class EmulatorProcess:
     """The emulator in a child process: `.port` is its pty, `.control(cmd)` talks to it, `.close()` ends it."""
 
     def __init__(self, config: EmulatorConfig | dict | None = None, config_path: str | Path | None = None):
-        args = [sys.executable, "-m", "cdpr_gym.master.emulator"]
+        args = [sys.executable, "-m", "cdpr_gym.cli", "hw", "emulate"]
         self._tmp = None
         if config_path is None and config is not None:
             data = config if isinstance(config, dict) else _config_to_dict(config)
@@ -628,7 +572,7 @@ class EmulatorProcess:
         self.port = self.proc.stdout.readline().strip()
         if not self.port:
             self.proc.wait(timeout=5)
-            raise RuntimeError(f"emulator process exited ({self.proc.returncode}) without a pty path")
+            raise DeviceError(f"emulator process exited ({self.proc.returncode}) without a pty path")
 
     def control(self, cmd: str, **kw) -> dict:
         """Send one control command, e.g. control("fault", id=3, missing=True); its answer (see Emulator.control)."""
@@ -666,15 +610,6 @@ def _config_to_dict(cfg: EmulatorConfig) -> dict:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Serve an emulator process: pty path on the first stdout line, JSON control on stdin."""
-    parser = argparse.ArgumentParser(prog="cdpr hw emulate")
-    parser.add_argument("--config", help="emulator YAML (default: one hand, ids 1..8 XL330, 9..13 XC330)")
-    args = parser.parse_args(argv)
-    cfg = EmulatorConfig.from_yaml(args.config) if args.config else EmulatorConfig.default()
-    return serve_process(cfg)
-
-
 def serve_process(cfg: EmulatorConfig) -> int:
     """Print the pty path, then serve (stdin JSON control) until killed."""
     emu = Emulator(cfg)
@@ -687,6 +622,3 @@ def serve_process(cfg: EmulatorConfig) -> int:
         emu.stop()
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

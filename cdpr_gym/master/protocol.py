@@ -40,6 +40,7 @@ __all__ = [
     "VEL_RAD_S",
     "UNITS_PER_AMP",
     "MODE_CURRENT",
+    "MODE_ONE_TURN",
     "MODE_POSITION",
     "POSITION_MODES",
     "OPERATING_MODES",
@@ -335,7 +336,8 @@ UNITS_PER_AMP = 1000  # current units (Goal/Present Current, Current Limit) per 
 # Operating Mode (address 11): 0 current, 1 velocity, 3 position, 4 extended position, 5 current-based position
 # (multi-turn, Goal Current bounds the effort), 16 PWM.
 MODE_CURRENT = 0
-MODE_POSITION = 5
+MODE_ONE_TURN = 3  # position within one turn (entering it resets Present Position to one turn)
+MODE_POSITION = 5  # the driver's gimbal position mode: current-based, multi-turn
 POSITION_MODES = (3, 4, 5)
 OPERATING_MODES = (0, 1, 3, 4, 5, 16)
 
