@@ -62,6 +62,12 @@ def test_hw_bench_report(tmp_path):
     assert report["ours"]["counters"]["read_ok"] >= 100
 
 
+def test_hw_bench_zero_cycles_is_one_line(capsys):
+    assert main(["hw", "bench", "--cycles", "0", "--no-anchor"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "cdpr hw: cycles: must be an integer >= 1, got 0"
+
+
 def _config(tmp_path, left: str, right: str) -> Path:
     data = copy.deepcopy(BASE)
     data["latency_timer_ms"] = 3

@@ -2,6 +2,9 @@
 against emulated buses whose motors are the simulated master's MuJoCo cables and gimbal joints."""
 
 import copy
+import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -9,13 +12,15 @@ import numpy as np
 import pytest
 import yaml
 
-from cdpr_gym.core.geometry import ConfigError
+from cdpr_gym.cli import main
+from cdpr_gym.config import SIDES
+from cdpr_gym.errors import ConfigError
 from cdpr_gym.master.agent import make_controller
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster
 from cdpr_gym.master.hil import HilRig, hil_agent, track
 from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
-from cdpr_gym.master.sim import SIDES, SimMaster
+from cdpr_gym.master.sim import SimMaster
 
 BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
 # The physics runs at a tenth of real time: on a shared CPU the driver loop's latency is 5-30 ms, which in real time
@@ -97,7 +102,8 @@ def test_commanded_tensions_arrive_in_the_sim_within_the_current_limit():
                     np.testing.assert_allclose(force, np.minimum(derived, g.f_max), atol=1e-9)
                     # the driver's mA truncation: at most one mA of tension below the command, never above
                     quantum = 1e-3 * hand.torque_constant / hand.spool_radius
-                    wanted = np.clip(np.nan_to_num(cmd, nan=0.0), 0.0, hand.current_limit / 1e-3 * quantum)
+                    # NaN means pretension (tensions_to_currents's rule)
+                    wanted = np.clip(np.nan_to_num(cmd, nan=g.f_min), 0.0, hand.current_limit / 1e-3 * quantum)
                     assert np.all(derived <= wanted + 1e-9) and np.all(derived > wanted - quantum)
         finally:
             agent.master.close()
@@ -138,3 +144,34 @@ def test_rig_rejects_a_config_with_the_wrong_cable_count():
     data["hands"]["left"]["spools"]["directions"] = [1] * 6
     with pytest.raises(ConfigError, match=r"dynamixel.hands.left.spools.ids: 6 spools, the simulated master has 8"):
         HilRig(SimMaster(), DynamixelConfig.from_dict(data))
+
+
+def test_hw_hil_serves_both_buses_and_writes_their_config(tmp_path):
+    out = tmp_path / "hil.yaml"
+    proc = subprocess.Popen([sys.executable, "-m", "cdpr_gym.cli", "hw", "hil", "--write-config", str(out)],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        ports = dict(proc.stdout.readline().split() for _ in SIDES)
+        assert set(ports) == set(SIDES)
+        written = yaml.safe_load(out.read_text())
+        assert {s: written["hands"][s]["port"] for s in SIDES} == ports
+        assert written["latency_timer_ms"] == 3.0
+        scan = tmp_path / "scan.json"
+        assert main(["hw", "scan", "--port", ports["left"], "--json", str(scan)]) == 0
+        assert [m["id"] for m in json.loads(scan.read_text())] == list(range(1, 14))
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def test_hw_hil_bench_prints_the_measurement(capsys):
+    assert main(["hw", "hil", "--bench", "0.02", "--time-scale", str(TIME_SCALE)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["time_scale"] == TIME_SCALE and result["motion_m"] == 0.0
+    assert result["cycles"] > 0 and result["sim_s"] >= 0.02
+    assert set(result["left"]) == {"error_max_m", "error_p99_m", "lag_error_max_m", "travel_m"}
+
+
+def test_hw_hil_bad_time_scale_is_one_line(capsys):
+    assert main(["hw", "hil", "--bench", "1", "--time-scale", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "cdpr hw: time_scale: must be > 0, got 0.0"

@@ -1,4 +1,4 @@
-"""`cdpr hw bench`: the Dynamixel driver's cycle (one hand: read state + write goal currents).
+"""The Dynamixel driver's cycle benchmark, `cdpr hw bench`: one hand reads its state and writes goal currents.
 
 Measured against a port (by default a freshly started emulator process on a pty): sustained cycle rate,
 software cost per cycle (CPU time of the calling thread, which excludes waiting for bytes), the fast-sync-read
@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, DynamixelMaster
 from cdpr_gym.master.emulator import EmulatorProcess
@@ -132,7 +133,9 @@ def bench_lerobot(n_motors: int, cycles: int) -> dict:
 
 def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConfig | None = None,
               anchor: bool = True) -> dict:
-    """The benchmark report: cases, wire budget, raw measurements."""
+    """The benchmark report: cases, wire budget, raw measurements. cycles: measured cycles, >= 1."""
+    if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
+        raise ValidationError(f"cycles: must be an integer >= 1, got {cycles!r}")
     config = config or DynamixelConfig.default()
     n = len(config.hands["left"].ids)
     emu = EmulatorProcess() if port is None else None

@@ -1,9 +1,11 @@
-"""`cdpr hw`: Dynamixel hardware tools — scan a bus, serve the emulator, benchmark the driver cycle."""
+"""`cdpr hw`: Dynamixel hardware tools — scan a bus, serve the emulator, serve the hardware-in-the-loop rig,
+benchmark the driver cycle."""
 
 from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 
@@ -15,6 +17,18 @@ def add_arguments(parser) -> None:
     scan.add_argument("--json", type=Path, help="write the list of motors here")
     emulate = sub.add_parser("emulate", help="serve an emulated bus on a pty; prints the pty path first")
     emulate.add_argument("--config", type=Path, help="emulator YAML (default: one hand, ids 1-8 XL330, 9-13 XC330)")
+    hil = sub.add_parser("hil", help="serve both hands' emulated buses bound to the simulated master (pty paths on "
+                         "stdout: 'left PTY', 'right PTY'), or with --bench measure the core loop over the driver")
+    hil.add_argument("--config", type=Path, help="driver YAML the buses follow (default: the shipped dynamixel.yaml)")
+    hil.add_argument("--write-config", type=Path, help="write the driver YAML on the rig's ptys here")
+    hil.add_argument("--motion", type=float, default=0.0, metavar="M",
+                     help="the operator moves both handles around a square of this half-side (m), repeatedly")
+    hil.add_argument("--time-scale", type=float, default=1.0, help="simulated s per wall-clock s (see HilPhysics)")
+    hil.add_argument("--latency-ms", type=float, default=3.0,
+                     help="the driver's latency_timer_ms on the rig (packet-timeout slack: the emulated buses "
+                          "answer from Python threads, late on a loaded CPU)")
+    hil.add_argument("--bench", type=float, metavar="SECONDS",
+                     help="run the core loop for this much simulated time and print the measurement as JSON")
     bench = sub.add_parser("bench", help="driver cycle rate and software cost (default: against an emulator)")
     bench.add_argument("--port", help="bus to measure (default: start an emulator process)")
     bench.add_argument("--config", type=Path, help="driver YAML (default: the shipped dynamixel.yaml, left hand)")
@@ -52,10 +66,29 @@ def _write_json(path: Path | None, data) -> None:
         path.write_text(json.dumps(data, indent=2))
 
 
-def run(args) -> int:
-    from cdpr_gym.core.geometry import ConfigError
-    from cdpr_gym.master.dynamixel import DynamixelError
+def _hil(args) -> int:
+    """Serve the HIL rig until interrupted, or run its benchmark."""
+    from cdpr_gym.config import SIDES
+    from cdpr_gym.master.hil import hil_bench, hil_rig, write_config
 
+    rig = hil_rig(args.config, args.motion, args.time_scale, args.latency_ms)
+    try:
+        if args.bench is not None:
+            print(json.dumps({"motion_m": args.motion, **hil_bench(rig, args.bench)}, indent=1))
+            return 0
+        if args.write_config:
+            write_config(rig.config, args.config, args.write_config)
+        for side in SIDES:
+            print(side, rig.ports[side], flush=True)
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        rig.close()
+
+
+def run(args) -> int:
     try:
         if args.action == "scan":
             motors = scan(args.port, args.baud)
@@ -70,6 +103,8 @@ def run(args) -> int:
 
             cfg = EmulatorConfig.from_yaml(args.config) if args.config else EmulatorConfig.default()
             return serve_process(cfg)
+        if args.action == "hil":
+            return _hil(args)
         from cdpr_gym.benchmarks.hw import run_bench
         from cdpr_gym.master.dynamixel import DynamixelConfig
 
@@ -85,6 +120,6 @@ def run(args) -> int:
               "plus turnarounds and USB latency on hardware")
         _write_json(args.json, report)
         return 0
-    except (OSError, ConfigError, DynamixelError) as exc:
+    except OSError as exc:  # a port or pty that cannot be opened; the project's errors go to the CLI
         print(f"cdpr hw {args.action}: {exc}", file=sys.stderr)
         return 2

@@ -14,17 +14,14 @@ The physics is held, the platforms at their calibration (home) pose as if the op
 motors power up, until every bus is commissioned (all motors torque on, then a goal-current sync write): the
 driver counts cable length changes from its start-up, and without a calibration file the core takes l0 at home.
 
-`python -m cdpr_gym.master.hil` serves both buses (pty paths on stdout, optionally a driver YAML on them) for
-`cdpr record --master dynamixel`.
+`cdpr hw hil` serves both buses (pty paths on stdout, optionally a driver YAML on them) for
+`cdpr record --master dynamixel`, or with --bench measures the core loop over the driver against them.
 """
 
 from __future__ import annotations
 
-import argparse
 import collections
 import dataclasses
-import json
-import sys
 import threading
 import time
 from pathlib import Path
@@ -32,16 +29,18 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from cdpr_gym.core.geometry import ConfigError
+from cdpr_gym.config import SIDES, load_yaml, shipped
+from cdpr_gym.errors import ConfigError, ValidationError
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster, HandConfig
 from cdpr_gym.master.emulator import Emulator, EmulatorConfig
 from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
 from cdpr_gym.master.protocol import GIMBAL_MODEL, POSITION_MODES, PULSE_RAD, SPOOL_MODEL
-from cdpr_gym.master.sim import SIDES, SimMaster
+from cdpr_gym.master.sim import SimMaster
 
-__all__ = ["HilPhysics", "SimPlant", "HilRig", "hil_agent", "track", "square_motion", "write_config", "main"]
+__all__ = ["HilPhysics", "SimPlant", "HilRig", "hil_agent", "hil_rig", "hil_bench", "track", "square_motion",
+           "write_config"]
 
 
 class HilPhysics:
@@ -57,7 +56,7 @@ class HilPhysics:
 
     def __init__(self, sim: SimMaster, time_scale: float = 1.0, max_steps: int = 5):
         if not time_scale > 0:
-            raise ValueError(f"time_scale: must be > 0, got {time_scale}")
+            raise ValidationError(f"time_scale: must be > 0, got {time_scale}")
         self.sim = sim
         self.time_scale = float(time_scale)
         self.max_steps = int(max_steps)
@@ -290,61 +289,39 @@ def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: flo
     return WaypointTrajectory(np.array(wp + [x0]), max_speed=speed, t0=t0)
 
 
-def write_config(config: DynamixelConfig, base_yaml: str | Path, path: str | Path) -> None:
-    """Write the driver YAML `base_yaml` with the hands' ports and latency_timer_ms replaced by `config`'s."""
-    data = yaml.safe_load(Path(base_yaml).read_text())
+def write_config(config: DynamixelConfig, base_yaml: str | Path | None, path: str | Path) -> None:
+    """Write the driver YAML `base_yaml` (default: the shipped one) with the hands' ports and latency_timer_ms
+    replaced by `config`'s."""
+    data = load_yaml(shipped("dynamixel.yaml") if base_yaml is None else base_yaml)
     data["latency_timer_ms"] = config.latency_timer_ms
     for side, hand in config.hands.items():
         data["hands"][side]["port"] = hand.port
     Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Serve both HIL buses until killed ('left PTY' and 'right PTY' on stdout once they serve), or with --bench
-    run the core loop over the driver against them and print the `track` measurement as JSON."""
-    parser = argparse.ArgumentParser(prog="python -m cdpr_gym.master.hil", description=main.__doc__)
-    default_yaml = Path(__file__).resolve().parent.parent / "config" / "dynamixel.yaml"
-    parser.add_argument("--config", type=Path, default=default_yaml, help="driver YAML the buses follow")
-    parser.add_argument("--write-config", type=Path, help="write the driver YAML on the rig's ptys here")
-    parser.add_argument("--motion", type=float, default=0.0, metavar="M",
-                        help="the operator moves both handles around a square of this half-side (m), repeatedly")
-    parser.add_argument("--time-scale", type=float, default=1.0, help="simulated s per wall-clock s (see HilPhysics)")
-    parser.add_argument("--latency-ms", type=float, default=3.0,
-                        help="the driver's latency_timer_ms on the rig (packet-timeout slack: the emulated buses "
-                             "answer from Python threads, late on a loaded CPU)")
-    parser.add_argument("--bench", type=float, metavar="SECONDS", help="run the loop for this much simulated time")
-    args = parser.parse_args(argv)
+def hil_rig(config: str | Path | None = None, motion: float = 0.0, time_scale: float = 1.0,
+            latency_ms: float = 3.0) -> HilRig:
+    """A HilRig on a fresh SimMaster for the driver YAML `config` (default: the shipped one) with its
+    latency_timer_ms set to `latency_ms` (packet-timeout slack: the emulated buses answer from Python threads,
+    late on a loaded CPU); motion > 0: the operators move both handles around a square of that half-side (m),
+    repeatedly; time_scale: see HilPhysics."""
+    base = DynamixelConfig.from_yaml(config) if config is not None else DynamixelConfig.default()
+    sim = SimMaster()
+    sources = {s: square_motion(sim, s, motion, repeats=100) for s in SIDES} if motion > 0 else None
+    return HilRig(sim, dataclasses.replace(base, latency_timer_ms=latency_ms), sources, time_scale=time_scale)
+
+
+def hil_bench(rig: HilRig, seconds: float) -> dict:
+    """The core loop over the real driver against the rig for `seconds` of simulated time: `track`'s measurement
+    (JSON-safe: without the last readings and gimbal angles) with the rig's time_scale."""
+    if not seconds > 0:
+        raise ValidationError(f"bench: simulated seconds must be > 0, got {seconds}")
+    master = DynamixelMaster(rig.config)
     try:
-        config = dataclasses.replace(DynamixelConfig.from_yaml(args.config), latency_timer_ms=args.latency_ms)
-        sim = SimMaster()
-        sources = {s: square_motion(sim, s, args.motion, repeats=100) for s in SIDES} if args.motion > 0 else None
-        rig = HilRig(sim, config, sources, time_scale=args.time_scale)
-    except (ConfigError, OSError, ValueError) as exc:
-        print(f"hil: {exc}", file=sys.stderr)
-        return 2
-    try:
-        if args.bench:
-            master = DynamixelMaster(rig.config)
-            try:
-                controller = make_controller((sim.geometry["left"], sim.geometry["right"]), np.zeros(16))
-                result = track(rig, master, controller, until=args.bench)
-            finally:
-                master.close()
-            for side in SIDES:
-                del result[side]["last"], result[side]["gimbal"]
-            print(json.dumps({"time_scale": args.time_scale, "motion_m": args.motion, **result}, indent=1))
-            return 0
-        if args.write_config:
-            write_config(rig.config, args.config, args.write_config)
-        for side in SIDES:
-            print(side, rig.ports[side], flush=True)
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        return 0
+        controller = make_controller((rig.sim.geometry["left"], rig.sim.geometry["right"]), np.zeros(16))
+        result = track(rig, master, controller, until=rig.sim.time + seconds)
     finally:
-        rig.close()
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+        master.close()
+    for side in SIDES:
+        del result[side]["last"], result[side]["gimbal"]
+    return {"time_scale": rig.physics.time_scale, **result}
