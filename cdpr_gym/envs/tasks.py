@@ -47,7 +47,8 @@ class PickPlace(Task):
     name = "pick_place"
     scene = "pick_place"
     instruction = (
-        "Put the red cube on the red zone with the left arm and the green cube on the green zone with the right arm."
+        "Pick up the red cube with the left arm and the green cube with the right arm, and put each cube on the zone "
+        "of its colour."
     )
     max_episode_steps = 400
     objects = ("cube_left", "cube_right")
