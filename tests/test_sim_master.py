@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cdpr_gym.config import SIDES
 from cdpr_gym.core.fk import ForwardKinematics
 from cdpr_gym.master.agent import make_controller
-from cdpr_gym.master.device import HandCommand, MasterDevice
+from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
 from cdpr_gym.master.inputs import ManualButtons
 from cdpr_gym.master.operator import Operator, RateLimitedTarget, WaypointTrajectory, hand_target_at
-from cdpr_gym.master.sim import SIDES, SimMaster
+from cdpr_gym.master.sim import SimMaster
 
 
 def _controller(sm: SimMaster):
@@ -39,7 +40,7 @@ def sim():
 
 def test_model_is_a_master_device_with_geometry_masses():
     sm = SimMaster()
-    assert isinstance(sm, MasterDevice)
+    assert isinstance(sm, MasterDevice) and isinstance(sm, SimulatedDevice)
     assert sm.timestep == pytest.approx(1e-3)
     for s in SIDES:
         g, h = sm.geometry[s], sm.hand(s)

@@ -15,10 +15,11 @@ import time
 
 import numpy as np
 
+from cdpr_gym.config import SIDES
 from cdpr_gym.envs import FollowerEnv
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
-from cdpr_gym.master.sim import SIDES, SimMaster
+from cdpr_gym.master.sim import SimMaster
 
 TARGET = 5.0  # × real time
 
