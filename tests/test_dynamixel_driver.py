@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cdpr_gym.core.geometry import ConfigError
-from cdpr_gym.master.device import HandCommand, MasterDevice
+from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
 from cdpr_gym.master.dynamixel import (
     DynamixelConfig,
     DynamixelError,
@@ -382,7 +382,7 @@ def test_master_device_two_hands_and_pedal():
         data["hands"]["right"]["pedal"]["clutch"] = {"joint": "trigger", "above": 0.5}
         master = DynamixelMaster(DynamixelConfig.from_dict(data))
         try:
-            assert isinstance(master, MasterDevice)
+            assert isinstance(master, MasterDevice) and not isinstance(master, SimulatedDevice)  # wall clock
             right.control("set_position", id=12, position=512)  # trigger 0.785 rad
             lr, rr = master.read()
             assert lr.ok and rr.ok and rr.buttons == {"clutch": True} and lr.buttons == {}

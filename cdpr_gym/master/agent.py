@@ -2,9 +2,9 @@
 
 Between two env steps the MasterAgent runs the master loop: for the simulated master, `env_dt / timestep`
 physics substeps at 1 kHz with the shared core loop (DualController: FK → clutch/mapping → fixture →
-tensions) every `control_every` substeps; for a device without `step()` (the real master), the same loop paced
-by the wall clock. It yields the 16-D follower action (left 8 ‖ right 8), optionally through a master→follower
-link delay (fixed + uniform jitter, s), and feeds follower events back to the master for haptics.
+tensions) every `control_every` substeps; for a device that is not a SimulatedDevice (the real master), the
+same loop paced by the wall clock. It yields the 16-D follower action (left 8 ‖ right 8), optionally through a
+master→follower link delay (fixed + uniform jitter, s), and feeds follower events back to the master for haptics.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 from cdpr_gym.core.controller import DualController, DualOutput, HandController
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.mapping import HandMapping
-from cdpr_gym.master.device import HandCommand, MasterDevice
+from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
 
 __all__ = ["MasterAgent", "make_controller", "R_MASTER_TO_FOLLOWER"]
 
@@ -83,7 +83,7 @@ class MasterAgent:
         self.grip_feedback = float(grip_feedback)
         self.contact_feedback = bool(contact_feedback)
         self._rng = np.random.default_rng(seed)
-        self.simulated = hasattr(master, "step") and hasattr(master, "timestep")
+        self.simulated = isinstance(master, SimulatedDevice)
         dt = master.timestep if self.simulated else 1e-3
         self.physics_dt = float(dt)
         self.substeps = max(1, round(self.env_dt / dt))

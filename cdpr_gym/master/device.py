@@ -1,4 +1,5 @@
-"""The master device protocol shared by the simulated and the real (Dynamixel) master.
+"""The master device protocols: `MasterDevice` (the simulated and the real Dynamixel master) and
+`SimulatedDevice` (a device whose physics the caller steps: the sim master), with the reading/command records.
 
 A device carries both hands; everything is ordered left, right. Units SI, angles rad.
 """
@@ -10,7 +11,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["HandReading", "HandCommand", "MasterDevice", "GIMBAL_JOINTS", "PEDAL_BUTTONS"]
+__all__ = ["HandReading", "HandCommand", "MasterDevice", "SimulatedDevice", "GIMBAL_JOINTS", "PEDAL_BUTTONS"]
 
 GIMBAL_JOINTS = ("roll", "pitch", "yaw", "trigger", "rotation")
 PEDAL_BUTTONS = ("clutch", "keep", "rerecord", "discard", "stop")
@@ -64,4 +65,24 @@ class MasterDevice(Protocol):
 
     def close(self) -> None:
         """Put the actuators in a safe state and release the device."""
+        ...
+
+
+@runtime_checkable
+class SimulatedDevice(MasterDevice, Protocol):
+    """A MasterDevice whose physics advances only when stepped (lockstep substeps, deterministic datasets);
+    a device that is not one runs on the wall clock."""
+
+    @property
+    def timestep(self) -> float:
+        """Physics step, s."""
+        ...
+
+    @property
+    def time(self) -> float:
+        """Simulation time, s."""
+        ...
+
+    def step(self, n: int = 1) -> None:
+        """Advance the physics n steps."""
         ...
