@@ -78,15 +78,9 @@ def calibrate_hand(hand, samples: int, self_seconds: float = 0.0, anchors: bool 
 
 
 def run(args) -> int:
-    from cdpr_gym.core.geometry import ConfigError
-    from cdpr_gym.master.dynamixel import (
-        DynamixelConfig,
-        DynamixelError,
-        DynamixelFault,
-        DynamixelHand,
-        load_calibration,
-        save_calibration,
-    )
+    from cdpr_gym.config import SIDES
+    from cdpr_gym.errors import ConfigError
+    from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, load_calibration, save_calibration
 
     def wait(text: str) -> None:
         print(text, flush=True)
@@ -97,7 +91,7 @@ def run(args) -> int:
         config = DynamixelConfig.from_yaml(args.config) if args.config else DynamixelConfig.default()
         ports = {s: p for s, p in (("left", args.port_left), ("right", args.port_right)) if p}
         config = config.with_ports(**ports)
-        sides = ("left", "right") if args.hand == "both" else (args.hand,)
+        sides = SIDES if args.hand == "both" else (args.hand,)
         for side in sides:
             if side not in config.hands:
                 raise ConfigError(f"dynamixel.hands.{side}: missing")
@@ -121,6 +115,6 @@ def run(args) -> int:
         save_calibration(args.out, results, **extra)
         print(f"wrote {args.out}")
         return 0
-    except (ConfigError, DynamixelError, DynamixelFault, OSError, ValueError) as exc:
+    except (OSError, ValueError) as exc:  # a port that cannot be opened, too few self-calibration samples
         print(f"cdpr calibrate: {exc}", file=sys.stderr)
         return 2
