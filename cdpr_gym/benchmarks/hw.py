@@ -20,6 +20,7 @@ from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, DynamixelMaster
 from cdpr_gym.master.emulator import EmulatorProcess
+from cdpr_gym.master.protocol import SPOOL_MODEL
 
 __all__ = ["wire_budget", "bench_hand", "bench_master", "bench_lerobot", "run_bench"]
 
@@ -103,7 +104,7 @@ def bench_lerobot(n_motors: int, cycles: int) -> dict:
     """lerobot's DynamixelMotorsBus: Present_Position, _Velocity, _Current by sync_read (one register each) on an
     emulator of `n_motors` XL330-M077 (lerobot has no XC330-M181 entry; same table layout).
     {"unavailable": why} when lerobot's motor bus cannot be imported."""
-    with EmulatorProcess({"motors": [{"id": i, "model": 1190} for i in range(1, n_motors + 1)]}) as emu:
+    with EmulatorProcess({"motors": [{"id": i, "model": SPOOL_MODEL} for i in range(1, n_motors + 1)]}) as emu:
         try:
             from lerobot.motors import Motor, MotorNormMode
             from lerobot.motors.dynamixel import DynamixelMotorsBus

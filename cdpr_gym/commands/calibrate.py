@@ -15,11 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cdpr_gym.config import SIDES
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("--config", type=Path, help="driver YAML (default: the shipped dynamixel.yaml)")
     parser.add_argument("--out", type=Path, default=Path("calibration.yaml"), help="calibration YAML to write")
-    parser.add_argument("--hand", choices=("left", "right", "both"), default="both")
+    parser.add_argument("--hand", choices=(*SIDES, "both"), default="both")
     parser.add_argument("--port-left", help="override the left hand's port")
     parser.add_argument("--port-right", help="override the right hand's port")
     parser.add_argument("--samples", type=int, default=50, help="readings averaged at the home pose")
@@ -78,7 +80,6 @@ def calibrate_hand(hand, samples: int, self_seconds: float = 0.0, anchors: bool 
 
 
 def run(args) -> int:
-    from cdpr_gym.config import SIDES
     from cdpr_gym.errors import ConfigError
     from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, load_calibration, save_calibration
 
