@@ -82,7 +82,7 @@ class MasterAgent:
         self.delay, self.jitter = float(delay), float(jitter)
         self.grip_feedback = float(grip_feedback)
         self.contact_feedback = bool(contact_feedback)
-        self._rng = np.random.default_rng(seed)
+        self.seed(seed)
         self.simulated = isinstance(master, SimulatedDevice)
         dt = master.timestep if self.simulated else 1e-3
         self.physics_dt = float(dt)
@@ -91,6 +91,10 @@ class MasterAgent:
         self.halted = np.zeros(2, dtype=bool)
         self._gimbal_current = (np.zeros(5), np.zeros(5))
         self.reset()
+
+    def seed(self, seed: int | None) -> None:
+        """Restart the link-jitter draws from `seed`."""
+        self._rng = np.random.default_rng(seed)
 
     def reset(self, follower_action: np.ndarray | None = None) -> None:
         """Disengage, forget the link queue; align the mappings with the follower's current target (16,)."""

@@ -158,6 +158,11 @@ class KeyboardButtons:
                 self.unmapped.append(key)
         return {n: self._latched[n] or t <= self._until[n] for n in PEDAL_BUTTONS}
 
+    def keys(self) -> list[str]:
+        """The unmapped keys typed since the last call (a KeyboardTarget's `keys`), consumed."""
+        out, self.unmapped[:] = list(self.unmapped), []
+        return out
+
 
 def evdev_available() -> bool:
     """Whether the `evdev` package can be imported (Linux input devices)."""

@@ -100,20 +100,28 @@ class ScriptedOperator:
 
 class MasterRig:
     """SimMaster + scripted operator + core controller + agent for one follower env, reusable across episodes.
+    scale: the mapping's translation scaling (follower m per master m).
 
     Per episode: `start(env, expert, seed)` after the env's reset, then `act(env)` per env step gives the
     follower action (16,) and `agent.feedback(info)` takes the step's info.
     """
 
     def __init__(
-        self, env, control_every: int = 2, delay: float = 0.0, jitter: float = 0.0, seed: int = 0, **master_kwargs
+        self,
+        env,
+        control_every: int = 2,
+        delay: float = 0.0,
+        jitter: float = 0.0,
+        seed: int = 0,
+        scale: float = 1.0,
+        **master_kwargs,
     ) -> None:
         self.env = env
         self.buttons = (ManualButtons(), ManualButtons())
         self.master = SimMaster(buttons=self.buttons, seed=seed, **master_kwargs)
         home = env.home_target()
         self.controller = make_controller(
-            (self.master.geometry["left"], self.master.geometry["right"]), home, rail_gain=0.1
+            (self.master.geometry["left"], self.master.geometry["right"]), home, scale=scale, rail_gain=0.1
         )
         self.agent = MasterAgent(
             self.master,
