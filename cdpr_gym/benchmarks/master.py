@@ -5,7 +5,8 @@ at 1 kHz with the shared core loop (FK → mapping → fixture → tensions) eve
 (500 Hz, the scripted experts' and DESIGN's rate); then one follower env step (state obs, 20 physics steps at
 1 kHz). No rendering. Anchor: real time (1.0); target ≥ 5×. Best of five runs: the shared 2-core machine
 swings about 2× with load. Also the parts on their own (master physics with the operators, one core dual
-cycle), without anchors.
+cycle), without anchors, and the teleop env (`cdpr_gym/PickPlaceTeleop-v0`, agent operator holding its hands,
+core 500 Hz) against the follower env alone (`cdpr_gym/PickPlace-v0`), in env steps/s.
 Cases: {"case", "ours", "anchor", "unit", "ratio", "note"}.
 """
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import time
 
+import gymnasium as gym
 import numpy as np
 
 from cdpr_gym.config import SIDES
@@ -75,6 +77,23 @@ def parts(env_steps: int = 50) -> tuple[float, float]:
     return n / spent["physics"], n / spent["core"]
 
 
+def teleop_env_rate(env_steps: int = 100, repeats: int = 3) -> tuple[float, float]:
+    """(teleop env steps/s, follower env steps/s alone), both gym.make'd with state obs, best of `repeats`."""
+    best = [0.0, 0.0]
+    for k, env_id in enumerate(("cdpr_gym/PickPlaceTeleop-v0", "cdpr_gym/PickPlace-v0")):
+        env = gym.make(env_id, obs_type="state")
+        for _ in range(repeats):
+            env.reset(seed=0)
+            base = env.unwrapped
+            hold = base.hold_action if k == 0 else base.home_target
+            t = time.perf_counter()
+            for _ in range(env_steps):
+                env.step(hold())
+            best[k] = max(best[k], env_steps / (time.perf_counter() - t))
+        env.close()
+    return best[0], best[1]
+
+
 def run() -> list[dict]:
     cases = []
     for every, rate in ((1, "1 kHz"), (2, "500 Hz")):
@@ -90,5 +109,9 @@ def run() -> list[dict]:
     cases.append({"case": "core dual cycle (FK+mapping+tensions, 2 hands)", "ours": core, "anchor": None,
                   "unit": "cycles/s", "ratio": None,
                   "note": "DualController.cycle, one FK + tension solve per hand"})
+    teleop, follower = teleop_env_rate()
+    cases.append({"case": "teleop env step (PickPlaceTeleop-v0, agent) vs the follower env alone", "ours": teleop,
+                  "anchor": follower, "unit": "steps/s", "ratio": teleop / follower,
+                  "note": "the cost of the master loop inside the env; state obs, no rendering"})
     return cases
 
