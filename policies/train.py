@@ -245,6 +245,7 @@ def train(
     threads: torch CPU threads (None = torch's default); workers: dataloader processes (None = the preset's).
     """
     import torch
+    from accelerate import PartialState
     from lerobot.configs.train import TrainPipelineConfig
     from lerobot.scripts.lerobot_train import train as lerobot_train
 
@@ -257,6 +258,8 @@ def train(
         last = Path(out) / "checkpoints" / "last" / "pretrained_model"
         if not last.is_dir():
             raise FileNotFoundError(f"out: no checkpoint to resume at {last}")
+        if overrides:
+            raise ValueError("overrides: a resumed run keeps its policy config; start a new run to change it")
         cli = [f"--steps={int(steps)}"] if steps is not None else []
         cfg = TrainPipelineConfig.from_pretrained(last, cli_args=cli)
         cfg.resume = True
@@ -270,7 +273,12 @@ def train(
         cfg = make_config(root, policy, preset, steps, out, batch_size, seed, overrides, workers)
         if Path(cfg.output_dir).exists():
             raise FileExistsError(f"out: {cfg.output_dir} exists; pass --resume to continue it or choose another")
-        _use_training_view(cfg, Path(cfg.output_dir))
+    # under torchrun / accelerate launch every process runs this (joining the process group waits for all, so
+    # each checked `out` above before any wrote): the main process prepares the dataset view, the others use it
+    state = PartialState(cpu=cfg.trainable_config.device == "cpu")
+    if not resume:
+        with state.main_process_first():
+            _use_training_view(cfg, Path(cfg.output_dir))
     out = Path(cfg.output_dir)
     curve = _LossCurve()
     root_logger = logging.getLogger()
@@ -282,11 +290,32 @@ def train(
     finally:
         sys.argv = saved_argv
         root_logger.removeFilter(curve)
-        if out.is_dir():  # lerobot creates it with the first checkpoint
+        if out.is_dir() and state.is_main_process:  # lerobot creates it with the first checkpoint
             _write_features(cfg, out)
             _append_curve(out, curve.points)
             (out / MINUTES_FILE).write_text(f"{train_minutes(out) + (time.perf_counter() - t0) / 60.0}\n")
     return TrainResult(out, int(cfg.steps), train_minutes(out), read_curve(out))
+
+
+def policy_overrides(policy: str, items: list[str]) -> dict:
+    """lerobot-style overrides of the `policy` config (`--policy.dim_model=256`; values in YAML: 1e-4, true, null,
+    [64, 128]) → {field: value} for `train(overrides=...)`."""
+    import dataclasses
+
+    import yaml
+    from lerobot.policies.factory import make_policy_config
+
+    fields = {f.name for f in dataclasses.fields(make_policy_config(policy))}
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        field = key.removeprefix("--policy.")
+        if not sep or field == key:
+            raise ValueError(f"overrides: {item!r} is not --policy.FIELD=VALUE")
+        if field not in fields:
+            raise ValueError(f"overrides: {policy} has no field {field!r}")
+        out[field] = yaml.safe_load(value)
+    return out
 
 
 def train_minutes(out: str | Path) -> float:

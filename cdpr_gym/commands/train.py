@@ -23,11 +23,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
     parser.add_argument("--seed", type=int, default=1000, help="training seed (init, data order)")
     parser.add_argument("--json", type=Path, help="write {out, checkpoint, train_steps, train_minutes, final_loss}")
+    parser.add_argument("overrides", nargs="*", metavar="--policy.FIELD=VALUE",
+                        help="after `--`: lerobot-style overrides of the policy config, e.g. "
+                             "`cdpr train --root R -- --policy.dim_model=256 --policy.chunk_size=50`")
 
 
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    from policies.train import train
+    from policies.train import policy_overrides, train
 
     with reraise(ValidationError, ValueError, FileExistsError), reraise(DatasetError, FileNotFoundError):
         result = train(
@@ -41,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
             args.threads,
             args.seed,
             workers=args.workers,
+            overrides=policy_overrides(args.policy, args.overrides),
         )
     summary = {
         "out": str(result.out),
