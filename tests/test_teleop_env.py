@@ -31,6 +31,7 @@ def _noisy_holds(env, n: int, seed: int = 0) -> list[np.ndarray]:
     return out
 
 
+@pytest.mark.filterwarnings("ignore::UserWarning")  # check_env's advice (normalised boxes, env is wrapped)
 @pytest.mark.parametrize("env_id", list(TELEOP_IDS.values()))
 def test_teleop_ids_pass_check_env_with_the_agent_operator(env_id):
     env = gym.make(env_id, master="sim", operator="agent", obs_type="state")
