@@ -13,15 +13,20 @@ from pathlib import Path
 
 import numpy as np
 
-from recorder.writer import read_episode_metadata
+from recorder.writer import RecorderError, read_episode_metadata
 
 __all__ = [
-    "ACTION", "ENV_STATE", "FEATURES_FILE", "IMAGES", "STATE", "dataset_success", "episode_seeds", "open_dataset",
+    "ACTION", "ENV_STATE", "FEATURES_FILE", "IMAGES", "MASTER", "REPLAY_MODEL", "REPLAY_SEED", "REPLAY_STATE",
+    "STATE", "dataset_success", "episode_seeds", "open_dataset",
     "open_metadata", "read_episode_metadata", "video_backend",
 ]
 
 ACTION, STATE, ENV_STATE = "action", "observation.state", "observation.environment_state"
 IMAGES = "observation.images."  # + camera name
+MASTER = "master."  # + channel: the master's raw side, outside `observation.` (lerobot takes those as inputs)
+# per-frame replay columns (lerobot's delete/split/merge keep every data column): the episode's env reset seed,
+# MuJoCo state after reset and sha256 of the model's MJCF (32 bytes), the same on every frame of an episode
+REPLAY_SEED, REPLAY_STATE, REPLAY_MODEL = "replay.seed", "replay.initial_state", "replay.model_hash"
 FEATURES_FILE = "dataset_features.json"  # beside a training run's checkpoints: the features it was trained on
 REPO_ID = "local/cdpr"  # lerobot wants a repo id; local datasets are found by root alone
 
@@ -47,6 +52,8 @@ def open_metadata(root: str | Path):
     """The LeRobotDatasetMetadata (info, features, tasks, episodes) of the dataset at `root`."""
     from lerobot.datasets import LeRobotDatasetMetadata
 
+    if not (Path(root) / "meta/info.json").is_file():  # else lerobot asks the Hub for the local repo id
+        raise RecorderError(f"{root}: not a LeRobot dataset (no meta/info.json)")
     return LeRobotDatasetMetadata(REPO_ID, root=Path(root))
 
 

@@ -17,8 +17,21 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pyarrow as pa
 
-from recorder.dataset import ACTION, ENV_STATE, IMAGES, STATE, open_dataset, read_episode_metadata
+from cdpr_gym.envs import TASKS
+from recorder.dataset import (
+    ACTION,
+    ENV_STATE,
+    IMAGES,
+    REPLAY_MODEL,
+    REPLAY_SEED,
+    REPLAY_STATE,
+    STATE,
+    open_dataset,
+    open_metadata,
+    read_episode_metadata,
+)
 from recorder.session import make_env
 from recorder.writer import RecorderError
 
@@ -26,22 +39,46 @@ __all__ = ["load_episode", "replay_actions", "replay_states", "rerender"]
 
 
 def load_episode(root: str | Path, episode: int):
-    """(lerobot dataset of that episode, its cdpr metadata dict, {feature: (T, ...) numpy array}) of episode k."""
+    """(lerobot dataset of that episode, its replay metadata dict, {feature: (T, ...) numpy array}) of episode k.
+    Seed, initial state and model hash come from the episode's `replay.*` columns (kept by lerobot's dataset
+    tools), task and fps from lerobot's metadata; the session notes (success, versions, ...) are added when the
+    dataset still has this recorder's notes for every episode."""
     root = Path(root)
-    metas = read_episode_metadata(root)
-    meta = next((m for m in metas if m["episode_index"] == episode), None)
-    if meta is None:
-        raise RecorderError(f"{root}: no episode {episode} (episodes: 0..{len(metas) - 1})")
+    total = open_metadata(root).total_episodes
+    if not 0 <= episode < total:
+        raise RecorderError(f"{root}: no episode {episode} (episodes: 0..{total - 1})")
     ds = open_dataset(root, episodes=[episode])
-    table = ds.hf_dataset.with_format("numpy")
+    if REPLAY_SEED not in ds.features:
+        raise RecorderError(f"{root}: no {REPLAY_SEED} column (not recorded by cdpr record)")
     cols = [k for k, f in ds.features.items() if f["dtype"] not in ("video", "image", "string")]
-    data = {c: np.stack(table[c]) for c in cols}
+    rows = ds.hf_dataset.with_format("arrow")[:].select(cols)
+    data = {c: _column(rows[c]) for c in cols}  # exact dtypes (float64 initial state)
     mask = data["episode_index"] == episode
     data = {c: v[mask] for c, v in data.items()}
-    if len(data[ACTION]) != meta["length"]:
-        raise RecorderError(f"{root}: episode {episode} has {len(data[ACTION])} frames, metadata says "
-                            f"{meta['length']}")
+    notes = read_episode_metadata(root)
+    meta = {"success": None, "mujoco_version": None, **(notes[episode] if len(notes) == total else {})}
+    text = ds.meta.tasks.index[int(data["task_index"][0])]
+    videos = [k for k in ds.meta.video_keys if k.startswith(IMAGES)]
+    meta.update({
+        "episode_index": episode, "length": len(data[ACTION]), "fps": ds.fps, "task_text": text,
+        "task": next((name for name, t in TASKS.items() if t.instruction == text), meta.get("task")),
+        "seed": int(data[REPLAY_SEED][0]),
+        "initial_sim_state": data[REPLAY_STATE][0],
+        "model_hash": bytes(data[REPLAY_MODEL][0].astype(np.uint8)).hex(),
+        "cameras": [k[len(IMAGES):] for k in videos],
+        "image_size": list(ds.features[videos[0]]["shape"][:2]) if videos else meta.get("image_size", [240, 320]),
+    })
+    if meta["task"] is None:
+        raise RecorderError(f"{root}: episode {episode}'s task {text!r} is no known task's instruction")
     return ds, meta, data
+
+
+def _column(col: pa.ChunkedArray) -> np.ndarray:
+    """A data column as a (T,) or (T, n) numpy array of its stored dtype."""
+    arr = col.combine_chunks()
+    if pa.types.is_fixed_size_list(arr.type):
+        return arr.flatten().to_numpy(zero_copy_only=False).reshape(len(arr), arr.type.list_size)
+    return arr.to_numpy(zero_copy_only=False)
 
 
 def _recorded_frames(ds, camera: str | None, length: int) -> list[np.ndarray] | None:
@@ -101,7 +138,7 @@ def replay_actions(root: str | Path, episode: int, video: str | Path | None = No
         "bit_exact": max(divergence) == 0.0,
         "recorded_success": bool(meta["success"]),
         "replayed_success": sim["success"],
-        "mujoco_version_match": meta["mujoco_version"] == mujoco.__version__,
+        "mujoco_version_match": meta["mujoco_version"] in (None, mujoco.__version__),
         "model_hash_match": meta["model_hash"] == sim["model_hash"],
         "video": str(video) if video else None,
     }
@@ -171,8 +208,8 @@ def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_
         for meta in metas:
             ds, _, data = load_episode(root, meta["episode_index"])
             if writer is None:
-                features = {k: f for k, f in ds.features.items() if k.startswith((ACTION, "observation."))
-                            and f["dtype"] != "video"}
+                features = {k: f for k, f in ds.features.items() if f["dtype"] != "video" and k not in
+                            ("timestamp", "frame_index", "episode_index", "index", "task_index")}
                 h, w = image_size
                 features.update({IMAGES + c: {"dtype": "video", "shape": (h, w, 3),
                                               "names": ["height", "width", "channels"]} for c in cameras})
@@ -187,7 +224,7 @@ def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_
                 frames = _render_states(meta, data, tuple(cameras), image_size)
             keys = [k for k in features if not k.startswith(IMAGES)]
             for t in range(meta["length"]):
-                frame = {k: data[k][t] for k in keys}
+                frame = {k: np.asarray(data[k][t]).reshape(features[k]["shape"]) for k in keys}
                 frame.update({IMAGES + c: frames[c][t] for c in cameras})
                 writer.add_frame({**frame, "task": meta["task_text"]})
             writer.save_episode({**{k: v for k, v in meta.items() if k != "episode_index"}, "cameras": list(cameras),

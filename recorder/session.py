@@ -30,8 +30,9 @@ import mujoco
 import numpy as np
 
 from cdpr_gym.envs import TASKS, resolve_task, task_name
+from recorder.dataset import REPLAY_MODEL, REPLAY_SEED, REPLAY_STATE
 from recorder.sources import EVENTS, ExpertFactory, make_source
-from recorder.writer import EpisodeWriter, read_episode_metadata
+from recorder.writer import EpisodeWriter, last_episode_metadata
 
 __all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events"]
 
@@ -98,7 +99,8 @@ def environment_state(env) -> np.ndarray:
 
 
 def build_features(env, cameras, image_size, master_features: dict) -> dict:
-    """LeRobot features: action, observation.state, observation.environment_state, images, master fields."""
+    """LeRobot features: action, observation.state, observation.environment_state, images, master fields and the
+    per-frame replay columns (seed, initial MuJoCo state, model hash)."""
     h, w = image_size
     feats = {
         "action": {"dtype": "float32", "shape": (16,), "names": list(env.action_names)},
@@ -110,7 +112,17 @@ def build_features(env, cameras, image_size, master_features: dict) -> dict:
         feats[f"observation.images.{cam}"] = {"dtype": "video", "shape": (h, w, 3),
                                               "names": ["height", "width", "channels"]}
     feats.update(master_features)
+    n_state = len(env.get_sim_state())
+    feats[REPLAY_SEED] = {"dtype": "int64", "shape": (1,), "names": ["seed"]}
+    feats[REPLAY_STATE] = {"dtype": "float64", "shape": (n_state,), "names": [f"s{i}" for i in range(n_state)]}
+    feats[REPLAY_MODEL] = {"dtype": "uint8", "shape": (32,), "names": [f"b{i}" for i in range(32)]}
     return feats
+
+
+def replay_fields(seed: int, state0: np.ndarray, model_hash: str) -> dict:
+    """An episode's per-frame replay columns: env seed, MuJoCo state after reset, sha256 (hex) of the model."""
+    return {REPLAY_SEED: np.array([seed], dtype=np.int64), REPLAY_STATE: np.asarray(state0, dtype=np.float64),
+            REPLAY_MODEL: np.frombuffer(bytes.fromhex(model_hash), dtype=np.uint8).copy()}
 
 
 def _episode_metadata(cfg: RecordConfig, env, source, seed: int, attempt: int, state0: np.ndarray) -> dict:
@@ -153,7 +165,8 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
         raise
     first_seed = cfg.seed
     if first_seed is None:
-        first_seed = max((m["seed"] for m in read_episode_metadata(cfg.root)), default=-1) + 1 if cfg.resume else 0
+        last = last_episode_metadata(cfg.root) if cfg.resume else None  # seeds grow: the last is the largest
+        first_seed = last["seed"] + 1 if last else 0
     text = TASKS[short].instruction
     cam_keys = [(c, f"observation.images.{c}") for c in cfg.cameras]
     stats = {"kept": 0, "successes": 0, "frames": 0, "attempts": 0, "discarded": 0,
@@ -176,6 +189,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
             if cfg.start_gate and not source.start_gate(env):
                 break  # stop pressed while waiting
             state0 = env.get_sim_state()
+            replay = replay_fields(seed, state0, env.model_hash())
             stats["wait_s"].append(time.perf_counter() - t_wait)
             event, steps = None, 0
             t_prev = time.perf_counter()
@@ -188,6 +202,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
                     "observation.environment_state": environment_state(env).astype(np.float32),
                     "task": text,
                     **source.master_fields(),
+                    **replay,
                 }
                 for cam, key in cam_keys:
                     frame[key] = obs["pixels"][cam]

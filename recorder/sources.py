@@ -1,9 +1,9 @@
 """Action sources for the recorder: where each frame's 16-D follower action comes from.
 
 A source has `reset(env, seed)`, `act(env) -> action (16,) float32`, `master_fields()` (this frame's
-`observation.master.*` arrays), `feedback(info)`, `events() -> set of pressed buttons` (keep, rerecord, stop),
+`master.*` arrays), `feedback(info)`, `events() -> set of pressed buttons` (keep, rerecord, stop),
 `tick()` (run the master one env step without the follower), `start_gate(env) -> bool` (wait until the hands
-line up; False if stop was pressed), `features()` (the `observation.master.*` lerobot features it fills),
+line up; False if stop was pressed), `features()` (the `master.*` lerobot features it fills),
 `metadata()` (what replay needs to know) and `close()`.
 
 - DirectExpert: the scripted expert's targets straight to the env (no master).
@@ -42,7 +42,7 @@ def _vec(names: list[str]) -> dict:
 
 
 class DirectExpert:
-    """The task's scripted expert fed straight to the follower (no master; no observation.master.*)."""
+    """The task's scripted expert fed straight to the follower (no master; no master.*)."""
 
     def __init__(self, task: str, control_dt: float, expert_factory: ExpertFactory) -> None:
         self.expert = expert_factory(task, control_dt=control_dt)
@@ -122,12 +122,12 @@ class MasterSource:
     def features(self) -> dict:
         m = [g.m for g in self.geometries]
         return {
-            "observation.master.cable_lengths": _vec([f"{s}_cable{i}" for s, n in zip(SIDES, m, strict=True)
+            "master.cable_lengths": _vec([f"{s}_cable{i}" for s, n in zip(SIDES, m, strict=True)
                                                       for i in range(n)]),
-            "observation.master.gimbal": _vec([f"{s}_{j}" for s in SIDES for j in GIMBAL_JOINTS]),
-            "observation.master.pose": _vec([f"{s}_{c}" for s in SIDES for c in ("x", "y", "z", "rx", "ry", "rz")]),
-            "observation.master.flags": _vec([f"{s}_{f}" for s in SIDES for f in FLAGS]),
-            "observation.master.tensions": _vec([f"{s}_tension{i}" for s, n in zip(SIDES, m, strict=True)
+            "master.gimbal": _vec([f"{s}_{j}" for s in SIDES for j in GIMBAL_JOINTS]),
+            "master.pose": _vec([f"{s}_{c}" for s in SIDES for c in ("x", "y", "z", "rx", "ry", "rz")]),
+            "master.flags": _vec([f"{s}_{f}" for s in SIDES for f in FLAGS]),
+            "master.tensions": _vec([f"{s}_tension{i}" for s, n in zip(SIDES, m, strict=True)
                                                  for i in range(n)]),
         }
 
@@ -155,12 +155,12 @@ class MasterSource:
         hands = ((rl, out.left, c.left.l0), (rr, out.right, c.right.l0))
         f32 = np.float32
         return {
-            "observation.master.cable_lengths": np.concatenate([l0 + r.delta_l for r, _, l0 in hands]).astype(f32),
-            "observation.master.gimbal": np.concatenate([r.gimbal for r, _, _ in hands]).astype(f32),
-            "observation.master.pose": np.concatenate([o.pose for _, o, _ in hands]).astype(f32),
-            "observation.master.flags": np.array([v for r, o, _ in hands for v in (
+            "master.cable_lengths": np.concatenate([l0 + r.delta_l for r, _, l0 in hands]).astype(f32),
+            "master.gimbal": np.concatenate([r.gimbal for r, _, _ in hands]).astype(f32),
+            "master.pose": np.concatenate([o.pose for _, o, _ in hands]).astype(f32),
+            "master.flags": np.array([v for r, o, _ in hands for v in (
                 r.buttons.get("clutch", False), o.engaged, o.inside, o.halted)], dtype=f32),
-            "observation.master.tensions": np.concatenate([o.tensions for _, o, _ in hands]).astype(f32),
+            "master.tensions": np.concatenate([o.tensions for _, o, _ in hands]).astype(f32),
         }
 
     def feedback(self, info: dict) -> None:

@@ -31,6 +31,15 @@ def _mp4s(root: Path, cam: str) -> list[Path]:
     return sorted((root / "videos" / f"observation.images.{cam}").glob("chunk-*/file-*.mp4"))
 
 
+def _video_lengths(root: Path, cam: str) -> list[int]:
+    """Video frames of each episode (its window in the shared mp4), checked against the mp4s' decoded total."""
+    eps = LeRobotDataset("local/test", root=root).meta.episodes
+    key = f"videos/observation.images.{cam}"
+    spans = [round((b - a) * 50) for a, b in zip(eps[f"{key}/from_timestamp"], eps[f"{key}/to_timestamp"], strict=True)]
+    assert sum(video_frame_count(p) for p in _mp4s(root, cam)) >= sum(spans)
+    return spans
+
+
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     """Three kept episodes of pick_place through the sim master with two cameras; attempt 1 is re-recorded
@@ -62,11 +71,11 @@ def test_dataset_loads_with_declared_features_and_named_dims(session):
     for cam in CAMS:
         assert f[f"observation.images.{cam}"]["dtype"] == "video"
         assert tuple(f[f"observation.images.{cam}"]["shape"]) == (*SIZE, 3)
-    master = {k: v for k, v in f.items() if k.startswith("observation.master.")}
-    assert set(master) == {f"observation.master.{k}" for k in
+    master = {k: v for k, v in f.items() if k.startswith("master.")}
+    assert set(master) == {f"master.{k}" for k in
                            ("cable_lengths", "gimbal", "pose", "flags", "tensions")}
-    assert master["observation.master.cable_lengths"]["names"][:2] == ["left_cable0", "left_cable1"]
-    assert master["observation.master.flags"]["names"][:4] == ["left_clutch", "left_engaged", "left_inside",
+    assert master["master.cable_lengths"]["names"][:2] == ["left_cable0", "left_cable1"]
+    assert master["master.flags"]["names"][:4] == ["left_clutch", "left_engaged", "left_inside",
                                                                  "left_halted"]
     for k, v in f.items():
         if k.startswith(("action", "observation.")) and v["dtype"] == "float32":
@@ -76,8 +85,8 @@ def test_dataset_loads_with_declared_features_and_named_dims(session):
     assert item["observation.images.head"].shape == (3, *SIZE)
     assert item["task"].startswith("Pick up")
     # the master side is live: the hands are engaged inside the fixture and cables are in tension
-    flags = item["observation.master.flags"].numpy()
-    assert flags[1] == 1 and flags[2] == 1 and item["observation.master.tensions"].min() > 0
+    flags = item["master.flags"].numpy()
+    assert flags[1] == 1 and flags[2] == 1 and item["master.tensions"].min() > 0
     meta = read_episode_metadata(root)
     assert [m["episode_index"] for m in meta] == [0, 1, 2]
     assert {"seed", "initial_sim_state", "mujoco_version", "model_hash", "geometry", "calibration_l0"} <= set(meta[0])
@@ -90,8 +99,7 @@ def test_video_frames_equal_episode_lengths(session):
     lengths = [int(n) for n in ds.meta.episodes["length"]]
     assert lengths == [STEPS] * 3
     for cam in CAMS:
-        mp4s = _mp4s(root, cam)
-        assert [video_frame_count(p) for p in mp4s] == lengths
+        assert _video_lengths(root, cam) == lengths
 
 
 def test_rerecord_leaves_no_stale_frames(session):
@@ -100,7 +108,7 @@ def test_rerecord_leaves_no_stale_frames(session):
     root, _ = session
     meta = read_episode_metadata(root)
     assert [m["attempt"] for m in meta] == [0, 3, 4] and [m["seed"] for m in meta] == [0, 2, 3]
-    assert [video_frame_count(p) for p in _mp4s(root, "head")] == [STEPS] * 3
+    assert _video_lengths(root, "head") == [STEPS] * 3
     # the video's first frame is the kept attempt's scene, not the discarded one's
     ds = LeRobotDataset("local/test", root=root)
     first = (ds[STEPS]["observation.images.head"].permute(1, 2, 0).numpy() * 255).astype(float)
@@ -157,26 +165,27 @@ def test_resume_appends(session, tmp_path):
         record(RecordConfig(expert_factory=make_expert,
                             task="pick_place", root=root, episodes=1, master="sim", cameras=("head",),
                             image_size=SIZE, max_steps=STEPS, resume=True))
-    with pytest.raises(RecorderError, match="observation.master.cable_lengths"):
+    with pytest.raises(RecorderError, match="master.cable_lengths"):
         record(RecordConfig(expert_factory=make_expert,
                             task="pick_place", root=root, episodes=1, master="none", cameras=CAMS,
                             image_size=SIZE, max_steps=STEPS, resume=True))
 
 
 def test_a_kill_while_publishing_leaves_the_previous_episodes(session, tmp_path):
-    """Killed after episode 2's files were moved in but before info.json (the commit) was replaced: lerobot
-    sees episodes 0-1; recover() removes episode 2's files and metadata line before a resume."""
+    """Killed after episode 3's data and metadata files were written but before info.json (the commit) was
+    replaced: lerobot sees episodes 0-2; recover() removes episode 3's files and notes line before a resume."""
     root = tmp_path / "ds"
     shutil.copytree(session[0], root)
-    info = json.loads((root / "meta/info.json").read_text())
-    info.update(total_episodes=2, total_frames=2 * STEPS, splits={"train": "0:2"})
-    (root / "meta/info.json").write_text(json.dumps(info))
+    for rel in ("data/chunk-000/file-000", "meta/episodes/chunk-000/file-000"):
+        shutil.copyfile(root / f"{rel}.parquet", root / f"{rel}.t000003.parquet")  # stands in for episode 3's
+    with open(root / "meta/cdpr_episodes.jsonl", "a") as f:
+        f.write(json.dumps({"episode_index": 3, "seed": 9}) + "\n")
     ds = LeRobotDataset("local/test", root=root)
-    assert ds.num_episodes == 2 and len(ds) == 2 * STEPS
-    assert recover(root) == 2
-    assert len(_mp4s(root, "head")) == 2 and len(list((root / "data").glob("*/*.parquet"))) == 2
-    assert len(read_episode_metadata(root)) == 2
-    assert LeRobotDataset("local/test", root=root).num_episodes == 2
+    assert ds.num_episodes == 3 and len(ds) == 3 * STEPS
+    assert recover(root) == 3
+    assert len(_mp4s(root, "head")) == 1 and len(list((root / "data").glob("*/*.parquet"))) == 1
+    assert len(read_episode_metadata(root)) == 3
+    assert LeRobotDataset("local/test", root=root).num_episodes == 3
 
 
 def test_bad_fps_is_rejected():
@@ -214,7 +223,7 @@ def test_sigkill_mid_session_keeps_every_saved_episode(tmp_path):
     ds = LeRobotDataset("local/test", root=root)
     n = ds.num_episodes
     assert n >= 3 and len(ds) == 8 * n
-    assert [video_frame_count(p) for p in _mp4s(root, "head")][:n] == [8] * n
+    assert _video_lengths(root, "head")[:n] == [8] * n
     assert ds[len(ds) - 1]["episode_index"].item() == n - 1
     # resume cleans up after the kill and appends
     s = record(RecordConfig(expert_factory=make_expert,
@@ -253,7 +262,7 @@ def test_success_only_start_gate_and_state_only(tmp_path):
     rerender(tmp_path / "b", tmp_path / "c", ("head", "right_wrist"), (32, 40))
     ds = LeRobotDataset("local/test", root=tmp_path / "c")
     assert ds.meta.video_keys == ["observation.images.head", "observation.images.right_wrist"]
-    assert len(ds) == 5 and "observation.master.gimbal" in ds.features
+    assert len(ds) == 5 and "master.gimbal" in ds.features
     assert video_frame_count(_mp4s(tmp_path / "c", "right_wrist")[0]) == 5
 
 
@@ -267,11 +276,10 @@ def test_dynamixel_master_against_emulators(tmp_path):
     config = tmp_path / "dxl.yaml"
     config.write_text(shipped.read_text().replace("latency_timer_ms: 1 ", "latency_timer_ms: 5 "))
     with EmulatorProcess() as left, EmulatorProcess() as right:
-        s = record(RecordConfig(expert_factory=make_expert,
-                                task="pick_place", root=tmp_path / "ds", episodes=1, master="dynamixel",
+        s = record(RecordConfig(task="pick_place", root=tmp_path / "ds", episodes=1, master="dynamixel",
                                 operator="keyboard", cameras=(), max_steps=5, dynamixel_config=config,
                                 ports=(left.port, right.port)))
     assert s["episodes"] == 1 and s["frames"] == 5
     ds = LeRobotDataset("local/test", root=tmp_path / "ds")
-    assert "observation.master.cable_lengths" in ds.features and len(ds) == 5
+    assert "master.cable_lengths" in ds.features and len(ds) == 5
     assert read_episode_metadata(tmp_path / "ds")[0]["master"] == "dynamixel"
