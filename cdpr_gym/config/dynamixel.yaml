@@ -12,6 +12,8 @@ host_watchdog_ms: 50       # no write() for this long -> safe state until the lo
 bus_watchdog: 5            # spool Bus Watchdog, x 20 ms (0 = off): motors stop if the host goes silent
 status_every: 100          # cycles between Hardware Error Status / Bus Watchdog reads
 calibration: null          # calibration YAML from `cdpr calibrate` (gimbal offsets, l0)
+loop_rate_hz: 500          # the master loop's fixed rate on its own thread (cdpr_gym.master.loop), Hz
+loop_max_misses: 25        # missed loop deadlines in a row -> safe state and a MasterLoopFault
 hands:
   left:
     port: /dev/serial/by-id/usb-FTDI_USB__-__Serial_Converter_CDPR_LEFT-if00-port0

@@ -23,15 +23,22 @@ from cdpr_gym.master.protocol import GIMBAL_MODEL, MODELS, SPOOL_MODEL, UNITS_PE
 __all__ = ["DynamixelConfig", "HandConfig", "JointConfig", "HandCalibration", "load_calibration", "save_calibration"]
 
 
+#: Default gimbal joint ranges, rad (the joints' mechanical stops; the simulated master's GimbalSpec.ranges).
+JOINT_RANGES = {"roll": (-1.4, 1.4), "pitch": (-1.4, 1.4), "yaw": (-2.6, 2.6), "trigger": (0.0, 0.6),
+                "rotation": (-3.0, 3.0)}
+
+
 @dataclasses.dataclass(frozen=True)
 class JointConfig:
-    """A gimbal joint: motor id, sign (+1/-1), zero offset rad, current limit A."""
+    """A gimbal joint: motor id, sign (+1/-1), zero offset rad, current limit A, range (lo, hi) rad (position-mode
+    goals must lie inside it)."""
 
     name: str
     id: int
     sign: int
     offset: float
     current_limit: float
+    range: tuple[float, float]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +97,8 @@ class DynamixelConfig:
     status_every: int
     calibration: str | None
     hands: dict[str, HandConfig]
+    loop_rate_hz: float = 500.0
+    loop_max_misses: int = 25
 
     @classmethod
     def from_dict(cls, data: dict, prefix: str = "dynamixel") -> DynamixelConfig:
@@ -120,6 +129,8 @@ class DynamixelConfig:
             status_every=v.number("status_every", 100, integer=True, low=1),
             calibration=v.get("calibration"),
             hands=hands,
+            loop_rate_hz=v.number("loop_rate_hz", 500.0, positive=True),
+            loop_max_misses=v.number("loop_max_misses", 25, integer=True, low=1),
         )
         v.done()
         if cfg.baudrate not in (57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000):
@@ -193,6 +204,14 @@ def _id(value, name: str) -> int:
     return value
 
 
+def _range(value, name: str) -> tuple[float, float]:
+    ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
+    if not ok or not value[0] < value[1]:
+        raise ConfigError(f"{name}: expected [lo, hi] rad with lo < hi, got {value!r}")
+    return float(value[0]), float(value[1])
+
+
 def _sign(value, name: str) -> int:
     if value not in (1, -1) or isinstance(value, bool):
         raise ConfigError(f"{name}: expected +1 or -1, got {value!r}")
@@ -247,6 +266,7 @@ def _hand_from_dict(side: str, data, prefix: str) -> HandConfig:
             sign=_sign(jf.get("sign", 1), f"{prefix}.gimbal.joints.{name}.sign"),
             offset=jf.number("offset", 0.0),
             current_limit=jf.number("current_limit", positive=True, high=max_gimbal),
+            range=_range(jf.get("range", list(JOINT_RANGES[name])), f"{prefix}.gimbal.joints.{name}.range"),
         ))
         jf.done()
     gb.done()

@@ -12,7 +12,7 @@ from cdpr_gym.config import SIDES
 from cdpr_gym.errors import ConfigError
 from cdpr_gym.master.device import HandCommand, HandReading
 from cdpr_gym.master.dynamixel.config import DynamixelConfig, load_calibration
-from cdpr_gym.master.dynamixel.hand import DynamixelFault, DynamixelHand
+from cdpr_gym.master.dynamixel.hand import BUS_ERRORS, DynamixelFault, DynamixelHand
 
 __all__ = ["DynamixelMaster"]
 
@@ -20,7 +20,8 @@ __all__ = ["DynamixelMaster"]
 class DynamixelMaster:
     """Both hands on Dynamixel buses, as a MasterDevice. calibration: YAML path (default: config.calibration).
 
-    read()/write() drive the two buses in parallel (the right hand on a worker thread); call them from one thread.
+    read()/write() drive the two buses in parallel (the right hand on a worker thread); call them from one thread
+    (the master loop's: `loop_period` s, `loop_max_misses` from the config, see cdpr_gym.master.loop).
     """
 
     def __init__(self, config: DynamixelConfig | str | Path | None = None, calibration: str | Path | None = None):
@@ -32,6 +33,8 @@ class DynamixelMaster:
         if missing:
             raise ConfigError(f"dynamixel.hands.{sorted(missing)[0]}: missing (the master needs both hands)")
         self.config = config
+        self.loop_period = 1.0 / config.loop_rate_hz
+        self.loop_max_misses = config.loop_max_misses
         path = calibration or config.calibration
         self.calibration = load_calibration(path) if path else {}
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dxl-right")  # the buses run in parallel
@@ -68,12 +71,19 @@ class DynamixelMaster:
         except DynamixelFault as exc:
             faults.append(exc)
         if faults:
-            for hand in self.hands.values():
-                if hand.fault is None and hand.port is not None:
-                    with hand._lock:
-                        hand._apply_safe()
+            self.safe()
             raise faults[0]
         return out["left"], out["right"]
+
+    def safe(self) -> None:
+        """Every hand that still has its bus to its safe state (spools at pretension or 0, gimbal 0)."""
+        for hand in self.hands.values():
+            with hand._lock:
+                if hand.port is not None and hand.current_writer is not None:
+                    try:
+                        hand._apply_safe()
+                    except BUS_ERRORS as exc:  # this bus went too: its fault names it
+                        hand._lost(exc)
 
     def read(self) -> tuple[HandReading, HandReading]:
         """(left, right) readings; a fault on one hand puts the other safe too and raises DynamixelFault."""
