@@ -8,8 +8,10 @@ write of Goal Current (+ Goal Position for gimbal joints in position mode). Unit
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import struct
+import termios
 import threading
 import time
 
@@ -39,7 +41,10 @@ from cdpr_gym.master.protocol import (
     decode_states,
 )
 
-__all__ = ["DynamixelError", "DynamixelFault", "DynamixelHand"]
+__all__ = ["DynamixelError", "DynamixelFault", "DynamixelHand", "BUS_ERRORS"]
+
+#: What pyserial / termios raise when the bus itself is gone (USB unplugged, the emulator process killed).
+BUS_ERRORS = (OSError, termios.error)  # serial.SerialException is an OSError
 
 
 class DynamixelError(DeviceError):
@@ -47,7 +52,8 @@ class DynamixelError(DeviceError):
 
 
 class DynamixelFault(DeviceError):
-    """The bus failed at run time; the hand is in its safe state. `missing`: motor ids not answering ping."""
+    """The bus failed at run time; the hand is in its safe state (or, the bus lost, its motors' Bus Watchdog
+    stops them). `missing`: motor ids not answering ping."""
 
     def __init__(self, message: str, missing: list[int] | None = None, hardware_errors: dict | None = None):
         super().__init__(message)
@@ -149,8 +155,10 @@ class DynamixelHand:
                 try:
                     opened = self.port.openPort() and self.port.setBaudRate(self.config.baudrate)
                 except Exception as exc:  # pyserial raises SerialException/OSError on a bad path
+                    self.port = None
                     raise DynamixelError(f"{hand.side}: cannot open {hand.port}: {exc}") from None
                 if not opened:
+                    self._close_port()
                     raise DynamixelError(f"{hand.side}: cannot open {hand.port} at {self.config.baudrate} baud")
             self.fault, self.safe, self._failures = None, False, 0
             for dxl_id in self.ids:
@@ -288,7 +296,7 @@ class DynamixelHand:
             raise DynamixelError(f"{self.hand.side}: read() before start() (or after close())")
         t0 = time.perf_counter()
         budget = self.config.cycle_budget_ms / 1000.0
-        with self._lock:
+        with self._lock, self._bus():
             self.counters["cycles"] += 1
             raw = self._read_raw()
             tries = 0
@@ -326,6 +334,36 @@ class DynamixelHand:
         if errors:
             text = "; ".join(f"{self.hand.role(i)}: {', '.join(b)}" for i, b in errors.items())
             self._fail(f"hardware error ({text}); reboot the motor (DynamixelHand.recover) after fixing the cause")
+
+    @contextlib.contextmanager
+    def _bus(self):
+        """Turn the bus itself failing (termios.error, OSError from pyserial) into a DynamixelFault naming the
+        hand; the port is closed, the motors left to their Bus Watchdog."""
+        try:
+            yield
+        except BUS_ERRORS as exc:
+            raise self._lost(exc) from None
+
+    def _lost(self, exc: BaseException) -> DynamixelFault:
+        """The fault of a lost bus (kept as `fault`); closes the port without another transaction."""
+        if self.fault is None:
+            stop = (f"the spools' Bus Watchdog stops them after {self.config.bus_watchdog * 20} ms"
+                    if self.config.bus_watchdog else "no Bus Watchdog is set: cut the motor power")
+            self.fault = DynamixelFault(f"{self.hand.side} hand: bus lost on {self.hand.port} "
+                                        f"({type(exc).__name__}: {exc}); {stop}", list(self.ids))
+        self._close_port()
+        return self.fault
+
+    def _close_port(self) -> None:
+        """Close the port, ignoring a bus that is already gone."""
+        if self.port is None:
+            return
+        with contextlib.suppress(*BUS_ERRORS, AttributeError):  # AttributeError: never opened (no serial)
+            self.port.clearPort()
+        self.port.is_using = False
+        with contextlib.suppress(*BUS_ERRORS, AttributeError):
+            self.port.closePort()
+        self.port = None
 
     def _fail(self, why: str) -> None:
         """Safe state, ping every motor to name the missing ones, raise DynamixelFault."""
@@ -382,13 +420,27 @@ class DynamixelHand:
         goal = self._spool_goals(tensions).tolist() + [0] * len(self.hand.joints)
         if cmd.gimbal_mode == "position":
             goal[n:] = self._gimbal_position_current().tolist()
-            target = self._last.gimbal if cmd.gimbal_goal is None else np.asarray(cmd.gimbal_goal, dtype=float)
+            target = self._last.gimbal if cmd.gimbal_goal is None else self._checked_goal(cmd.gimbal_goal)
             pulses = self.joint_signs * (target + self.offsets) / PULSE_RAD
             return goal, [int(round(p)) for p in pulses]
         gc = np.zeros(5) if cmd.gimbal_current is None else np.nan_to_num(np.asarray(cmd.gimbal_current, float))
         gc = np.clip(gc, -self.joint_limits, self.joint_limits)
         goal[n:] = (self.joint_signs * np.trunc(gc * UNITS_PER_AMP)).astype(int).tolist()
         return goal, None
+
+    def _checked_goal(self, gimbal_goal) -> np.ndarray:
+        """Position-mode joint goals (5,) rad, refused (ValidationError naming the joint) when not finite or
+        outside the joint's configured range."""
+        goal = np.asarray(gimbal_goal, dtype=float)
+        if goal.shape != (len(self.hand.joints),):
+            raise ValidationError(f"{self.hand.side}: gimbal_goal: expected ({len(self.hand.joints)},) rad, "
+                                  f"got shape {goal.shape}")
+        for j, q in zip(self.hand.joints, goal.tolist(), strict=True):
+            lo, hi = j.range
+            if not lo <= q <= hi:  # NaN fails too
+                raise ValidationError(f"{self.hand.side} gimbal {j.name}: position goal {q} rad outside its "
+                                      f"range [{lo}, {hi}] rad (hands.{self.hand.side}.gimbal.joints.{j.name}.range)")
+        return goal
 
     def write(self, cmd: HandCommand) -> None:
         """Send `cmd`: tensions → spool goal currents (never negative pull, never above the limit)."""
@@ -400,7 +452,7 @@ class DynamixelHand:
             raise ValidationError(f"{self.hand.side}: gimbal_mode: expected current or position, "
                                   f"got {cmd.gimbal_mode!r}")
         goal, pos = self.command_currents(cmd)
-        with self._lock:
+        with self._lock, self._bus():
             if cmd.gimbal_mode != self.gimbal_mode:
                 self._switch_gimbal_mode(cmd.gimbal_mode)
             self._sync_write(goal, pos)
@@ -439,8 +491,14 @@ class DynamixelHand:
             late = time.monotonic() - self._last_write > period
             if late and (not stalled or time.monotonic() - self._safe_sent > period / 2):
                 with self._lock:
+                    if self.port is None:
+                        continue
                     if time.monotonic() - self._last_write > period:
-                        self._apply_safe()
+                        try:
+                            self._apply_safe()
+                        except BUS_ERRORS as exc:  # the bus is gone: the fault is kept, the watchdog ends
+                            self._lost(exc)
+                            return
                         self._safe_sent = time.monotonic()
                         if not stalled:
                             self.counters["watchdog_trips"] += 1
@@ -457,23 +515,43 @@ class DynamixelHand:
             time.sleep(0.1)
             self.start()
 
-    def close(self) -> None:
-        """Safe state, torque off on every motor (best effort), stop the watchdog, close the port."""
+    def _torque_off(self, rounds: int) -> list[int]:
+        """Torque Enable 0 on every motor, verified by reading it back, up to `rounds` times per motor; the ids
+        still enabled (or not answering) after that."""
+        addr = ITEMS["torque_enable"].addr
+        pending = list(self.ids)
+        for _ in range(rounds):
+            for dxl_id in list(pending):
+                self._clear_busy()
+                self.ph.write1ByteTxRx(self.port, dxl_id, addr, 0)
+                with contextlib.suppress(DynamixelError):
+                    if self._read_item(dxl_id, "torque_enable", tries=2) == 0:
+                        pending.remove(dxl_id)
+            if not pending:
+                break
+        return pending
+
+    def close(self, rounds: int = 10) -> None:
+        """Safe state, torque off on every motor (retried and verified by reading Torque Enable back, `rounds`
+        tries per motor), stop the watchdog, close the port. Raises DynamixelError naming the motors still
+        enabled; a lost bus closes quietly (its fault stays in `fault`)."""
         self._stop.set()
         if self._watchdog is not None:
             self._watchdog.join(timeout=1.0)
             self._watchdog = None
         if self.port is None:
             return
+        enabled: list[int] = []
         with self._lock:
             try:
                 if self.current_writer is not None:  # start() got far enough to have goal writers
                     self._apply_safe()
-                for dxl_id in self.ids:
-                    self._clear_busy()
-                    self.ph.write1ByteTxRx(self.port, dxl_id, ITEMS["torque_enable"].addr, 0)
+                enabled = self._torque_off(rounds)
+            except BUS_ERRORS as exc:
+                self._lost(exc)
             finally:
-                self.port.clearPort()
-                self.port.is_using = False
-                self.port.closePort()
-                self.port = None
+                self._close_port()
+        if enabled:
+            names = ", ".join(self.hand.role(i) for i in enabled)
+            raise DynamixelError(f"{names}: torque still enabled after {rounds} tries to switch it off; cut the "
+                                 "motor power")
