@@ -118,26 +118,42 @@ def _packs(root: Path, directory: str) -> dict[tuple[int, int], list[tuple[int |
     return out
 
 
-def _rows(path: Path) -> int:
-    try:
-        return pq.read_metadata(path).num_rows
-    except (OSError, pa.ArrowException) as exc:
-        raise RecorderError(f"{path}: unreadable parquet ({exc}); nothing was changed") from None
+Footers = dict[Path, pq.ParquetFile]  # parsed parquet footers, each file's read once (10,000 row groups: 0.2 s)
 
 
-def _episode_table(root: Path) -> pa.Table:
+def _parquet(path: Path, footers: Footers) -> pq.ParquetFile:
+    if path not in footers:
+        try:
+            footers[path] = pq.ParquetFile(path)
+        except (OSError, pa.ArrowException) as exc:
+            raise RecorderError(f"{path}: unreadable parquet ({exc}); nothing was changed") from None
+    return footers[path]
+
+
+def _rows(path: Path, footers: Footers) -> int:
+    return _parquet(path, footers).metadata.num_rows
+
+
+def _episode_column(path: Path, footers: Footers, group: int) -> list[int]:
+    """episode_index of one row group (-1: the last) of a data or metadata file."""
+    f = _parquet(path, footers)
+    return f.read_row_group(group % f.num_row_groups, columns=["episode_index"]).column(0).to_pylist()
+
+
+def _episode_table(root: Path, footers: Footers) -> pa.Table:
     """The bookkeeping columns of every episode-metadata row (packs and per-episode files, in path order)."""
     cols = ["episode_index", "length", "data/chunk_index", "data/file_index", "dataset_from_index",
             "dataset_to_index"]
-    tables = [pq.read_table(p, columns=cols) for files in _packs(root, META_DIR).values() for _, p in files]
+    tables = [_parquet(p, footers).read(columns=cols) for files in _packs(root, META_DIR).values() for _, p in files]
     return pa.concat_tables(tables) if tables else pa.table({c: pa.array([], pa.int64()) for c in cols})
 
 
-def check_dataset(root: str | Path) -> dict:
+def check_dataset(root: str | Path, footers: Footers | None = None) -> dict:
     """Check that data files, episode metadata and info.json agree (reads footers and bookkeeping columns only);
     returns info. Raises RecorderError naming the first damage found: a missing or unreadable file, episodes
-    missing from the metadata, or data files holding fewer rows than their episodes."""
+    missing from the metadata, or data files holding fewer rows than their episodes. footers: a cache to fill."""
     root = Path(root)
+    footers = {} if footers is None else footers
     if not (root / "meta/info.json").exists():
         raise RecorderError(f"{root}: not a LeRobot dataset (no meta/info.json)")
     info = _load_info(root)
@@ -147,11 +163,11 @@ def check_dataset(root: str | Path) -> dict:
     meta_packs = _packs(root, META_DIR)
     for (c, f), files in meta_packs.items():
         for _, p in files:
-            _rows(p)
+            _parquet(p, footers)
         if f > 0 and (c, f - 1) not in meta_packs and min(meta_packs) < (c, f):
             raise RecorderError(f"{root}: {_pack_path(META_DIR, c, f - 1)} is missing (episode metadata of the "
                                 f"episodes before those in {_pack_path(META_DIR, c, f)}); nothing was changed")
-    eps = _episode_table(root).to_pydict()
+    eps = _episode_table(root, footers).to_pydict()
     seen = list(dict.fromkeys(eps["episode_index"]))[:total]
     if seen != list(range(total)):
         first = next((i for i, e in enumerate(seen) if e != i), len(seen))
@@ -170,7 +186,7 @@ def check_dataset(root: str | Path) -> dict:
         if not files:
             raise RecorderError(f"{root}: {_pack_path(DATA_DIR, c, f)} is missing ({span} of {total} are in it); "
                                 f"nothing was changed")
-        have = sum(_rows(p) for _, p in files)
+        have = sum(_rows(p, footers) for _, p in files)
         want = sum(eps["length"][i] for i in episodes)
         if have < want:
             raise RecorderError(f"{root}: {_pack_path(DATA_DIR, c, f)} holds {have} rows, {span} need {want}; "
@@ -195,13 +211,14 @@ def _seal(root: Path, directory: str, chunk: int, file: int, files: list[tuple[i
             p.unlink()
 
 
-def recover(root: str | Path) -> int:
+def recover(root: str | Path, footers: Footers | None = None) -> int:
     """Bring a dataset left by a killed recorder back to its last committed episode, deleting no row of any
     committed episode: check it (`check_dataset`; a damaged dataset is refused untouched), drop the staging copy,
     per-episode files and notes of the uncommitted episode, and seal packs a killed session left as per-episode
-    files. Returns total_episodes."""
+    files. Returns total_episodes. footers: a cache to fill (files rewritten here are left out of it)."""
     root = Path(root)
-    info = check_dataset(root)
+    footers = {} if footers is None else footers
+    info = check_dataset(root, footers)
     total = int(info["total_episodes"])
     shutil.rmtree(root / STAGING, ignore_errors=True)
     for p in [*root.glob("meta/*.tmp"), *root.glob("*/chunk-*/*.tmp"), *root.glob("meta/episodes/*/*.tmp"),
@@ -212,19 +229,20 @@ def recover(root: str | Path) -> int:
         if not packs:
             continue
         (c, f), files = max(packs.items())  # only the last pack can hold uncommitted rows or per-episode files
-        keep, stored = [], set()
+        keep, stored = [], -1  # stored: the last episode in the pack's first file
         for episode, p in files:
-            if episode is None:
-                stored = set(pq.read_table(p, columns=["episode_index"]).column(0).to_pylist())
-                if min(stored) >= total:
+            if episode is None:  # episodes are ascending in a file: its first and last row groups bound them
+                if _episode_column(p, footers, 0)[0] >= total:
                     p.unlink()  # the pack's first file, holding only the uncommitted episode
                     continue
-            elif episode >= total or episode in stored:
+                stored = _episode_column(p, footers, -1)[-1]
+            elif episode >= total or episode <= stored:
                 p.unlink()  # the uncommitted episode's own file, or a duplicate left by a kill while sealing
                 continue
             keep.append((episode, p))
         if any(e is not None for e, _ in keep):
             _seal(root, directory, c, f, keep)
+            footers.pop(root / _pack_path(directory, c, f), None)
     with open(root / EPISODES_JSONL, "a+b") as fh:  # notes past the commit: trim (count lines, no parsing)
         fh.seek(0)
         lines = fh.read().splitlines(keepends=True)
@@ -288,10 +306,11 @@ class EpisodeWriter:
         self._create_args = {"robot_type": robot_type, "data_files_size_in_mb": data_files_size_in_mb,
                              "video_files_size_in_mb": video_files_size_in_mb}
         self.start_episodes = 0
+        self._footers: Footers = {}
         if resume:
             if not (self.root / "meta/info.json").exists():
                 raise RecorderError(f"{self.root}: --resume given but there is no dataset here")
-            self.start_episodes = recover(self.root)
+            self.start_episodes = recover(self.root, self._footers)
             if self.start_episodes:
                 check_compatible(_load_info(self.root), self.fps, features, self.root)
         elif self.root.exists() and any(p.name != STAGING for p in self.root.iterdir()):
@@ -435,12 +454,13 @@ class EpisodeWriter:
                 shutil.copyfile(r / rel, s / rel)
         packs = _packs(r, META_DIR)
         (c, f), files = max(packs.items())
-        last = pq.ParquetFile(files[-1][1])
+        last = _parquet(files[-1][1], self._footers)
         group = last.read_row_group(last.num_row_groups - 1)
         row = group.slice(group.num_rows - 1)
         dst = s / _pack_path(META_DIR, c, f)
         dst.parent.mkdir(parents=True)
         pq.write_table(row, dst)
+        self._footers.clear()
 
     def _save(self, meta: dict) -> None:
         t_request = meta.pop("_t")

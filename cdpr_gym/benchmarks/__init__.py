@@ -21,7 +21,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
 }
 
 
-def run(name: str) -> list[dict] | dict:
-    """Run one registered benchmark: its cases, or its report holding them under "cases"."""
+def run(name: str, **options) -> list[dict] | dict:
+    """Run one registered benchmark (options: its keyword arguments, e.g. record's scaling=True): its cases, or
+    its report holding them under "cases"."""
     module, function = BENCHMARKS[name][0].split(":")
-    return getattr(importlib.import_module(module), function)()
+    return getattr(importlib.import_module(module), function)(**options)

@@ -12,10 +12,22 @@ with two 240×320 cameras (head, left_wrist) at 50 fps, `EPISODES` episodes of `
 Cases (ratio > 1 = ours better): recorder overhead per frame in the loop (ms), wait between episodes (s),
 sustained fps including every save until the last episode is on disk, and the share of the bare loop's fps
 each path keeps (bare runs bracket each recording run, since a shared machine's speed drifts).
+
+`--scaling` (`run(scaling=True)`): the cost of saving into a dataset that already holds N = 10, 100, 1,000 and
+10,000 episodes. Each base dataset is built synthetically (tiny episodes of `BASE_FRAMES` frames, the metadata
+rows of a real lerobot-written episode, packed as lerobot packs them); on a copy of it each path resumes and
+records `SCALING_EPISODES` state-only episodes of `SCALING_FRAMES` frames of the recorder's own features:
+- ours: `EpisodeWriter(resume=True)` (checks, recovers, opens from a one-row metadata mirror), add_frame
+  hand-offs, each episode published before the next starts;
+- anchor: `LeRobotDataset.resume`, add_frame, `save_episode`, `finalize` (lerobot's own writer, which is not
+  SIGKILL-safe: its open parquet files have no footer).
+Cases per N: resume time, mean save time per episode, recording time per episode (frames + save); and the growth
+of our save time from 10 to 10,000 episodes (goal <= 1.2x) beside lerobot's.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
 import time
@@ -32,6 +44,10 @@ FPS = 50
 STEPS = 100
 EPISODES = 3
 TASK = "pick_place"
+SCALING_SIZES = (10, 100, 1000, 10000)
+SCALING_EPISODES = 10
+SCALING_FRAMES = 50
+BASE_FRAMES = 2
 
 
 def _loop(dataset=None) -> dict:
@@ -78,7 +94,10 @@ def _lerobot_dataset(root: Path):
                                  image_writer_threads=4 * len(CAMERAS))
 
 
-def run() -> list[dict]:
+def run(scaling: bool = False) -> list[dict]:
+    """The recording comparison's cases, or with scaling=True the per-episode cost at 10..10,000 episodes."""
+    if scaling:
+        return run_scaling()
     import datasets
 
     datasets.disable_progress_bars()
@@ -112,3 +131,132 @@ def run() -> list[dict]:
          "anchor": None, "unit": "s", "ratio": None},
         {"case": "dropped frames", "ours": ours["dropped_frames"], "anchor": None, "unit": "frames", "ratio": None},
     ]
+
+
+def _frames(features: dict, episode: int, n: int) -> list[dict]:
+    """n state-only frames of the recorder's features (deterministic values)."""
+    rng = np.random.default_rng(episode)
+    return [{**{k: rng.standard_normal(f["shape"]).astype(f["dtype"]) for k, f in features.items()}, "task": "bench"}
+            for _ in range(n)]
+
+
+def _template(root: Path, features: dict):
+    """(data table, episode-metadata row, stats) of one BASE_FRAMES-frame episode written by lerobot itself."""
+    import pandas as pd
+    import pyarrow.parquet as pq
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset.create("local/template", FPS, features, root=root, use_videos=False)
+    for frame in _frames(features, 0, BASE_FRAMES):
+        ds.add_frame(frame)
+    ds.save_episode()
+    ds.finalize()
+    data = pq.read_table(root / "data/chunk-000/file-000.parquet")
+    row = pd.read_parquet(root / "meta/episodes/chunk-000/file-000.parquet")
+    return data, row, root
+
+
+def _synthetic(root: Path, n: int, template) -> None:
+    """A dataset of n tiny episodes: the template episode repeated, one row group per episode (as lerobot writes)."""
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    data, row, src = template
+    (root / "data/chunk-000").mkdir(parents=True)
+    (root / "meta/episodes/chunk-000").mkdir(parents=True)
+    ep = np.repeat(np.arange(n), BASE_FRAMES)
+    table = pa.concat_tables([data] * n)
+    for name, values in (("episode_index", ep), ("index", np.arange(n * BASE_FRAMES))):
+        table = table.set_column(table.schema.get_field_index(name), name, pa.array(values, pa.int64()))
+    pq.write_table(table, root / "data/chunk-000/file-000.parquet", row_group_size=BASE_FRAMES)
+    rows = pd.concat([row] * n, ignore_index=True)
+    rows["episode_index"] = np.arange(n)
+    rows["dataset_from_index"] = np.arange(n) * BASE_FRAMES
+    rows["dataset_to_index"] = rows["dataset_from_index"] + BASE_FRAMES
+    pq.write_table(pa.Table.from_pandas(rows, preserve_index=False), root / "meta/episodes/chunk-000/file-000.parquet",
+                   row_group_size=10)  # lerobot's default metadata buffer: 10 rows per flush
+    for rel in ("meta/stats.json", "meta/tasks.parquet"):
+        shutil.copyfile(src / rel, root / rel)
+    info = json.loads((src / "meta/info.json").read_text())
+    info.update(total_episodes=n, total_frames=n * BASE_FRAMES, splits={"train": f"0:{n}"})
+    (root / "meta/info.json").write_text(json.dumps(info, indent=4))
+
+
+def _ours(root: Path, features: dict) -> dict:
+    from recorder.writer import EpisodeWriter
+
+    t0 = time.perf_counter()
+    w = EpisodeWriter(root, FPS, features, resume=True)
+    resume_s = time.perf_counter() - t0
+    record_s = []
+    for e in range(SCALING_EPISODES):
+        frames = _frames(features, e, SCALING_FRAMES)
+        t0 = time.perf_counter()
+        for frame in frames:
+            w.add_frame(frame)
+        w.save_episode()
+        while w.published <= e:
+            time.sleep(0.0005)
+        record_s.append(time.perf_counter() - t0)
+    w.close()
+    return {"resume_s": resume_s, "save_s": float(np.mean(w.save_seconds)), "record_s": float(np.mean(record_s))}
+
+
+def _lerobot(root: Path, features: dict) -> dict:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    t0 = time.perf_counter()
+    ds = LeRobotDataset.resume("local/bench", root=root)
+    resume_s = time.perf_counter() - t0
+    save_s, record_s = [], []
+    for e in range(SCALING_EPISODES):
+        frames = _frames(features, e, SCALING_FRAMES)
+        t0 = time.perf_counter()
+        for frame in frames:
+            ds.add_frame(frame)
+        t1 = time.perf_counter()
+        ds.save_episode()
+        t2 = time.perf_counter()
+        save_s.append(t2 - t1)
+        record_s.append(t2 - t0)
+    t0 = time.perf_counter()
+    ds.finalize()
+    record_s[-1] += time.perf_counter() - t0
+    return {"resume_s": resume_s, "save_s": float(np.mean(save_s)), "record_s": float(np.mean(record_s))}
+
+
+def run_scaling() -> list[dict]:
+    """Resume, save and recording time per episode at each dataset size, ours vs lerobot's own writer."""
+    import datasets
+
+    datasets.disable_progress_bars()
+    env = make_env(TASK, (), SIZE, FPS)
+    features = build_features(env, (), SIZE, {})
+    env.close()
+    tmp = Path(tempfile.mkdtemp(prefix="cdpr-bench-scaling-"))
+    cases, results = [], {}
+    try:
+        template = _template(tmp / "template", features)
+        for n in SCALING_SIZES:
+            _synthetic(tmp / f"base{n}", n, template)
+            for name, fn in (("ours", _ours), ("anchor", _lerobot)):
+                shutil.copytree(tmp / f"base{n}", tmp / f"{name}{n}")
+                results[(name, n)] = fn(tmp / f"{name}{n}", features)
+                shutil.rmtree(tmp / f"{name}{n}")
+            shutil.rmtree(tmp / f"base{n}")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    for n in SCALING_SIZES:
+        ours, anchor = results[("ours", n)], results[("anchor", n)]
+        for key, what in (("resume_s", "resume"), ("save_s", "save per episode"),
+                          ("record_s", f"recording per episode ({SCALING_FRAMES} frames)")):
+            cases.append({"case": f"{what} at {n} episodes (vs lerobot)", "ours": ours[key], "anchor": anchor[key],
+                          "unit": "s", "ratio": anchor[key] / ours[key]})
+    first, last = SCALING_SIZES[0], SCALING_SIZES[-1]
+    for key, what in (("save_s", "save"), ("record_s", "recording")):
+        growth = results[("ours", last)][key] / results[("ours", first)][key]
+        anchor = results[("anchor", last)][key] / results[("anchor", first)][key]
+        cases.append({"case": f"{what} cost growth {first} -> {last} episodes (goal <= 1.2)", "ours": growth,
+                      "anchor": anchor, "unit": "x", "ratio": anchor / growth})
+    return cases

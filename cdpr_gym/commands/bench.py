@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from cdpr_gym.benchmarks import BENCHMARKS
+from cdpr_gym.errors import ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = "benchmarks:\n" + "\n".join(f"  {name:<8} {text}" for name, (_, text) in BENCHMARKS.items())
     parser.add_argument("name", choices=list(BENCHMARKS), metavar="NAME", help="one of: " + ", ".join(BENCHMARKS))
     parser.add_argument("--json", type=Path, default=None, help="write the cases (or the whole report) here")
+    parser.add_argument("--scaling", action="store_true",
+                        help="record only: per-episode save/recording and resume time at 10..10,000 episodes")
 
 
 def print_cases(cases: list[dict]) -> None:
@@ -30,7 +33,9 @@ def print_cases(cases: list[dict]) -> None:
 def run(args: argparse.Namespace) -> int:
     from cdpr_gym.benchmarks import run as run_benchmark
 
-    result = run_benchmark(args.name)
+    if args.scaling and args.name != "record":
+        raise ValidationError(f"--scaling: only the record benchmark has it, not {args.name}")
+    result = run_benchmark(args.name, **({"scaling": True} if args.scaling else {}))
     print_cases(result["cases"] if isinstance(result, dict) else result)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
