@@ -264,7 +264,10 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
         "discarded": stats["discarded"],
         "dropped_frames": stats["frames"] - sum(n for _, n in writer.saved),
         "late_frames": int(np.sum(periods > 1.5 / cfg.fps)) if cfg.master == "dynamixel" else 0,
-        "fps": cfg.fps,
+        # achieved: frames per wall s on a real master (its loop paces the env), the sim's exact 1/fps s otherwise
+        "fps": float(1.0 / periods.mean()) if cfg.master == "dynamixel" and periods.mean() > 0 else float(cfg.fps),
+        "fps_target": cfg.fps,
+        **_master_loop_stats(source),
         "cameras": list(cfg.cameras),
         "master": cfg.master,
         "operator": cfg.operator,
@@ -278,6 +281,16 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
         "background_save_s_max": max(writer.save_seconds, default=0.0),
     }
     return summary
+
+
+def _master_loop_stats(source) -> dict:
+    """A real master's loop figures: master_rate_hz {p50, p1} (the rates of the p50 and p99 periods) and
+    master_overruns (missed deadlines); nothing for a source without a loop thread."""
+    loop = getattr(getattr(source, "agent", None), "loop", None)
+    if loop is None:
+        return {}
+    stats = loop.stats()
+    return {"master_rate_hz": stats["rate_hz"], "master_overruns": stats["overruns"]}
 
 
 def _reset_period(seconds: float, source) -> bool:
