@@ -189,7 +189,7 @@ class MasterSource:
                 return True
 
     def close(self) -> None:
-        self.tap.close()
+        self.agent.close()  # a real master's loop thread stops before its device closes
         if self.keyboard is not None:
             self.keyboard.reader.close()
 

@@ -40,7 +40,7 @@ def _wait_stopped(loop: MasterLoop, timeout: float = 10.0) -> None:
 
 def test_missed_deadlines_in_a_row_fault_to_the_safe_state():
     device = Device()
-    loop = MasterLoop(lambda t: time.sleep(0.004), device, period=0.001, max_misses=5)  # every cycle overruns
+    loop = MasterLoop(lambda t: time.sleep(0.004), device, period=0.001, max_misses=5, warmup=0)  # every cycle overruns
     loop.start()
     _wait_stopped(loop)
     assert isinstance(loop.fault, MasterLoopFault) and "5 missed deadlines in a row" in str(loop.fault)
@@ -63,7 +63,7 @@ def test_deadline_accounting_counts_overruns_and_periods():
             done.set()
 
     device = Device()
-    loop = MasterLoop(cycle, device, period=0.02, max_misses=2)
+    loop = MasterLoop(cycle, device, period=0.02, max_misses=2, warmup=0)
     loop.start()
     assert done.wait(10.0)
     loop.stop()

@@ -22,7 +22,7 @@ from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, DynamixelM
 from cdpr_gym.master.emulator import EmulatorProcess
 from cdpr_gym.master.protocol import SPOOL_MODEL
 
-__all__ = ["wire_budget", "bench_hand", "bench_master", "bench_lerobot", "run_bench"]
+__all__ = ["wire_budget", "bench_hand", "bench_master", "bench_lerobot", "run_bench", "run_hil"]
 
 TARGET_RATE_HZ = 300.0
 TARGET_SOFTWARE_MS = 0.3
@@ -178,3 +178,93 @@ def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConf
         "two_hands": both,
         "lerobot": lerobot,
     }
+
+
+def _hil_record(seconds: float, fps: int = 30) -> dict:
+    """`cdpr record --master dynamixel --operator keyboard --cameras head --fps 30` for `seconds` against the HIL
+    rig served at real time by another process (`cdpr hw hil --serve`): the record summary."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from recorder.session import RecordConfig, record
+
+    with tempfile.TemporaryDirectory(prefix="cdpr-bench-hil-") as tmp:
+        yaml_path = Path(tmp) / "hil.yaml"
+        serve = subprocess.Popen([sys.executable, "-m", "cdpr_gym.cli", "hw", "hil", "--serve", "--write-config",
+                                  str(yaml_path)], stdout=subprocess.PIPE, text=True)
+        try:
+            for _ in range(2):
+                serve.stdout.readline()  # 'left PTY', 'right PTY': the buses are up
+            cfg = RecordConfig(task="pick_place", root=Path(tmp) / "ds", episodes=1, master="dynamixel",
+                               operator="keyboard", fps=fps, cameras=("head",), dynamixel_config=yaml_path,
+                               max_steps=round(seconds * fps))
+            return record(cfg)
+        finally:
+            serve.terminate()
+            serve.wait(timeout=10)
+
+
+def _disconnect_to_fault_ms() -> float:
+    """ms from killing one hand's emulator process to the master loop's DynamixelFault naming that hand."""
+    from cdpr_gym.master.loop import MasterLoop
+
+    with EmulatorProcess() as left, EmulatorProcess() as right:
+        master = DynamixelMaster(DynamixelConfig.default().with_ports(left=left.port, right=right.port))
+        cmd = HandCommand(tensions=np.full(8, 2.0))
+        loop = MasterLoop(lambda t: (master.read(), master.write(cmd, cmd)), master, master.loop_period, 10**6)
+        try:
+            loop.start()
+            time.sleep(0.3)
+            t0 = time.perf_counter()
+            left.proc.kill()
+            while loop.fault is None and time.perf_counter() - t0 < 5.0:
+                time.sleep(0.0005)
+            return (time.perf_counter() - t0) * 1e3
+        finally:
+            loop.stop()
+            master.close()
+
+
+def run_hil(seconds: float = 5.0) -> dict:
+    """`cdpr bench hil`: the master loop thread over the real driver against the HIL buses at time scale 1.0
+    (rate, tracking p99, tilt per hand vs the issue-11 targets), the same while recording (fps, dropped frames,
+    loop p1 rate vs the targets) and the bus-disconnect fault latency (vs 50 ms). Anchors are the targets; the
+    load average is reported beside each figure (the rig shares the machine's cores)."""
+    import os
+
+    from cdpr_gym.master.hil import hil_bench, hil_rig
+
+    rig = hil_rig(motion=0.05, time_scale=1.0)
+    try:
+        hil = hil_bench(rig, seconds)
+    finally:
+        rig.close()
+    load_hil = hil["load_avg"][0]
+    rec = _hil_record(seconds)
+    load_rec = os.getloadavg()[0]
+    fault_ms = _disconnect_to_fault_ms()
+    cases = []
+    for side in ("left", "right"):
+        h = hil[side]
+        cases += [
+            {"case": f"hil_loop_rate_{side}", "ours": h["rate_hz"], "anchor": TARGET_RATE_HZ, "unit": "Hz",
+             "ratio": h["rate_hz"] / TARGET_RATE_HZ, "load_avg": load_hil},
+            {"case": f"hil_error_p99_{side}", "ours": h["error_p99_m"] * 1e3, "anchor": 1.0, "unit": "mm",
+             "ratio": 1.0 / max(h["error_p99_m"] * 1e3, 1e-9), "load_avg": load_hil},
+            {"case": f"hil_tilt_max_{side}", "ours": h["tilt_max_deg"], "anchor": 15.0, "unit": "deg",
+             "ratio": 15.0 / max(h["tilt_max_deg"], 1e-9), "load_avg": load_hil},
+        ]
+    p1 = rec.get("master_rate_hz", {}).get("p1", 0.0)
+    cases += [
+        {"case": "record_fps_achieved", "ours": rec["fps"], "anchor": 29.0, "unit": "fps", "ratio": rec["fps"] / 29.0,
+         "load_avg": load_rec},
+        {"case": "record_dropped_frames", "ours": rec["dropped_frames"], "anchor": 0, "unit": "frames",
+         "ratio": 1.0 / (1 + rec["dropped_frames"]), "load_avg": load_rec},
+        {"case": "record_master_rate_p1", "ours": p1, "anchor": TARGET_RATE_HZ, "unit": "Hz",
+         "ratio": p1 / TARGET_RATE_HZ, "load_avg": load_rec},
+        {"case": "disconnect_to_fault", "ours": fault_ms, "anchor": 50.0, "unit": "ms", "ratio": 50.0 / fault_ms},
+    ]
+    return {"device": "HIL rig (emulated buses + MuJoCo sim master) at time scale 1.0; anchors: the issue-11 targets",
+            "cases": cases, "hil": hil, "record": rec}

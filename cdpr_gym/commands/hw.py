@@ -17,8 +17,9 @@ def add_arguments(parser) -> None:
     scan.add_argument("--json", type=Path, help="write the list of motors here")
     emulate = sub.add_parser("emulate", help="serve an emulated bus on a pty; prints the pty path first")
     emulate.add_argument("--config", type=Path, help="emulator YAML (default: one hand, ids 1-8 XL330, 9-13 XC330)")
-    hil = sub.add_parser("hil", help="serve both hands' emulated buses bound to the simulated master (pty paths on "
-                         "stdout: 'left PTY', 'right PTY'), or with --bench measure the core loop over the driver")
+    hil = sub.add_parser("hil", help="serve both hands' emulated buses bound to the simulated master (--serve, the "
+                         "default: pty paths on stdout, 'left PTY', 'right PTY'), or with --seconds run the real "
+                         "driver and the master loop thread against them and print the measurement as JSON")
     hil.add_argument("--config", type=Path, help="driver YAML the buses follow (default: the shipped dynamixel.yaml)")
     hil.add_argument("--write-config", type=Path, help="write the driver YAML on the rig's ptys here")
     hil.add_argument("--motion", type=float, default=0.0, metavar="M",
@@ -27,8 +28,15 @@ def add_arguments(parser) -> None:
     hil.add_argument("--latency-ms", type=float, default=3.0,
                      help="the driver's latency_timer_ms on the rig (packet-timeout slack: the emulated buses "
                           "answer from Python threads, late on a loaded CPU)")
-    hil.add_argument("--bench", type=float, metavar="SECONDS",
-                     help="run the core loop for this much simulated time and print the measurement as JSON")
+    mode = hil.add_mutually_exclusive_group()
+    mode.add_argument("--serve", action="store_true", help="serve the buses until killed (the default)")
+    mode.add_argument("--seconds", type=float, metavar="T",
+                      help="run the master loop over the driver for this much simulated time; print the "
+                           "measurement (time_scale, per hand rate_hz, error_p99_m, tilt_max_deg, the loop's "
+                           "deadline statistics, the load average) as JSON")
+    hil.add_argument("--loop-rate", type=float, metavar="HZ",
+                     help="the master loop's rate (default: the driver config's loop_rate_hz)")
+    hil.add_argument("--json", type=Path, help="--seconds: also write the measurement here")
     bench = sub.add_parser("bench", help="driver cycle rate and software cost (default: against an emulator)")
     bench.add_argument("--port", help="bus to measure (default: start an emulator process)")
     bench.add_argument("--config", type=Path, help="driver YAML (default: the shipped dynamixel.yaml, left hand)")
@@ -71,10 +79,12 @@ def _hil(args) -> int:
     from cdpr_gym.config import SIDES
     from cdpr_gym.master.hil import hil_bench, hil_rig, write_config
 
-    rig = hil_rig(args.config, args.motion, args.time_scale, args.latency_ms)
+    rig = hil_rig(args.config, args.motion, args.time_scale, args.latency_ms, args.loop_rate)
     try:
-        if args.bench is not None:
-            print(json.dumps({"motion_m": args.motion, **hil_bench(rig, args.bench)}, indent=1))
+        if args.seconds is not None:
+            result = {"motion_m": args.motion, **hil_bench(rig, args.seconds)}
+            print(json.dumps(result, indent=1))
+            _write_json(args.json, result)
             return 0
         if args.write_config:
             write_config(rig.config, args.config, args.write_config)

@@ -63,6 +63,10 @@ __all__ = ["EmulatorConfig", "EmulatedMotor", "Emulator", "EmulatorProcess", "se
 GOAL_ITEMS = ("goal_pwm", "goal_current", "goal_velocity", "goal_position")
 _ADDR_ITEM = {a: it for it in ITEMS.values() for a in range(it.addr, it.addr + it.size)}
 _NAME_BY_ADDR = {it.addr: n for n, it in ITEMS.items()}
+_FORMATS = {1: "b", 2: "h", 4: "i"}
+# name -> (address, reader struct (signed per the table), writer struct (unsigned), mask): the hot path's access
+_ACCESS = {n: (it.addr, struct.Struct("<" + (_FORMATS[it.size] if it.signed else _FORMATS[it.size].upper())),
+               struct.Struct("<" + _FORMATS[it.size].upper()), (1 << (8 * it.size)) - 1) for n, it in ITEMS.items()}
 
 
 # ------------------------------------------------------------------------------------------------- config
@@ -155,6 +159,7 @@ class EmulatedMotor:
             self.set(name, value)
         self.set("id", dxl_id)
         self.turn_offset = 0  # pulses added to the plant position (one-turn resets)
+        self.offset = 0  # homing offset + turn offset at the last physics step, pulses
         self.watchdog_ms = 0.0  # time since the last packet addressed to this motor
 
     @property
@@ -162,13 +167,12 @@ class EmulatedMotor:
         return self.table[ITEMS["id"].addr]
 
     def get(self, name: str) -> int:
-        it = ITEMS[name]
-        return int.from_bytes(self.table[it.addr : it.addr + it.size], "little", signed=it.signed)
+        addr, reader, _, _ = _ACCESS[name]
+        return reader.unpack_from(self.table, addr)[0]
 
     def set(self, name: str, value: int) -> None:
-        it = ITEMS[name]
-        mask = (1 << (8 * it.size)) - 1
-        self.table[it.addr : it.addr + it.size] = (int(value) & mask).to_bytes(it.size, "little")
+        addr, _, writer, mask = _ACCESS[name]
+        writer.pack_into(self.table, addr, int(value) & mask)
 
     def reset_ram(self) -> None:
         """Power-on RAM state (reboot): defaults, torque off, errors cleared, position within one turn."""
@@ -275,19 +279,20 @@ class Emulator:
         for k, m in enumerate(ms):
             if m is None:
                 continue
-            mode[k] = m.get("operating_mode")
+            mode[k] = mk = m.get("operating_mode")
             torque[k] = bool(m.get("torque_enable"))
-            tripped = m.get("bus_watchdog") == -1
-            if mode[k] == MODE_CURRENT:
+            wd = m.get("bus_watchdog")
+            tripped = wd == -1
+            if mk == MODE_CURRENT:
                 goal_current[k] = 0.0 if tripped else m.get("goal_current") / UNITS_PER_AMP
             else:
-                bound = abs(m.get("goal_current")) if mode[k] == MODE_POSITION else m.get("current_limit")
+                bound = abs(m.get("goal_current")) if mk == MODE_POSITION else m.get("current_limit")
                 goal_current[k] = bound / UNITS_PER_AMP
             offset = m.get("homing_offset") + m.turn_offset
+            m.offset = offset
             goal_pos[k] = (m.get("goal_position") - offset) * PULSE_RAD
-            if tripped and mode[k] != MODE_CURRENT:
+            if tripped and mk != MODE_CURRENT:
                 goal_pos[k] = (m.get("present_position") - offset) * PULSE_RAD
-            wd = m.get("bus_watchdog")
             if wd > 0 and torque[k]:
                 m.watchdog_ms += dt * 1000.0
                 if m.watchdog_ms > wd * 20:
@@ -297,11 +302,11 @@ class Emulator:
         for k, m in enumerate(ms):
             if m is None:
                 continue
-            present = int(round(pos[k] / PULSE_RAD)) + m.get("homing_offset") + m.turn_offset
-            m.set("present_position", present)
-            m.set("present_velocity", int(round(vel[k] / VEL_RAD_S)))
-            m.set("present_current", max(-32768, min(32767, int(round(cur[k] * UNITS_PER_AMP)))))
-            m.set("moving", int(abs(m.get("present_velocity")) > m.get("moving_threshold")))
+            m.set("present_position", round(pos[k] / PULSE_RAD) + m.offset)
+            velocity = round(vel[k] / VEL_RAD_S)
+            m.set("present_velocity", velocity)
+            m.set("present_current", max(-32768, min(32767, round(cur[k] * UNITS_PER_AMP))))
+            m.set("moving", int(abs(velocity) > m.get("moving_threshold")))
             m.set("realtime_tick", tick)
 
     def _hardware_error(self, dxl_id: int, bits: int) -> None:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import os
 import threading
 import time
 from pathlib import Path
@@ -35,6 +36,7 @@ from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster, HandConfig
 from cdpr_gym.master.emulator import Emulator, EmulatorConfig
+from cdpr_gym.master.loop import MasterLoop
 from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
 from cdpr_gym.master.protocol import GIMBAL_MODEL, POSITION_MODES, PULSE_RAD, SPOOL_MODEL
 from cdpr_gym.master.sim import SimMaster
@@ -237,44 +239,65 @@ def hil_agent(rig: HilRig, follower_home: np.ndarray | None = None, **agent_kwar
     return MasterAgent(DynamixelMaster(rig.config), controller, **agent_kwargs)
 
 
-def track(rig: HilRig, master: DynamixelMaster, controller, until: float, timeout: float = 60.0) -> dict:
-    """Run the core loop (controller: a DualController) over the driver until the sim time reaches `until` s (or
-    `timeout` wall s) and measure it: cycles, wall_s, rate_hz (cycles per wall s), sim_s, real_time_factor,
-    unmatched (readings whose sample instant left the plants' memory) and per side: error_max_m, error_p99_m
-    (FK position vs the true handle position at the reading's sample instant), lag_error_max_m (vs the true position
-    once the cycle is done: adds the loop's latency), travel_m (farthest true distance from home), last (the last
-    HandReading), gimbal (true joint angles at the end)."""
-    sim = rig.sim
-    errors, lag = {s: [] for s in SIDES}, {s: [] for s in SIDES}
-    travel = dict.fromkeys(SIDES, 0.0)
-    cycles = unmatched = 0
-    t0 = time.perf_counter()
-    while sim.time < until and time.perf_counter() - t0 < timeout:
-        readings = master.read()
-        out = controller.cycle(readings)
-        master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
-        cycles += 1
+class _Tracking:
+    """One core cycle over the driver (read → DualController.cycle → write) with its measurement against the
+    rig's truth; `track` runs it in the caller's thread, `hil_bench` on the master loop's."""
+
+    def __init__(self, rig: HilRig, master: DynamixelMaster, controller) -> None:
+        self.rig, self.master, self.controller = rig, master, controller
+        self.errors, self.lag = {s: [] for s in SIDES}, {s: [] for s in SIDES}
+        self.travel = dict.fromkeys(SIDES, 0.0)
+        self.tilt = dict.fromkeys(SIDES, 0.0)
+        self.cycles = self.unmatched = 0
+
+    def cycle(self, t: float | None = None) -> None:
+        rig, sim = self.rig, self.rig.sim
+        readings = self.master.read()
+        out = self.controller.cycle(readings)
+        self.master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
+        self.cycles += 1
         for side, reading, hand_out in zip(SIDES, readings, (out.left, out.right), strict=True):
             truth = rig.plants[side].truth(reading.spool_counts)
             with rig.physics.lock:
-                lag[side].append(np.abs(hand_out.pose[:3] - sim.handle_pose(side)[0]).max())
+                self.lag[side].append(np.abs(hand_out.pose[:3] - sim.handle_pose(side)[0]).max())
+                self.tilt[side] = max(self.tilt[side], sim.tilt(side))
             if truth is None:
-                unmatched += 1
+                self.unmatched += 1
                 continue
-            errors[side].append(np.abs(hand_out.pose[:3] - truth).max())
-            travel[side] = max(travel[side], float(np.linalg.norm(truth - sim.geometry[side].home_pose[:3])))
-    wall = time.perf_counter() - t0
-    readings = master.read()
-    with rig.physics.lock:
-        gimbal = {s: sim.true_gimbal(s) for s in SIDES}
-    result = {"cycles": cycles, "wall_s": wall, "rate_hz": cycles / wall, "sim_s": sim.time,
-              "real_time_factor": rig.physics.real_time_factor(), "unmatched": unmatched}
-    for side, reading in zip(SIDES, readings, strict=True):
-        e = np.array(errors[side] or [np.inf])
-        result[side] = {"error_max_m": float(e.max()), "error_p99_m": float(np.percentile(e, 99)),
-                        "lag_error_max_m": float(max(lag[side])), "travel_m": travel[side], "last": reading,
-                        "gimbal": gimbal[side]}
-    return result
+            self.errors[side].append(np.abs(hand_out.pose[:3] - truth).max())
+            self.travel[side] = max(self.travel[side], float(np.linalg.norm(truth - sim.geometry[side].home_pose[:3])))
+
+    def result(self, wall: float) -> dict:
+        """The measurement over `wall` s (see track)."""
+        rig = self.rig
+        readings = self.master.read()
+        with rig.physics.lock:
+            gimbal = {s: rig.sim.true_gimbal(s) for s in SIDES}
+        result = {"cycles": self.cycles, "wall_s": wall, "rate_hz": self.cycles / wall, "sim_s": rig.sim.time,
+                  "real_time_factor": rig.physics.real_time_factor(), "unmatched": self.unmatched}
+        for side, reading in zip(SIDES, readings, strict=True):
+            e = np.array(self.errors[side] or [np.inf])
+            result[side] = {"rate_hz": self.cycles / wall, "error_max_m": float(e.max()),
+                            "error_p99_m": float(np.percentile(e, 99)),
+                            "lag_error_max_m": float(max(self.lag[side], default=np.inf)),
+                            "tilt_max_deg": float(np.degrees(self.tilt[side])), "travel_m": self.travel[side],
+                            "last": reading, "gimbal": gimbal[side]}
+        return result
+
+
+def track(rig: HilRig, master: DynamixelMaster, controller, until: float, timeout: float = 60.0) -> dict:
+    """Run the core loop (controller: a DualController) over the driver until the sim time reaches `until` s (or
+    `timeout` wall s) and measure it: cycles, wall_s, rate_hz (cycles per wall s), sim_s, real_time_factor,
+    unmatched (readings whose sample instant left the plants' memory) and per side: rate_hz, error_max_m,
+    error_p99_m (FK position vs the true handle position at the reading's sample instant), lag_error_max_m (vs the
+    true position once the cycle is done: adds the loop's latency), tilt_max_deg (the platform's largest true
+    rotation), travel_m (farthest true distance from home), last (the last HandReading), gimbal (true joint angles
+    at the end)."""
+    tracking = _Tracking(rig, master, controller)
+    t0 = time.perf_counter()
+    while rig.sim.time < until and time.perf_counter() - t0 < timeout:
+        tracking.cycle()
+    return tracking.result(time.perf_counter() - t0)
 
 
 def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: float = 0.1, repeats: int = 1,
@@ -290,38 +313,58 @@ def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: flo
 
 
 def write_config(config: DynamixelConfig, base_yaml: str | Path | None, path: str | Path) -> None:
-    """Write the driver YAML `base_yaml` (default: the shipped one) with the hands' ports and latency_timer_ms
-    replaced by `config`'s."""
+    """Write the driver YAML `base_yaml` (default: the shipped one) with the hands' ports, latency_timer_ms and
+    loop_rate_hz replaced by `config`'s."""
     data = load_yaml(shipped("dynamixel.yaml") if base_yaml is None else base_yaml)
     data["latency_timer_ms"] = config.latency_timer_ms
+    data["loop_rate_hz"] = config.loop_rate_hz
     for side, hand in config.hands.items():
         data["hands"][side]["port"] = hand.port
     Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
 
 
 def hil_rig(config: str | Path | None = None, motion: float = 0.0, time_scale: float = 1.0,
-            latency_ms: float = 3.0) -> HilRig:
+            latency_ms: float = 3.0, loop_rate: float | None = None) -> HilRig:
     """A HilRig on a fresh SimMaster for the driver YAML `config` (default: the shipped one) with its
     latency_timer_ms set to `latency_ms` (packet-timeout slack: the emulated buses answer from Python threads,
     late on a loaded CPU); motion > 0: the operators move both handles around a square of that half-side (m),
-    repeatedly; time_scale: see HilPhysics."""
+    repeatedly; time_scale: see HilPhysics; loop_rate: the master loop's Hz (default: the config's loop_rate_hz)."""
     base = DynamixelConfig.from_yaml(config) if config is not None else DynamixelConfig.default()
+    if loop_rate is not None:
+        if not loop_rate > 0:
+            raise ValidationError(f"loop_rate: must be > 0 Hz, got {loop_rate}")
+        base = dataclasses.replace(base, loop_rate_hz=float(loop_rate))
     sim = SimMaster()
     sources = {s: square_motion(sim, s, motion, repeats=100) for s in SIDES} if motion > 0 else None
     return HilRig(sim, dataclasses.replace(base, latency_timer_ms=latency_ms), sources, time_scale=time_scale)
 
 
-def hil_bench(rig: HilRig, seconds: float) -> dict:
-    """The core loop over the real driver against the rig for `seconds` of simulated time: `track`'s measurement
-    (JSON-safe: without the last readings and gimbal angles) with the rig's time_scale."""
+def hil_bench(rig: HilRig, seconds: float, timeout: float | None = None) -> dict:
+    """The core loop over the real driver on the master loop's thread (cdpr_gym.master.loop, at the config's
+    loop_rate_hz) against the rig for `seconds` of simulated time (or `timeout` wall s, default 3 × seconds /
+    time_scale + 10): `track`'s measurement (JSON-safe: without the last readings and gimbal angles) with the rig's
+    time_scale, the loop's deadline statistics (`loop`), its fault if it stopped on one, and the load average."""
     if not seconds > 0:
-        raise ValidationError(f"bench: simulated seconds must be > 0, got {seconds}")
+        raise ValidationError(f"seconds: simulated seconds must be > 0, got {seconds}")
+    timeout = 3 * seconds / rig.physics.time_scale + 10 if timeout is None else timeout
     master = DynamixelMaster(rig.config)
     try:
         controller = make_controller((rig.sim.geometry["left"], rig.sim.geometry["right"]), np.zeros(16))
-        result = track(rig, master, controller, until=rig.sim.time + seconds)
+        tracking = _Tracking(rig, master, controller)
+        loop = MasterLoop(tracking.cycle, master, master.loop_period, master.loop_max_misses)
+        until = rig.sim.time + seconds
+        t0 = time.perf_counter()
+        loop.start()
+        try:
+            while rig.sim.time < until and time.perf_counter() - t0 < timeout and loop.running:
+                time.sleep(0.01)
+        finally:
+            loop.stop()
+        wall = time.perf_counter() - t0
+        result = tracking.result(wall)
     finally:
         master.close()
     for side in SIDES:
         del result[side]["last"], result[side]["gimbal"]
-    return {"time_scale": rig.physics.time_scale, **result}
+    return {"time_scale": rig.physics.time_scale, **result, "loop": loop.stats(),
+            "fault": None if loop.fault is None else str(loop.fault), "load_avg": list(os.getloadavg())}

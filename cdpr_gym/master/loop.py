@@ -12,7 +12,6 @@ cycle uses (reset, feedback); the cycle runs under it.
 from __future__ import annotations
 
 import collections
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -21,11 +20,7 @@ import numpy as np
 
 from cdpr_gym.errors import DeviceError, ValidationError
 
-__all__ = ["MasterLoop", "MasterLoopFault", "SWITCH_INTERVAL_S"]
-
-#: The interpreter's thread switch interval while a loop runs, s (CPython's default 5 ms would let a busy env
-#: thread hold the GIL for longer than a 2 ms period).
-SWITCH_INTERVAL_S = 0.0005
+__all__ = ["MasterLoop", "MasterLoopFault"]
 
 
 class MasterLoopFault(DeviceError):
@@ -40,17 +35,18 @@ class MasterLoop:
     """Runs `cycle(t)` every `period` s on a daemon thread with deadline accounting.
 
     device: what the cycle drives; its `safe()` (or, without one, `close()`) is called on a fault.
-    max_misses: overruns in a row that fault the loop. history: periods kept for the statistics.
+    max_misses: overruns in a row that fault the loop. warmup: first cycles not held to the deadline (the core's
+    cold FK start). history: periods kept for the statistics.
     """
 
     def __init__(self, cycle: Callable[[float], None], device, period: float = 0.002, max_misses: int = 10,
-                 history: int = 1 << 18, name: str = "master-loop"):
+                 warmup: int = 5, history: int = 1 << 18, name: str = "master-loop"):
         if not period > 0:
             raise ValidationError(f"period: must be > 0 s, got {period}")
         if max_misses < 1:
             raise ValidationError(f"max_misses: must be >= 1, got {max_misses}")
         self.cycle, self.device = cycle, device
-        self.period, self.max_misses = float(period), int(max_misses)
+        self.period, self.max_misses, self.warmup = float(period), int(max_misses), int(warmup)
         self.name = name
         self.lock = threading.RLock()
         self.fault: BaseException | None = None
@@ -59,7 +55,6 @@ class MasterLoop:
         self.cycles = self.overruns = self.misses_in_row = self.max_misses_in_row = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._switch: float | None = None
         self.t0 = time.perf_counter()
 
     @property
@@ -72,13 +67,10 @@ class MasterLoop:
         return time.perf_counter() - self.t0
 
     def start(self) -> None:
-        """Start the thread (and shorten the interpreter's switch interval while it runs)."""
+        """Start the thread."""
         if self.running:
             return
         self._stop.clear()
-        if self._switch is None:
-            self._switch = sys.getswitchinterval()
-            sys.setswitchinterval(min(self._switch, SWITCH_INTERVAL_S))
         self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
         self._thread.start()
 
@@ -88,9 +80,6 @@ class MasterLoop:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=5.0)
         self._thread = None
-        if self._switch is not None:
-            sys.setswitchinterval(self._switch)
-            self._switch = None
 
     def check(self) -> None:
         """Raise the loop's fault, if it stopped on one."""
@@ -123,7 +112,10 @@ class MasterLoop:
             self._work.append(end - start)
             self.cycles += 1
             deadline = slot + self.period
-            if end > deadline:
+            if self.cycles <= self.warmup:
+                slot = max(deadline, end)
+                self._stop.wait(max(0.0, slot - time.perf_counter()))
+            elif end > deadline:
                 self.overruns += 1
                 self.misses_in_row += 1
                 self.max_misses_in_row = max(self.max_misses_in_row, self.misses_in_row)

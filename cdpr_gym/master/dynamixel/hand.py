@@ -517,19 +517,24 @@ class DynamixelHand:
 
     def _torque_off(self, rounds: int) -> list[int]:
         """Torque Enable 0 on every motor, verified by reading it back, up to `rounds` times per motor; the ids
-        still enabled (or not answering) after that."""
+        that answered but still read enabled after that (a motor that never answers is off the bus: the fault
+        names it)."""
         addr = ITEMS["torque_enable"].addr
-        pending = list(self.ids)
-        for _ in range(rounds):
+        pending, answered = list(self.ids), set()
+        for k in range(rounds):
             for dxl_id in list(pending):
                 self._clear_busy()
                 self.ph.write1ByteTxRx(self.port, dxl_id, addr, 0)
                 with contextlib.suppress(DynamixelError):
-                    if self._read_item(dxl_id, "torque_enable", tries=2) == 0:
+                    enabled = self._read_item(dxl_id, "torque_enable", tries=2)
+                    answered.add(dxl_id)
+                    if enabled == 0:
                         pending.remove(dxl_id)
+                if k >= 2 and dxl_id not in answered:  # silent for three rounds: not on the bus
+                    pending.remove(dxl_id)
             if not pending:
                 break
-        return pending
+        return [i for i in pending if i in answered]
 
     def close(self, rounds: int = 10) -> None:
         """Safe state, torque off on every motor (retried and verified by reading Torque Enable back, `rounds`
