@@ -16,7 +16,10 @@ from cdpr_gym.core.kinematics import structure_matrix
 from cdpr_gym.core.mapping import HandMapping
 from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
 
-__all__ = ["HandOutput", "HandController", "DualOutput", "DualController"]
+__all__ = ["HandOutput", "HandController", "DualOutput", "DualController", "TENSION_MODES"]
+
+#: How the core solves the tensions (HandController.tension_mode).
+TENSION_MODES = ("measured", "nominal")
 
 
 @dataclasses.dataclass(slots=True)
@@ -47,10 +50,17 @@ class HandController:
     """One hand: geometry, l0 (m,) (default: Δl = 0 at the home pose), fixture (default: the geometry's
     ellipsoid at home), mapping, FK. `external_force` (3,) N (e.g. follower contact) is added to the haptics.
 
-    orientation_hold: (k N·m/rad, d N·m·s/rad) adds τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles) to the cable wrench.
-    With tensions re-balanced at every FK pose the platform's orientation is otherwise neutral, and the free
-    gimbal passes no wrist torque to it, so it drifts (the paper's hardware shows the same passive orientation
-    error); None leaves it passive.
+    tension_mode (default 'measured'): how the tensions are solved (cdpr_gym.core.stiffness explains the physics):
+      'measured' — the full wrench (forces and moments) with the structure matrix of the FK pose: every moment is
+      cancelled at the measured pose, so the platform's orientation is neutral and needs the orientation hold;
+      'nominal' — the seed's mode: only the translational force, with the structure matrix of the nominal (zero)
+      orientation at the FK position, so the tension pattern does not follow the platform's tilt and the
+      cables' passive (geometric) stiffness holds it upright, however late the tensions arrive.
+    orientation_hold: (k N·m/rad, d N·m·s/rad) adds τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles) to the cable wrench
+    in 'measured' mode (it needs a fast loop: ≤ ~3 ms; 'nominal' mode ignores it); None leaves the orientation to
+    the cables.
+    pretension: the preferred tension (N, scalar or (m,)) whose null-space part (internal force) the tensions
+    keep; None = mid-range of [f_min, f_max]. The geometric stiffness grows with it.
     """
 
     def __init__(
@@ -62,7 +72,11 @@ class HandController:
         fk: ForwardKinematics | None = None,
         gravity_compensation: bool = True,
         orientation_hold: tuple[float, float] | None = (1.0, 0.03),
+        tension_mode: str = "measured",
+        pretension: float | np.ndarray | None = None,
     ) -> None:
+        if tension_mode not in TENSION_MODES:
+            raise ValueError(f"tension_mode: expected one of {TENSION_MODES}, got {tension_mode!r}")
         self.geometry = geometry
         self.mapping = mapping
         self.l0 = l0_from_home(geometry) if l0 is None else np.asarray(l0, dtype=float).copy()
@@ -73,10 +87,18 @@ class HandController:
         self.fixture = fixture
         self.fk = fk if fk is not None else ForwardKinematics(geometry)
         self.gravity_compensation = gravity_compensation
-        self.orientation_hold = None if orientation_hold is None else tuple(map(float, orientation_hold))
+        hold = None if orientation_hold is None or tension_mode == "nominal" else orientation_hold
+        self.orientation_hold = None if hold is None else tuple(map(float, hold))
         self.external_force = np.zeros(3)
+        self.tension_mode = tension_mode
         self._lo = np.full(geometry.m, geometry.f_min, dtype=float)
         self._hi = np.full(geometry.m, geometry.f_max, dtype=float)
+        mid = 0.5 * (geometry.f_min + geometry.f_max)
+        self.pretension = np.broadcast_to(np.asarray(mid if pretension is None else pretension, dtype=float),
+                                          (geometry.m,)).copy()
+        if not np.all((self.pretension >= geometry.f_min) & (self.pretension <= geometry.f_max)):
+            raise ValueError(f"pretension: must lie in [f_min, f_max] = [{geometry.f_min}, {geometry.f_max}] N, "
+                             f"got {pretension}")
         self.reset()
 
     def reset(self) -> None:
@@ -117,7 +139,11 @@ class HandController:
             (a, b, c), (ra, rb, rc) = pose[3:6].tolist(), self._rate[3:6].tolist()
             tx, ty, tz = tx - k * a - d * ra, ty - k * b - d * rb, tz - k * c - d * rc
         wrench = np.array((gx + fx, gy + fy, gz + fz, tx, ty, tz))
-        td = distribute_tensions(structure_matrix(g, pose), wrench, self._lo, self._hi)
+        if self.tension_mode == "nominal":
+            W = structure_matrix(g, np.array((*q_t.tolist(), 0.0, 0.0, 0.0)))[:3]
+            td = distribute_tensions(W, wrench[:3], self._lo, self._hi, preferred=self.pretension)
+        else:
+            td = distribute_tensions(structure_matrix(g, pose), wrench, self._lo, self._hi, preferred=self.pretension)
         return HandOutput(
             pose=pose.copy(),
             fk_converged=res.converged,

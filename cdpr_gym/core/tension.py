@@ -1,5 +1,8 @@
 """Tension distribution: cable tensions f in [f_min, f_max] with W·f = w, and tension → motor current.
 
+W is the structure matrix (6, m), or its force rows (3, m) when only the translational force is regulated (the
+moments then come from the cables' passive stiffness, cdpr_gym.core.stiffness). f_m is the preferred tension
+pattern (default the mid-range; a pretension): its null-space part is the internal force the solution keeps.
 Improved closed form (Pott, CK 2013; CASPR `id_cf_icfm`): f = f_m + W⁺(w − W·f_m); while a tension is out of
 bounds, fix the most violating cable at its bound, move its wrench to the right-hand side and re-solve with the
 rest (≤ m − 6 reductions). When that fails (w outside the available wrench set, or the closed form gives up),
@@ -36,10 +39,11 @@ class TensionResult:
     method: str
 
 
-def _closed_form(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> np.ndarray | None:
+def _closed_form(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, f_m: np.ndarray,
+                 tol: float) -> np.ndarray | None:
     rank, m = W.shape
     f = idx = None  # all cables free until the first one is fixed at a bound
-    Wf, rhs, f_m, lo_f, hi_f = W, w, 0.5 * (lo + hi), lo, hi
+    Wf, rhs, lo_f, hi_f = W, w, lo, hi
     while True:
         _, y, info = _posv(Wf @ Wf.T, rhs - Wf @ f_m)
         if info != 0:
@@ -71,16 +75,20 @@ def distribute_tensions(
     f_min: float | np.ndarray,
     f_max: float | np.ndarray,
     wrench_tol: float = 1e-6,
+    preferred: np.ndarray | None = None,
 ) -> TensionResult:
-    """Tensions for the platform wrench `wrench` (6,) [N, N·m] given the structure matrix W (6, m).
+    """Tensions for the platform wrench `wrench` (k,) [N, N·m] given the structure matrix W (k, m): all six rows,
+    or the force rows (k = 3). preferred (m,) N: the tension pattern f_m kept in the null space (default the
+    mid-range).
 
     Never raises for an infeasible wrench: it returns the nearest feasible tensions with feasible=False.
     Raises ValidationError when a limit is not finite or f_min >= f_max for some cable.
     """
     W = np.asarray(W, dtype=float)
     w = np.asarray(wrench, dtype=float)
-    if W.ndim != 2 or W.shape[0] != 6 or w.shape != (6,):
-        raise ValueError(f"distribute_tensions: W must be (6, m) and wrench (6,), got {W.shape} and {w.shape}")
+    if W.ndim != 2 or W.shape[0] not in (3, 6) or w.shape != (W.shape[0],):
+        raise ValueError(f"distribute_tensions: W must be (6, m) or (3, m) and wrench (6,) or (3,) to match, got "
+                         f"{W.shape} and {w.shape}")
     m = W.shape[1]
     lo, hi = np.asarray(f_min, dtype=float), np.asarray(f_max, dtype=float)
     lo = np.full(m, lo) if lo.ndim == 0 else lo
@@ -90,7 +98,8 @@ def distribute_tensions(
         finite = np.isfinite(lo).all() and np.isfinite(hi).all()
         why = "f_min must be below f_max" if finite else "must be finite"
         raise ValidationError(f"distribute_tensions: tension limits: {why}, got f_min={f_min}, f_max={f_max}")
-    f = _closed_form(W, w, lo, hi, 1e-9)
+    f_m = 0.5 * (lo + hi) if preferred is None else np.minimum(np.maximum(preferred, lo), hi)
+    f = _closed_form(W, w, lo, hi, f_m, 1e-9)
     if f is not None:
         r = W @ f - w
         err = math.sqrt(float(r @ r))  # NaN or inf when W or w is not finite
@@ -98,19 +107,19 @@ def distribute_tensions(
             return TensionResult(f, True, err, "closed_form")
     if not math.isfinite(float(W.sum()) + float(w.sum())):
         return TensionResult(lo.copy(), False, math.inf, "invalid")
-    f = _nearest_feasible(W, w, lo, hi)
+    f = _nearest_feasible(W, w, lo, hi, f_m)
     err = float(np.linalg.norm(W @ f - w))
     return TensionResult(f, err <= 1e-3 * max(1.0, float(np.abs(w).max())), err, "least_squares")
 
 
-def _nearest_feasible(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-    """min ‖W f − w‖² + ε‖f − f_mid‖² over lo ≤ f ≤ hi (ε keeps the answer unique), by NNLS on f − lo with
+def _nearest_feasible(W: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, mid: np.ndarray,
+                      eps: float = 1e-6) -> np.ndarray:
+    """min ‖W f − w‖² + ε‖f − f_m‖² over lo ≤ f ≤ hi (ε keeps the answer unique), by NNLS on f − lo with
     cables above hi fixed at hi."""
     m = W.shape[1]
     f = lo.copy()
     free = np.ones(m, dtype=bool)
     s_eps = np.sqrt(eps)
-    mid = 0.5 * (lo + hi)
     for _ in range(m):
         Wf = W[:, free]
         k = int(free.sum())

@@ -47,14 +47,17 @@ def _facet_normals(W: np.ndarray) -> np.ndarray:
 
 
 def capacity_margin(
-    geometry: CdprGeometry, poses: np.ndarray, wrenches: np.ndarray, chunk: int = 2048
+    geometry: CdprGeometry, poses: np.ndarray, wrenches: np.ndarray, chunk: int = 2048, rows: int = 6
 ) -> np.ndarray:
-    """Capacity margin (N, N·m) at each pose (N, 6) for the wrench vertices (V, 6): ≥ 0 ⇔ wrench-feasible."""
+    """Capacity margin (N, N·m) at each pose (N, 6) for the wrench vertices (V, 6): ≥ 0 ⇔ wrench-feasible.
+    rows=3 tests the force rows only (the force margin of a platform whose moments the cables' passive stiffness
+    balances, cdpr_gym.core.stiffness)."""
     poses = np.atleast_2d(poses)
+    wrenches = np.atleast_2d(wrenches)[:, :rows]
     out = np.empty(len(poses))
     lo, hi = geometry.f_min, geometry.f_max
     for s in range(0, len(poses), chunk):
-        W = structure_matrix(geometry, poses[s : s + chunk])  # (n, 6, m)
+        W = structure_matrix(geometry, poses[s : s + chunk])[:, :rows]  # (n, rows, m)
         c = _facet_normals(W)  # (n, C, 6)
         cw = np.einsum("ncj,nji->nci", c, W)  # (n, C, m)
         reach = np.abs(cw).sum(-1) * 0.5 * (hi - lo)  # (n, C)

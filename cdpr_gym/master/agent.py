@@ -43,10 +43,10 @@ def make_controller(
 ) -> DualController:
     """The core DualController for two geometries and a follower home action (16,); scale: follower m per
     master m; frame: R_mf, the master→follower frame rotation (default R_MASTER_TO_FOLLOWER); l0: per-hand
-    cable lengths at calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the core's platform
-    orientation hold, None for a passive orientation; tension_mode, pretension: HandController's (how the tensions
-    are solved, the preferred tension N); mapping_kwargs go to both HandMappings (trigger angles, rail gain /
-    offset / range)."""
+    cable lengths at calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the core's
+    platform orientation hold, None for a passive orientation; tension_mode, pretension: HandController's (how
+    the tensions are solved, the preferred tension N); mapping_kwargs go to both HandMappings (trigger angles,
+    rail gain / offset / range)."""
     home = np.asarray(follower_home, dtype=float)
     if home.shape != (16,):
         raise ValueError(f"follower_home: expected shape (16,), got {home.shape}")

@@ -8,6 +8,8 @@ quaternions w,x,y,z.
 
 from __future__ import annotations
 
+import collections
+import math
 from collections.abc import Callable
 
 import mujoco
@@ -16,10 +18,21 @@ import numpy as np
 from cdpr_gym.config import SIDES
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, euler_from_rotation, rotation_xyz
+from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS, HandCommand, HandReading
 from cdpr_gym.master.sim_model import HAND_AXES, GimbalSpec, build_mjcf, mat_to_quat
 
-__all__ = ["SimMaster"]
+__all__ = ["SimMaster", "cycle_substeps"]
+
+
+def cycle_substeps(loop_rate: float, timestep: float = 1e-3) -> int:
+    """Physics steps per core cycle for a core loop rate (Hz) at the physics `timestep` (s); the rate must divide
+    the physics rate (1 kHz: 1000, 500, 250, 200, 100, … Hz), so the sim stays in exact lockstep."""
+    n = 1.0 / (loop_rate * timestep) if math.isfinite(loop_rate) and loop_rate > 0 else math.nan
+    if not (n >= 1.0 - 1e-9 and abs(n - round(n)) < 1e-6):
+        raise ValidationError(f"loop rate: must divide the physics rate {1.0 / timestep:g} Hz (e.g. 500, 200, 100), "
+                              f"got {loop_rate} Hz")
+    return round(n)
 
 
 class _Hand:
@@ -52,6 +65,9 @@ class SimMaster:
     `poll(t) -> dict` (cdpr_gym.master.inputs), default all released. cable_damping N·s/m, cable_friction N
     (Coulomb) and spool_armature kg: the geared winch's residual viscous and dry friction and reflected rotor
     inertia per cable. seed: for anchor error and noise.
+    loop_latency: s from the encoder reading to the applied cable tension (a real master's bus, driver and
+    motor delay): the tensions a `write()` gives take effect that many physics steps later (rounded to the
+    timestep), through a deterministic delay line, so the sim stays exact and reproducible.
     Hooks in `pre_step` (callables(master)) run at the start of every `step()` call, i.e. once per control
     period (the operator model uses one).
     """
@@ -68,7 +84,12 @@ class SimMaster:
         cable_friction: float = 0.3,
         timestep: float = 1e-3,
         seed: int | None = None,
+        loop_latency: float = 0.0,
     ) -> None:
+        if not (math.isfinite(loop_latency) and loop_latency >= 0):
+            raise ValidationError(f"loop latency: must be a finite number of seconds >= 0, got {loop_latency}")
+        #: reading → applied tension delay, physics steps
+        self.latency_steps = round(loop_latency / timestep)
         if geometries is None:
             geometries = (CdprGeometry.default("left"), CdprGeometry.default("right"))
         if len(geometries) != 2:
@@ -118,6 +139,8 @@ class SimMaster:
         """Platforms at home at rest, gimbal joints at `gimbal[side]` (5,) rad (default 0), cables at f_min,
         encoders zeroed here (the calibration pose)."""
         mujoco.mj_resetData(self.model, self.data)
+        self._steps = 0  # physics steps since reset (the delay line's clock)
+        self._pending: collections.deque = collections.deque()  # (due step, winch ids, tensions)
         for s, h in self._hands.items():
             g = self.geometry[s]
             self.data.qpos[h.free_qpos : h.free_qpos + 3] = g.home_pose[:3]
@@ -176,7 +199,11 @@ class SimMaster:
             f = np.asarray(cmd.tensions, dtype=float)
             if f.shape != (g.m,):
                 raise ValueError(f"{s}.tensions: expected shape ({g.m},), got {f.shape}")
-            self.data.ctrl[h.winches] = np.minimum(np.fmax(f, g.f_min), g.f_max)  # fmax: NaN, −inf → f_min
+            f = np.minimum(np.fmax(f, g.f_min), g.f_max)  # fmax: NaN, −inf → f_min
+            if self.latency_steps:
+                self._pending.append((self._steps + self.latency_steps, h.winches, f))
+            else:
+                self.data.ctrl[h.winches] = f
             if cmd.gimbal_mode != self._gimbal_mode[s]:
                 self.set_gimbal_mode(s, cmd.gimbal_mode)
             if cmd.gimbal_mode == "position":
@@ -194,6 +221,7 @@ class SimMaster:
 
     def close(self) -> None:
         """Safe state: cables at f_min, gimbal motors off."""
+        self._pending.clear()
         for s, h in self._hands.items():
             self.data.ctrl[h.winches] = self.geometry[s].f_min
             self.set_gimbal_mode(s, "current")
@@ -207,7 +235,15 @@ class SimMaster:
         if n > 0:
             for hook in self.pre_step:
                 hook(self)
-            mujoco.mj_step(m, d, n)
+            end = self._steps + n
+            while self._steps < end:  # the delay line: apply each tension write at its due step
+                q = self._pending
+                while q and q[0][0] <= self._steps:
+                    _, ids, f = q.popleft()
+                    d.ctrl[ids] = f
+                k = min(end, q[0][0]) - self._steps if q else end - self._steps
+                mujoco.mj_step(m, d, k)
+                self._steps += k
         # keep derived quantities (tendon lengths, body poses) consistent with the new state
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
@@ -227,6 +263,11 @@ class SimMaster:
         h = self._hands[side]
         R = self.data.xmat[h.platform].reshape(3, 3)
         return np.concatenate([self.data.xpos[h.platform], euler_from_rotation(R)])
+
+    def tilt(self, side: str) -> float:
+        """The platform's rotation angle from the zero orientation, rad (its tilt, any axis)."""
+        R = self.data.xmat[self._hands[side].platform]
+        return math.acos(min(1.0, max(-1.0, 0.5 * (R[0] + R[4] + R[8] - 1.0))))
 
     def true_gimbal(self, side: str) -> np.ndarray:
         """True gimbal joint angles (5,) rad."""

@@ -100,7 +100,9 @@ class ScriptedOperator:
 
 class MasterRig:
     """SimMaster + scripted operator + core controller + agent for one follower env, reusable across episodes.
-    scale: the mapping's translation scaling (follower m per master m).
+    scale: the mapping's translation scaling (follower m per master m). controller: make_controller options
+    (orientation_hold, tension_mode, pretension). `monitors` (callables(master)) join the master's pre_step hooks
+    at every reset: they run once per core cycle (e.g. a platform tilt log).
 
     Per episode: `start(env, expert, seed)` after the env's reset, then `act(env)` per env step gives the
     follower action (16,) and `agent.feedback(info)` takes the step's info.
@@ -114,14 +116,17 @@ class MasterRig:
         jitter: float = 0.0,
         seed: int = 0,
         scale: float = 1.0,
+        controller: dict | None = None,
         **master_kwargs,
     ) -> None:
         self.env = env
+        self.monitors: list = []
         self.buttons = (ManualButtons(), ManualButtons())
         self.master = SimMaster(buttons=self.buttons, seed=seed, **master_kwargs)
         home = env.home_target()
         self.controller = make_controller(
-            (self.master.geometry["left"], self.master.geometry["right"]), home, scale=scale, rail_gain=0.1
+            (self.master.geometry["left"], self.master.geometry["right"]), home, scale=scale, rail_gain=0.1,
+            **(controller or {}),
         )
         self.agent = MasterAgent(
             self.master,
@@ -144,6 +149,7 @@ class MasterRig:
             b.set("clutch", False)
         self.agent.reset(self.env.home_target())
         self.operator = ScriptedOperator(self.master, self.agent, self.buttons)
+        self.master.pre_step.extend(self.monitors)
 
     def start(self, env, expert, seed: int) -> None:
         """Begin an episode of `expert` (reset to `seed`) on the freshly reset env: rig reset, a first master
