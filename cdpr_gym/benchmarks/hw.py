@@ -180,27 +180,33 @@ def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConf
     }
 
 
-def _hil_record(seconds: float, fps: int = 30) -> dict:
-    """`cdpr record --master dynamixel --operator keyboard --cameras head --fps 30` for `seconds` against the HIL
-    rig served at real time by another process (`cdpr hw hil --serve`): the record summary."""
+def _hil_record(seconds: float, fps: int = 40, loop_rate: float = TARGET_RATE_HZ) -> dict:
+    """`cdpr record --master dynamixel --operator keyboard --cameras head --fps 40` for `seconds` against the HIL
+    rig served at real time by another process (`cdpr hw hil --serve`, master loop at `loop_rate` Hz): the record
+    summary, or {"fault": message} when the master loop stopped on one. (The issue asks 30 fps; the recorder
+    takes fps dividing 1000, and 40 is the nearest above the 29 fps target.)"""
     import subprocess
     import sys
     import tempfile
     from pathlib import Path
 
+    from cdpr_gym.errors import DeviceError
     from recorder.session import RecordConfig, record
 
     with tempfile.TemporaryDirectory(prefix="cdpr-bench-hil-") as tmp:
         yaml_path = Path(tmp) / "hil.yaml"
         serve = subprocess.Popen([sys.executable, "-m", "cdpr_gym.cli", "hw", "hil", "--serve", "--write-config",
-                                  str(yaml_path)], stdout=subprocess.PIPE, text=True)
+                                  str(yaml_path), "--loop-rate", str(loop_rate)], stdout=subprocess.PIPE, text=True)
         try:
             for _ in range(2):
                 serve.stdout.readline()  # 'left PTY', 'right PTY': the buses are up
             cfg = RecordConfig(task="pick_place", root=Path(tmp) / "ds", episodes=1, master="dynamixel",
                                operator="keyboard", fps=fps, cameras=("head",), dynamixel_config=yaml_path,
                                max_steps=round(seconds * fps))
-            return record(cfg)
+            try:
+                return record(cfg)
+            except DeviceError as exc:  # the master loop missed its deadlines: that is the measurement
+                return {"fault": str(exc)}
         finally:
             serve.terminate()
             serve.wait(timeout=10)
@@ -211,7 +217,8 @@ def _disconnect_to_fault_ms() -> float:
     from cdpr_gym.master.loop import MasterLoop
 
     with EmulatorProcess() as left, EmulatorProcess() as right:
-        master = DynamixelMaster(DynamixelConfig.default().with_ports(left=left.port, right=right.port))
+        config = dataclasses.replace(DynamixelConfig.default(), latency_timer_ms=3.0)  # emulators on a loaded CPU
+        master = DynamixelMaster(config.with_ports(left=left.port, right=right.port))
         cmd = HandCommand(tensions=np.full(8, 2.0))
         loop = MasterLoop(lambda t: (master.read(), master.write(cmd, cmd)), master, master.loop_period, 10**6)
         try:
@@ -236,7 +243,7 @@ def run_hil(seconds: float = 5.0) -> dict:
 
     from cdpr_gym.master.hil import hil_bench, hil_rig
 
-    rig = hil_rig(motion=0.05, time_scale=1.0)
+    rig = hil_rig(motion=0.05, time_scale=1.0, loop_rate=TARGET_RATE_HZ)
     try:
         hil = hil_bench(rig, seconds)
     finally:
@@ -257,11 +264,12 @@ def run_hil(seconds: float = 5.0) -> dict:
              "ratio": 15.0 / max(h["tilt_max_deg"], 1e-9), "load_avg": load_hil},
         ]
     p1 = rec.get("master_rate_hz", {}).get("p1", 0.0)
+    fps, dropped = rec.get("fps", 0.0), rec.get("dropped_frames", -1)
     cases += [
-        {"case": "record_fps_achieved", "ours": rec["fps"], "anchor": 29.0, "unit": "fps", "ratio": rec["fps"] / 29.0,
+        {"case": "record_fps_achieved", "ours": fps, "anchor": 29.0, "unit": "fps", "ratio": fps / 29.0,
          "load_avg": load_rec},
-        {"case": "record_dropped_frames", "ours": rec["dropped_frames"], "anchor": 0, "unit": "frames",
-         "ratio": 1.0 / (1 + rec["dropped_frames"]), "load_avg": load_rec},
+        {"case": "record_dropped_frames", "ours": dropped, "anchor": 0, "unit": "frames",
+         "ratio": 1.0 / (1 + dropped) if dropped >= 0 else 0.0, "load_avg": load_rec},
         {"case": "record_master_rate_p1", "ours": p1, "anchor": TARGET_RATE_HZ, "unit": "Hz",
          "ratio": p1 / TARGET_RATE_HZ, "load_avg": load_rec},
         {"case": "disconnect_to_fault", "ours": fault_ms, "anchor": 50.0, "unit": "ms", "ratio": 50.0 / fault_ms},
