@@ -17,16 +17,18 @@ from recorder.writer import RecorderError, read_episode_metadata
 
 __all__ = [
     "ACTION", "ENV_STATE", "FEATURES_FILE", "IMAGES", "MASTER", "REPLAY_MODEL", "REPLAY_SEED", "REPLAY_STATE",
-    "STATE", "dataset_success", "episode_seeds", "open_dataset",
+    "REPLAY_TASK", "STATE", "dataset_success", "episode_seeds", "open_dataset",
     "open_metadata", "read_episode_metadata", "video_backend",
 ]
 
 ACTION, STATE, ENV_STATE = "action", "observation.state", "observation.environment_state"
 IMAGES = "observation.images."  # + camera name
 MASTER = "master."  # + channel: the master's raw side, outside `observation.` (lerobot takes those as inputs)
-# per-frame replay columns (lerobot's delete/split/merge keep every data column): the episode's env reset seed,
-# MuJoCo state after reset and sha256 of the model's MJCF (32 bytes), the same on every frame of an episode
-REPLAY_SEED, REPLAY_STATE, REPLAY_MODEL = "replay.seed", "replay.initial_state", "replay.model_hash"
+# per-frame replay columns (lerobot's delete/split/merge keep every data column), the same on every frame of an
+# episode: the task's name (ASCII, zero-padded to 32 bytes), env reset seed, MuJoCo state after reset and sha256
+# of the model's MJCF (32 bytes)
+REPLAY_TASK, REPLAY_SEED, REPLAY_STATE, REPLAY_MODEL = ("replay.task", "replay.seed", "replay.initial_state",
+                                                        "replay.model_hash")
 FEATURES_FILE = "dataset_features.json"  # beside a training run's checkpoints: the features it was trained on
 REPO_ID = "local/cdpr"  # lerobot wants a repo id; local datasets are found by root alone
 

@@ -19,7 +19,6 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 
-from cdpr_gym.envs import TASKS
 from recorder.dataset import (
     ACTION,
     ENV_STATE,
@@ -27,6 +26,7 @@ from recorder.dataset import (
     REPLAY_MODEL,
     REPLAY_SEED,
     REPLAY_STATE,
+    REPLAY_TASK,
     STATE,
     open_dataset,
     open_metadata,
@@ -40,9 +40,9 @@ __all__ = ["load_episode", "replay_actions", "replay_states", "rerender"]
 
 def load_episode(root: str | Path, episode: int):
     """(lerobot dataset of that episode, its replay metadata dict, {feature: (T, ...) numpy array}) of episode k.
-    Seed, initial state and model hash come from the episode's `replay.*` columns (kept by lerobot's dataset
-    tools), task and fps from lerobot's metadata; the session notes (success, versions, ...) are added when the
-    dataset still has this recorder's notes for every episode."""
+    Task, seed, initial state and model hash come from the episode's `replay.*` columns (kept by lerobot's
+    dataset tools), task text and fps from lerobot's metadata; the session notes (success, versions, ...) are
+    added when the dataset still has this recorder's notes for every episode."""
     root = Path(root)
     total = open_metadata(root).total_episodes
     if not 0 <= episode < total:
@@ -61,15 +61,13 @@ def load_episode(root: str | Path, episode: int):
     videos = [k for k in ds.meta.video_keys if k.startswith(IMAGES)]
     meta.update({
         "episode_index": episode, "length": len(data[ACTION]), "fps": ds.fps, "task_text": text,
-        "task": next((name for name, t in TASKS.items() if t.instruction == text), meta.get("task")),
+        "task": bytes(data[REPLAY_TASK][0].astype(np.uint8)).rstrip(b"\0").decode("ascii"),
         "seed": int(data[REPLAY_SEED][0]),
         "initial_sim_state": data[REPLAY_STATE][0],
         "model_hash": bytes(data[REPLAY_MODEL][0].astype(np.uint8)).hex(),
         "cameras": [k[len(IMAGES):] for k in videos],
         "image_size": list(ds.features[videos[0]]["shape"][:2]) if videos else meta.get("image_size", [240, 320]),
     })
-    if meta["task"] is None:
-        raise RecorderError(f"{root}: episode {episode}'s task {text!r} is no known task's instruction")
     return ds, meta, data
 
 

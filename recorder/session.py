@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from cdpr_gym.envs import TASKS, resolve_task, task_name
-from recorder.dataset import REPLAY_MODEL, REPLAY_SEED, REPLAY_STATE
+from recorder.dataset import REPLAY_MODEL, REPLAY_SEED, REPLAY_STATE, REPLAY_TASK
 from recorder.sources import EVENTS, ExpertFactory, make_source
 from recorder.writer import EpisodeWriter, last_episode_metadata
 
@@ -113,15 +113,18 @@ def build_features(env, cameras, image_size, master_features: dict) -> dict:
                                               "names": ["height", "width", "channels"]}
     feats.update(master_features)
     n_state = len(env.get_sim_state())
+    feats[REPLAY_TASK] = {"dtype": "uint8", "shape": (32,), "names": [f"c{i}" for i in range(32)]}
     feats[REPLAY_SEED] = {"dtype": "int64", "shape": (1,), "names": ["seed"]}
     feats[REPLAY_STATE] = {"dtype": "float64", "shape": (n_state,), "names": [f"s{i}" for i in range(n_state)]}
     feats[REPLAY_MODEL] = {"dtype": "uint8", "shape": (32,), "names": [f"b{i}" for i in range(32)]}
     return feats
 
 
-def replay_fields(seed: int, state0: np.ndarray, model_hash: str) -> dict:
-    """An episode's per-frame replay columns: env seed, MuJoCo state after reset, sha256 (hex) of the model."""
-    return {REPLAY_SEED: np.array([seed], dtype=np.int64), REPLAY_STATE: np.asarray(state0, dtype=np.float64),
+def replay_fields(task: str, seed: int, state0: np.ndarray, model_hash: str) -> dict:
+    """An episode's per-frame replay columns: task name, env seed, MuJoCo state after reset, sha256 (hex) of the
+    model."""
+    return {REPLAY_TASK: np.frombuffer(task.encode("ascii").ljust(32, b"\0"), dtype=np.uint8).copy(),
+            REPLAY_SEED: np.array([seed], dtype=np.int64), REPLAY_STATE: np.asarray(state0, dtype=np.float64),
             REPLAY_MODEL: np.frombuffer(bytes.fromhex(model_hash), dtype=np.uint8).copy()}
 
 
@@ -189,7 +192,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
             if cfg.start_gate and not source.start_gate(env):
                 break  # stop pressed while waiting
             state0 = env.get_sim_state()
-            replay = replay_fields(seed, state0, env.model_hash())
+            replay = replay_fields(short, seed, state0, env.model_hash())
             stats["wait_s"].append(time.perf_counter() - t_wait)
             event, steps = None, 0
             t_prev = time.perf_counter()
