@@ -40,15 +40,35 @@ def _wait_stopped(loop: MasterLoop, timeout: float = 10.0) -> None:
 
 def test_missed_deadlines_in_a_row_fault_to_the_safe_state():
     device = Device()
-    loop = MasterLoop(lambda t: time.sleep(0.004), device, period=0.001, max_misses=5, warmup=0)  # every cycle overruns
+    # a stalled cycle: 8 ms without a write at a 1 ms period is 7 whole periods missed
+    loop = MasterLoop(lambda t: time.sleep(0.008), device, period=0.001, max_misses=5, warmup=0)
     loop.start()
     _wait_stopped(loop)
-    assert isinstance(loop.fault, MasterLoopFault) and "5 missed deadlines in a row" in str(loop.fault)
+    assert isinstance(loop.fault, MasterLoopFault) and "missed deadlines in a row" in str(loop.fault)
     assert device.safe_calls == 1
-    assert loop.cycles == 5 and loop.overruns == 5 and loop.max_misses_in_row == 5
+    assert loop.cycles == 1 and loop.max_misses_in_row >= 5
     with pytest.raises(MasterLoopFault):
         loop.check()
     loop.stop()
+
+
+def test_a_loop_a_little_slower_than_its_period_keeps_running():
+    calls = []
+    done = threading.Event()
+
+    def cycle(t):
+        calls.append(t)
+        time.sleep(0.013)  # 1.3 periods: every cycle overruns, but the cables are written every 13 ms
+        if len(calls) == 20:
+            done.set()
+
+    device = Device()
+    loop = MasterLoop(cycle, device, period=0.01, max_misses=3, warmup=0)
+    loop.start()
+    assert done.wait(10.0)
+    loop.stop()
+    assert loop.fault is None and device.safe_calls == 0
+    assert loop.overruns >= 19
 
 
 def test_deadline_accounting_counts_overruns_and_periods():
@@ -68,7 +88,7 @@ def test_deadline_accounting_counts_overruns_and_periods():
     assert done.wait(10.0)
     loop.stop()
     assert loop.fault is None and device.safe_calls == 0
-    assert loop.overruns == 5 and loop.max_misses_in_row == 1
+    assert loop.overruns == 5 and loop.max_misses_in_row == 0  # late, but never a whole period without a write
     stats = loop.stats()
     assert stats["cycles"] == len(calls) >= 10 and stats["overruns"] == 5
     assert stats["period_ms"]["p99"] >= 30.0  # an overrunning cycle's period is its own duration

@@ -2,11 +2,13 @@
 
 `MasterLoop` calls `cycle(t)` (t: s since start) every `period` s on a thread of its own, so the cables keep
 their tensions while the env side steps, renders and records. Deadline accounting: cycle k is due at its slot
-start + period; a cycle that ends after that is an overrun, the next one starts at once (missed slots are
-dropped, not made up). `max_misses` overruns in a row put the device in its safe state and stop the loop with a
-`MasterLoopFault`; a device fault raised by the cycle (a `DynamixelFault` naming the hand) stops it the same
-way. Either reaches the env side on its next call of `check()`. The env side takes `lock` to change what the
-cycle uses (reset, feedback); the cycle runs under it.
+start + period; a cycle that ends after that is an overrun (counted), the next one starts at once (missed slots
+are dropped, not made up). The safety rule is about stale cables: when `max_misses` whole periods in a row pass
+without a write (the gap between two writes exceeds (max_misses + 1)·period), the device goes to its safe state
+and the loop stops with a `MasterLoopFault`. A loop that runs a little slower than its period (a loaded machine)
+thus keeps running and reports its overruns; a stalled one ends safe. A device fault raised by the cycle (a
+`DynamixelFault` naming the hand) stops it the same way. Either reaches the env side on its next call of
+`check()`. The env side takes `lock` to change what the cycle uses (reset, feedback); the cycle runs under it.
 """
 
 from __future__ import annotations
@@ -35,8 +37,8 @@ class MasterLoop:
     """Runs `cycle(t)` every `period` s on a daemon thread with deadline accounting.
 
     device: what the cycle drives; its `safe()` (or, without one, `close()`) is called on a fault.
-    max_misses: overruns in a row that fault the loop. warmup: first cycles not held to the deadline (the core's
-    cold FK start). history: periods kept for the statistics.
+    max_misses: whole periods in a row without a write that fault the loop. warmup: first cycles not held to the
+    deadline (the core's cold FK start). history: periods kept for the statistics.
     """
 
     def __init__(self, cycle: Callable[[float], None], device, period: float = 0.002, max_misses: int = 10,
@@ -94,7 +96,7 @@ class MasterLoop:
 
     def _run(self) -> None:
         slot = time.perf_counter()
-        last_start = None
+        last_start = last_end = None
         while not self._stop.is_set():
             start = time.perf_counter()
             if last_start is not None:
@@ -111,23 +113,25 @@ class MasterLoop:
             end = time.perf_counter()
             self._work.append(end - start)
             self.cycles += 1
+            gap, last_end = (end - (start if last_end is None else last_end)), end
             deadline = slot + self.period
             if self.cycles <= self.warmup:
                 slot = max(deadline, end)
                 self._stop.wait(max(0.0, slot - time.perf_counter()))
-            elif end > deadline:
+                continue
+            # whole periods the cables went without a write, before this one
+            self.misses_in_row = max(0, int(gap / self.period) - 1)
+            self.max_misses_in_row = max(self.max_misses_in_row, self.misses_in_row)
+            if self.misses_in_row >= self.max_misses:
+                self._safe()
+                self.fault = MasterLoopFault(
+                    f"master loop: {self.misses_in_row} missed deadlines in a row: no write for {gap * 1e3:.1f} ms "
+                    f"(period {self.period * 1e3:.2f} ms, last cycle {(end - start) * 1e3:.2f} ms); safe state applied")
+                return
+            if end > deadline:
                 self.overruns += 1
-                self.misses_in_row += 1
-                self.max_misses_in_row = max(self.max_misses_in_row, self.misses_in_row)
-                if self.misses_in_row >= self.max_misses:
-                    self._safe()
-                    self.fault = MasterLoopFault(
-                        f"master loop: {self.misses_in_row} missed deadlines in a row (period "
-                        f"{self.period * 1e3:.2f} ms, last cycle {(end - start) * 1e3:.2f} ms); safe state applied")
-                    return
                 slot = end  # drop the missed slots
             else:
-                self.misses_in_row = 0
                 slot = deadline
                 self._stop.wait(max(0.0, slot - time.perf_counter()))
 
