@@ -1,4 +1,6 @@
-"""`cdpr experts`: run a task's scripted expert for N episodes and report its success rate (JSON)."""
+"""`cdpr experts`: run a task's scripted expert for N episodes and report its success rate and, through the
+master, the platforms' tilt over every core cycle (JSON). The master's core loop rate, its reading → tension
+latency, the tension mode and the orientation hold can be set to test the master at a real device's timing."""
 
 from __future__ import annotations
 
@@ -8,6 +10,21 @@ import sys
 from pathlib import Path
 
 from cdpr_gym.commands import positive_int
+from cdpr_gym.errors import ValidationError
+
+#: the core's orientation hold when --orientation-hold on: (k N·m/rad, d N·m·s/rad)
+ORIENTATION_HOLD = (1.0, 0.03)
+
+
+def _seconds(text: str) -> float:
+    """argparse type: a finite number of seconds ≥ 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, got {text!r}")
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -15,23 +32,48 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=positive_int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed")
     parser.add_argument("--direct", action="store_true", help="feed the expert's targets straight to the env")
-    parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate} here")
+    parser.add_argument("--loop-rate", type=float, default=None, metavar="HZ",
+                        help="master core loop rate, Hz; must divide the 1 kHz physics rate (default 500)")
+    parser.add_argument("--loop-latency", type=_seconds, default=0.0, metavar="S",
+                        help="master delay from encoder reading to applied tension, s (default 0)")
+    parser.add_argument("--orientation-hold", choices=["on", "off"], default=None,
+                        help="the core's active platform orientation hold (tension mode measured; it needs a fast "
+                             "loop); off: the cables' passive stiffness holds the platform (default: on unless "
+                             "--tension-mode nominal)")
+    parser.add_argument("--tension-mode", choices=["nominal", "measured"], default=None,
+                        help="nominal: translational force at the nominal orientation (the seed's mode, for the "
+                             "twisted geometries); measured: the full wrench at the measured pose (default: measured "
+                             "unless --orientation-hold off)")
+    parser.add_argument("--geometry", default=None, metavar="NAME",
+                        help="a shipped geometry variant cdpr_<side>_NAME.yaml (e.g. crossed) instead of the default")
+    parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate, ...} here")
 
 
 def run(args: argparse.Namespace) -> int:
     from cdpr_gym.envs import resolve_task, task_name
 
     task = task_name(resolve_task(args.task))
+    mode = args.tension_mode or ("nominal" if args.orientation_hold == "off" else "measured")
+    hold = args.orientation_hold == "on" or (args.orientation_hold is None and mode == "measured")
+    if hold and mode != "measured":
+        raise ValidationError("--orientation-hold on needs --tension-mode measured")
+    master_options = (args.loop_rate, args.orientation_hold, args.tension_mode, args.geometry)
+    if args.direct and (args.loop_latency or any(o is not None for o in master_options)):
+        raise ValidationError("--loop-rate, --loop-latency, --orientation-hold, --tension-mode and --geometry are "
+                              "master options: drop --direct")
     if not args.direct:
         try:
-            from policies.master_experts import run_through_master
+            from policies.master_experts import loop_options, run_through_master, shipped_geometries
         except ImportError:
             print("cdpr experts: through-master experts need the simulated master; use --direct", file=sys.stderr)
             return 2
+        rig = loop_options(args.loop_rate, args.loop_latency)
+        if args.geometry:
+            rig["geometries"] = shipped_geometries(args.geometry)
     from tqdm import tqdm
 
-    mode = "direct" if args.direct else "through master"
-    with tqdm(total=args.episodes, desc=f"{task} ({mode})", unit="ep") as bar:
+    how = "direct" if args.direct else "through master"
+    with tqdm(total=args.episodes, desc=f"{task} ({how})", unit="ep") as bar:
         wins: list[bool] = []
 
         def progress(_ep: int, success: bool) -> None:
@@ -43,15 +85,26 @@ def run(args: argparse.Namespace) -> int:
             from policies.experts import run_direct
 
             results = run_direct(task, args.episodes, args.seed, progress)
+            master = {}
         else:
-            out = run_through_master(task, args.episodes, args.seed, progress=progress)
-            results = out["per_episode"] if isinstance(out, dict) else out
+            controller = {"tension_mode": mode, "orientation_hold": ORIENTATION_HOLD if hold else None}
+            out = run_through_master(task, args.episodes, args.seed, progress=progress, controller=controller, **rig)
+            results = out["per_episode"]
+            master = {
+                "loop_rate_hz": args.loop_rate or 500.0,
+                "loop_latency_s": args.loop_latency,
+                "tension_mode": mode,
+                "orientation_hold": "on" if hold else "off",
+                "platform_tilt_deg": out["platform_tilt_deg"],
+                "tilt_below_15_fraction": out["tilt_below_15_fraction"],
+            }
     successes = int(sum(bool(r) for r in results))
     report = {
         "task": task,
         "episodes": len(results),
         "successes": successes,
         "success_rate": successes / len(results),
+        **master,
     }
     print(json.dumps(report))
     if args.json is not None:

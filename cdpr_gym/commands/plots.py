@@ -8,9 +8,10 @@ from collections.abc import Callable
 import numpy as np
 
 from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.stiffness import PassiveResult
 from cdpr_gym.core.workspace import WorkspaceResult
 
-__all__ = ["plot_workspace", "progress_bar"]
+__all__ = ["plot_workspace", "plot_stiffness", "progress_bar"]
 
 
 def progress_bar(desc: str) -> Callable[[int, int], None]:
@@ -65,4 +66,45 @@ def plot_workspace(result: WorkspaceResult, geometry: CdprGeometry, path: str) -
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_stiffness(result: PassiveResult, geometry: CdprGeometry, spacing: float, path: str) -> None:
+    """PNG: mid-plane slices (xz, yz, xy) of the smallest rotational stiffness eigenvalue (N·m/rad, top; < 0:
+    the platform tips without an active hold) and of the passive rotation (deg, bottom; blank: tipped over) in the
+    'nominal' tension mode, with the fixture ellipsoid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c, r = geometry.home_pose[:3], geometry.fixture_radii
+    t = np.linspace(0, 2 * np.pi, 200)
+    fig, axs = plt.subplots(2, 3, figsize=(15, 9.5))
+    k = result.min_stiffness
+    kmax = max(float(np.abs(k).max()), 1e-6)
+    names = "xyz"
+    for col, (i, j, n) in enumerate([(0, 2, 1), (1, 2, 0), (0, 1, 2)]):
+        sl = np.abs(result.points[:, n] - c[n]) <= spacing / 2 + 1e-9
+        if not sl.any():
+            sl = np.isclose(result.points[:, n], result.points[np.argmin(np.abs(result.points[:, n] - c[n])), n])
+        p = result.points[sl]
+        for row, (values, cmap, label, vmin, vmax) in enumerate([
+            (k[sl], "RdBu", "min rotational stiffness (N·m/rad)", -kmax, kmax),
+            (result.rotation_deg[sl], "viridis", "passive rotation (deg)", 0.0, 30.0),
+        ]):
+            ax = axs[row, col]
+            sc = ax.scatter(p[:, i], p[:, j], c=values, s=14, cmap=cmap, vmin=vmin, vmax=vmax, marker="s")
+            ax.plot(c[i] + r[i] * np.cos(t), c[j] + r[j] * np.sin(t), "k-", lw=1.5)
+            ax.set_xlabel(f"{names[i]} (m)")
+            ax.set_ylabel(f"{names[j]} (m)")
+            ax.set_aspect("equal")
+            ax.set_title(f"{names[i]}{names[j]} slice at {names[n]} = {c[n]:.3f} m")
+            fig.colorbar(sc, ax=ax, shrink=0.8, label=label)
+    s = result.summary()
+    fig.suptitle(f"{geometry.name}, tension mode 'nominal': passive rotation < 15° on "
+                 f"{s['passive_below_15_fraction_fixture']:.1%} of the fixture, min stiffness there "
+                 f"{s['min_rotational_stiffness_fixture']:.2f} N·m/rad")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     plt.close(fig)
