@@ -1,7 +1,7 @@
 # Candidate geometry 'twisted' (left hand): the default frame and motors, 8 radial cables (each attachment on
 # its anchor's side) to a 0.1 m platform, top corners twisted +10° and bottom -20° about z for moment
 # authority. Positive tension-induced rotational stiffness: with the core's tension_mode 'nominal' and no
-# orientation hold the platform stays upright passively at any loop latency (issue 11's table in the README).
+# orientation hold the platform stays upright passively at any loop latency; `cdpr workspace --geometry` maps it.
 name: cdpr_left_twisted
 anchors:
 - [-0.08, 0.34, 0.9]

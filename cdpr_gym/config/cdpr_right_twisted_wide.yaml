@@ -1,7 +1,7 @@
 # Candidate geometry 'twisted_wide' (right hand): the default frame and motors, 8 radial cables (each attachment on
 # its anchor's side) to a 0.14 m platform, top corners twisted +10° and bottom -20° about z for moment
 # authority. Positive tension-induced rotational stiffness: with the core's tension_mode 'nominal' and no
-# orientation hold the platform stays upright passively at any loop latency (issue 11's table in the README).
+# orientation hold the platform stays upright passively at any loop latency; `cdpr workspace --geometry` maps it.
 name: cdpr_right_twisted_wide
 anchors:
 - [0.76, 0.34, 0.9]
