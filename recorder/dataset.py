@@ -1,7 +1,8 @@
 """The dataset format the recorder writes and policies and replay read (LeRobot v3.0 plus cdpr metadata).
 
-Feature keys (ACTION, STATE, ENV_STATE, IMAGES + camera), the per-episode replay metadata
-(`meta/cdpr_episodes.jsonl`: seed, success, initial state, ...), and opening a dataset with an explicit video
+Feature keys (ACTION, STATE, ENV_STATE, IMAGES + camera), the per-episode replay metadata (per-frame
+`replay.*` columns, kept by lerobot's dataset tools with their per-episode stats; the session notes
+`meta/cdpr_episodes.jsonl`: success, versions, ...), and opening a dataset with an explicit video
 backend: torchcodec when its decoder loads on this machine, else pyav, probed once and quietly (lerobot's own
 default prints torchcodec's loader tracebacks, about 100 lines, before it falls back).
 """
@@ -9,6 +10,7 @@ default prints torchcodec's loader tracebacks, about 100 lines, before it falls 
 from __future__ import annotations
 
 import functools
+import json
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +19,8 @@ from recorder.writer import RecorderError, read_episode_metadata
 
 __all__ = [
     "ACTION", "ENV_STATE", "FEATURES_FILE", "IMAGES", "MASTER", "REPLAY_MODEL", "REPLAY_SEED", "REPLAY_STATE",
-    "REPLAY_TASK", "STATE", "dataset_success", "episode_seeds", "open_dataset",
-    "open_metadata", "read_episode_metadata", "video_backend",
+    "REPLAY_TASK", "STATE", "dataset_success", "episode_seeds", "max_seed", "open_dataset",
+    "open_metadata", "push_to_hub", "read_episode_metadata", "video_backend",
 ]
 
 ACTION, STATE, ENV_STATE = "action", "observation.state", "observation.environment_state"
@@ -60,21 +62,55 @@ def open_metadata(root: str | Path):
 
 
 def episode_seeds(root: str | Path) -> list[int]:
-    """Env reset seed of each episode of a dataset: the recorder's per-episode seed, else the episode index."""
-    meta = read_episode_metadata(root)
-    if meta:
-        return [int(m["seed"]) for m in meta]
-    return list(range(open_metadata(root).total_episodes))
+    """Env reset seed of each episode of a dataset: its `replay.seed` (read from the per-episode stats lerobot
+    keeps in meta/episodes through delete/split/merge: one row per episode, no data file opened), else the
+    recorder's notes, else the episode index."""
+    meta = open_metadata(root)
+    column = f"stats/{REPLAY_SEED}/min"
+    if meta.total_episodes and column in meta.episodes.column_names:
+        return [int(v[0]) for v in meta.episodes[column]]
+    notes = read_episode_metadata(root)
+    if len(notes) == meta.total_episodes:
+        return [int(m["seed"]) for m in notes]
+    return list(range(meta.total_episodes))
+
+
+def max_seed(root: str | Path) -> int | None:
+    """The largest `replay.seed` of a dataset (from meta/stats.json: O(1)), or None without episodes."""
+    path = Path(root) / "meta/stats.json"
+    stats = json.loads(path.read_text()).get(REPLAY_SEED) if path.is_file() else None
+    return int(stats["max"][0]) if stats else None
 
 
 def dataset_success(root: str | Path) -> list[bool]:
-    """Per-episode success a dataset recorded: the recorder's per-episode metadata, else `next.success`."""
-    meta = read_episode_metadata(root)
-    if meta:
-        return [bool(m["success"]) for m in meta]
+    """Per-episode success of a dataset: the recorder's notes while they are this dataset's (one per episode,
+    the same seeds: a lerobot edit drops or outdates them), else `next.success`, else a bit-exact replay of each
+    episode's actions (recorder.replay)."""
+    seeds = episode_seeds(root)
+    notes = read_episode_metadata(root)
+    if [int(m["seed"]) for m in notes] == seeds:
+        return [bool(m["success"]) for m in notes]
     ds = open_dataset(root)
-    if "next.success" not in ds.features:
-        raise ValueError(f"root: {root} has neither recorder episode metadata nor a 'next.success' feature")
-    cols = ds.hf_dataset.select_columns(["episode_index", "next.success"]).with_format("numpy")[:]
-    ep, ok = np.asarray(cols["episode_index"]).reshape(-1), np.asarray(cols["next.success"]).reshape(-1)
-    return [bool(ok[ep == e].any()) for e in range(ds.meta.total_episodes)]
+    if "next.success" in ds.features:
+        cols = ds.hf_dataset.select_columns(["episode_index", "next.success"]).with_format("numpy")[:]
+        ep, ok = np.asarray(cols["episode_index"]).reshape(-1), np.asarray(cols["next.success"]).reshape(-1)
+        return [bool(ok[ep == e].any()) for e in range(ds.meta.total_episodes)]
+    if REPLAY_SEED not in ds.features:
+        raise ValueError(f"root: {root} has neither replay columns, recorder notes nor a 'next.success' feature")
+    from recorder.replay import replay_actions  # replay imports this module
+
+    return [bool(replay_actions(root, e)["replayed_success"]) for e in range(ds.meta.total_episodes)]
+
+
+def push_to_hub(root: str | Path, repo_id: str, private: bool | None = None) -> None:
+    """Upload the dataset at `root` to the Hugging Face Hub as `repo_id` (LeRobotDataset.push_to_hub: files,
+    dataset card, version tag). A failure (offline, no token, a bad repo id) raises RecorderError in one line;
+    the local dataset is left as it is."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    open_metadata(root)  # a clear error where there is no dataset (lerobot would ask the Hub for it)
+    try:
+        LeRobotDataset(repo_id, root=Path(root), video_backend=video_backend()).push_to_hub(private=private)
+    except (OSError, ValueError) as exc:  # requests/huggingface_hub errors are OSErrors; bad ids ValueErrors
+        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RecorderError(f"push to the Hub as {repo_id} failed ({why}); the dataset at {root} is kept") from exc

@@ -1,7 +1,9 @@
 """The record loop: follower env + action source + EpisodeWriter, with episode control.
 
-Per frame k of an episode: the observation before the step, the action the source gives, the master's raw
-side (if any) → one dataset frame; then `env.step(action)`. In sim every frame advances exactly 1/fps s of
+Per frame k of an episode: the observation before the step, then one step of the source's env (the teleop env:
+the master loop for one env step, then the follower; or the scripted expert straight to the follower), the
+follower action that step produced (`info["action"]`) and the master's raw side after its loop (if any) → one
+dataset frame. In sim every frame advances exactly 1/fps s of
 sim time (the env's control_dt), so no frame is ever late or dropped; on a real master the loop is paced by
 the master and late frames (period > 1.5/fps) are counted.
 
@@ -30,9 +32,10 @@ import mujoco
 import numpy as np
 
 from cdpr_gym.envs import TASKS, resolve_task, task_name
-from recorder.dataset import REPLAY_MODEL, REPLAY_SEED, REPLAY_STATE, REPLAY_TASK
-from recorder.sources import EVENTS, ExpertFactory, make_source
-from recorder.writer import EpisodeWriter, last_episode_metadata
+from cdpr_gym.master.view import RealTime
+from recorder.dataset import REPLAY_MODEL, REPLAY_SEED, REPLAY_STATE, REPLAY_TASK, max_seed
+from recorder.sources import EVENTS, ExpertFactory, Source, make_source
+from recorder.writer import EpisodeWriter
 
 __all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events"]
 
@@ -41,8 +44,9 @@ __all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events
 class RecordConfig:
     """One recording session. fps must divide 1000 (1 ms physics steps); image_size (H, W) px; cameras ()
     = state only; max_steps None = the task's episode limit scaled to fps; seed: first attempt's seed (None: 0,
-    or on resume one past the dataset's last seed); expert_factory(task, control_dt=s): the scripted operator's
-    expert (needed for operator 'scripted')."""
+    or on resume one past the dataset's largest seed); shard (I, N): this recorder's share of the scenes, seeds
+    seed + I + N·k (k = 0, 1, ...: disjoint across the N shards, also on resume); expert_factory(task,
+    control_dt=s): the scripted operator's expert (needed for operator 'scripted')."""
 
     task: str
     root: Path
@@ -63,6 +67,7 @@ class RecordConfig:
     dynamixel_config: Path | None = None
     ports: tuple[str, ...] = ()
     expert_factory: ExpertFactory | None = None
+    shard: tuple[int, int] = (0, 1)
 
 
 def parse_events(text: str | None) -> dict[tuple[int, int], str]:
@@ -128,7 +133,7 @@ def replay_fields(task: str, seed: int, state0: np.ndarray, model_hash: str) -> 
             REPLAY_MODEL: np.frombuffer(bytes.fromhex(model_hash), dtype=np.uint8).copy()}
 
 
-def _episode_metadata(cfg: RecordConfig, env, source, seed: int, attempt: int, state0: np.ndarray) -> dict:
+def _episode_metadata(cfg: RecordConfig, env, source: Source, seed: int, attempt: int, state0: np.ndarray) -> dict:
     return {
         "task": task_name(cfg.task),
         "env_id": resolve_task(cfg.task),
@@ -151,25 +156,38 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) -> dict:
+def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None, view=None) -> dict:
     """Record `cfg.episodes` kept episodes into the dataset at cfg.root; returns the session summary.
+    view(env): opens the operator's view (cdpr_gym.master.view) on the env the recorder steps; it is updated once
+    per frame (a snapshot, never blocking) and closed at the end; with one a sim master runs in real time (1/fps
+    wall s per frame) and `fps` is the achieved rate.
     SIGINT / SIGTERM drop the episode being recorded, publish the saved ones and return (interrupted=True).
     progress(event dict) is called per frame ('frame') and per episode outcome ('saved'/'discarded')."""
     short = task_name(cfg.task)
     env = make_env(short, cfg.cameras, cfg.image_size, cfg.fps)
-    source = make_source(env, short, cfg.master, cfg.operator, cfg.dynamixel_config, cfg.ports, cfg.expert_factory)
+    try:
+        source = make_source(env, cfg.master, cfg.operator, cfg.dynamixel_config, cfg.ports, cfg.expert_factory)
+    except BaseException:
+        env.close()
+        raise
+    stepper = source.env  # the one teleop loop: step(None) runs the master, then the follower
+    try:
+        view = None if view is None else view(stepper)
+    except BaseException:
+        source.close()
+        raise
     max_steps = cfg.max_steps or round(TASKS[short].max_episode_steps * 0.02 * cfg.fps)
     features = build_features(env, cfg.cameras, cfg.image_size, source.features())
     try:
         writer = EpisodeWriter(cfg.root, cfg.fps, features, resume=cfg.resume)
     except BaseException:
         source.close()
-        env.close()
         raise
-    first_seed = cfg.seed
-    if first_seed is None:
-        last = last_episode_metadata(cfg.root) if cfg.resume else None  # seeds grow: the last is the largest
-        first_seed = last["seed"] + 1 if last else 0
+    index, count = cfg.shard
+    first_seed = (cfg.seed or 0) + index
+    top = max_seed(cfg.root) if cfg.resume and cfg.seed is None else None
+    if top is not None:  # the shard's first seed past the dataset's largest
+        first_seed += count * max(0, (top - first_seed) // count + 1)
     text = TASKS[short].instruction
     cam_keys = [(c, f"observation.images.{c}") for c in cfg.cameras]
     stats = {"kept": 0, "successes": 0, "frames": 0, "attempts": 0, "discarded": 0,
@@ -179,16 +197,16 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if main_thread else None
     max_attempts = cfg.max_attempts or max(3 * cfg.episodes, cfg.episodes + 10)
     t_session = time.perf_counter()
+    clock = RealTime(1.0 / cfg.fps) if view is not None and cfg.master != "dynamixel" else None
     event, scenes, seed = None, 0, first_seed
     try:
         while stats["kept"] < cfg.episodes and stats["attempts"] < max_attempts:
             attempt = stats["attempts"]
             if event != "rerecord":  # a re-record repeats the scene of the attempt it replaces
-                seed = first_seed + scenes
+                seed = first_seed + count * scenes
                 scenes += 1
             t_wait = time.perf_counter()
-            obs, info = env.reset(seed=seed)
-            source.reset(env, seed)
+            obs, info = stepper.reset(seed=seed)
             if cfg.start_gate and not source.start_gate(env):
                 break  # stop pressed while waiting
             state0 = env.get_sim_state()
@@ -197,22 +215,26 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
             event, steps = None, 0
             t_prev = time.perf_counter()
             while steps < max_steps:
-                action = source.act(env)
+                env_state = environment_state(env).astype(np.float32)
+                obs_next, _, terminated, _, info = stepper.step(None)
+                if view is not None:
+                    view.update(stepper, info, {"episode": stats["kept"], "state": "recording"}, obs_next)
+                    if clock is not None:
+                        clock.wait()
                 t0 = time.perf_counter()
                 frame = {
-                    "action": np.asarray(action, dtype=np.float32),
+                    "action": info["action"],
                     "observation.state": obs["agent_pos"].astype(np.float32),
-                    "observation.environment_state": environment_state(env).astype(np.float32),
+                    "observation.environment_state": env_state,
                     "task": text,
-                    **source.master_fields(),
+                    **source.fields(),
                     **replay,
                 }
                 for cam, key in cam_keys:
                     frame[key] = obs["pixels"][cam]
                 writer.add_frame(frame)
                 stats["overhead_s"] += time.perf_counter() - t0
-                obs, _, terminated, _, info = env.step(action)
-                source.feedback(info)
+                obs = obs_next
                 steps += 1
                 now = time.perf_counter()
                 stats["period_s"].append(now - t_prev)
@@ -226,6 +248,9 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
             success = bool(info["is_success"])
             stats["attempts"] += 1
             keep = event not in ("rerecord", "discard") and (success or not cfg.success_only)
+            if view is not None:
+                view.update(stepper, info, {"episode": stats["kept"], "state": "saving" if keep else "reset",
+                                            "event": event})
             if keep:
                 meta = _episode_metadata(cfg, env, source, seed, attempt, state0)
                 writer.save_episode({**meta, "length": steps, "success": success})
@@ -252,8 +277,9 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
         try:
             writer.close()
         finally:
+            if view is not None:
+                view.close()
             source.close()
-            env.close()
     periods = np.array(stats["period_s"][1:] or [0.0])
     summary = {
         "root": str(cfg.root),
@@ -267,8 +293,10 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None) ->
         "discarded": stats["discarded"],
         "dropped_frames": stats["frames"] - sum(n for _, n in writer.saved),
         "late_frames": int(np.sum(periods > 1.5 / cfg.fps)) if cfg.master == "dynamixel" else 0,
-        # achieved: frames per wall s on a real master (its loop paces the env), the sim's exact 1/fps s otherwise
-        "fps": float(1.0 / periods.mean()) if cfg.master == "dynamixel" and periods.mean() > 0 else float(cfg.fps),
+        # achieved: frames per wall s on a real master (its loop paces the env) or with a view (the sim in real
+        # time), the sim's exact 1/fps s otherwise
+        "fps": float(1.0 / periods.mean()) if (cfg.master == "dynamixel" or clock is not None) and periods.mean() > 0
+        else float(cfg.fps),
         "fps_target": cfg.fps,
         **_master_loop_stats(source),
         "cameras": list(cfg.cameras),

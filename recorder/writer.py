@@ -49,7 +49,7 @@ DATA_DIR, META_DIR = "data", "meta/episodes"
 _PACK = re.compile(r"chunk-(\d+)/file-(\d+)(?:\.t(\d+))?\.parquet$")
 _STOP = object()
 
-__all__ = ["EpisodeWriter", "RecorderError", "check_dataset", "last_episode_metadata", "read_episode_metadata",
+__all__ = ["EpisodeWriter", "RecorderError", "check_dataset", "read_episode_metadata",
            "recover", "video_frame_count"]
 
 
@@ -69,21 +69,6 @@ def read_episode_metadata(root: str | Path) -> list[dict]:
     if not path.exists():
         return []
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
-def last_episode_metadata(root: str | Path) -> dict | None:
-    """The session notes of a dataset's last saved episode (read from the end of the file), or None."""
-    path = Path(root) / EPISODES_JSONL
-    if not path.exists() or path.stat().st_size == 0:
-        return None
-    with open(path, "rb") as f:
-        size = f.seek(0, os.SEEK_END)
-        block = b""
-        while block.count(b"\n") < 2 and len(block) < size:
-            step = min(size, len(block) + 65536)
-            f.seek(size - step)
-            block = f.read(step)
-    return json.loads(block.rstrip(b"\n").rsplit(b"\n", 1)[-1])
 
 
 def _load_info(root: Path) -> dict:

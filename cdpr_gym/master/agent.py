@@ -100,6 +100,7 @@ class MasterAgent:
         self.physics_dt = float(dt)
         self.substeps = max(1, round(self.env_dt / dt))
         self.output: DualOutput | None = None
+        self.readings: tuple | None = None  # the (left, right) HandReading of the last core cycle
         self.halted = np.zeros(2, dtype=bool)
         self._gimbal_current = (np.zeros(5), np.zeros(5))
         self.loop: MasterLoop | None = None
@@ -128,11 +129,12 @@ class MasterAgent:
             self._held = np.concatenate([self.controller.left.mapping.X_s, self.controller.right.mapping.X_s])
         self._queue: collections.deque = collections.deque(maxlen=4096)  # (arrival s, action) not yet taken
         self._last_arrival = -np.inf
-        self.output = None
+        self.output = self.readings = None
         self._next = self.loop.now() if self.loop is not None else 0.0  # the real device's env-step slot, s
 
     def _cycle(self, t: float) -> None:
-        out = self.controller.cycle(self.master.read(), t)
+        self.readings = self.master.read()
+        out = self.controller.cycle(self.readings, t)
         self.output = out
         self.master.write(
             HandCommand(out.left.tensions, gimbal_current=self._gimbal_current[0]),

@@ -17,10 +17,17 @@ by the wall clock. Who moves the master's hands (`operator`):
   hand_speed m/s, hand_ang_speed rad/s) moves the handles there. `hold_action()` keeps both hands where they are.
 - "scripted" (sim): the task's scripted expert moves the hands (cdpr_gym.master.teleop's ScriptedOperator, with
   clutch re-centring); `step(None)`.
-- "keyboard" (sim): a person jogs the right hand from the keyboard (KeyboardTarget keys; space = clutch), the
-  left hand held; `step(None)`.
+- "keyboard" (sim): a person jogs both hands from the keyboard (KeyboardTarget keys; `hand_keys`: Tab / 1 / 2
+  choose the hand they move, right at first; space = clutch) and, when one is present, a gamepad (EvdevGamepad:
+  one stick per hand); `step(None)`.
 - "human" (dynamixel): the person at the real master's handles (pedal clutch); `step(None)`.
   dynamixel_config: the driver YAML (path or DynamixelConfig; default the shipped one).
+
+`events` {key: button} maps keys of a person's keyboard to the episode-event buttons (keep, rerecord, discard,
+stop; a recorder's controls): the keyboard operator's keys, or with the real master a keyboard beside its pedals
+(OR-ed with them; space toggles the clutch there too). `act(action)` runs the master side of a step alone (the
+follower action, the follower not stepped) and `reset_master(seed)` the master side of a reset, for a caller that
+steps the follower itself.
 
 For the operators other than "agent" the action space is the follower's (the action they produce). `info` is
 the follower's plus `action` (16,) float32 the follower action the master produced, `action_names` (16 names)
@@ -42,7 +49,7 @@ from gymnasium import spaces
 from cdpr_gym.config import SIDES
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.agent import MasterAgent, make_controller
-from cdpr_gym.master.inputs import KeyboardButtons, KeyReader
+from cdpr_gym.master.inputs import AnyButtons, AnyKeys, HandKeys, KeyboardButtons, KeyReader, find_gamepad
 from cdpr_gym.master.operator import KeyboardTarget, Operator, RateLimitedTarget, hand_target_at
 from cdpr_gym.master.teleop import MasterRig
 
@@ -81,6 +88,7 @@ class Teleop(gym.Wrapper):
         hand_ang_speed: float = 4.0,
         keys=None,
         seed: int = 0,
+        events: dict[str, str] | None = None,
         **sim_kwargs,
     ) -> None:
         super().__init__(env)
@@ -104,8 +112,10 @@ class Teleop(gym.Wrapper):
             self.device, self.agent = self.rig.master, self.rig.agent
             if operator == "keyboard":
                 self._reader = KeyReader() if keys is None else None  # the terminal, restored on close
-                self.keyboard = KeyboardButtons(keys or self._reader, momentary={})
-                self.device.buttons = dict.fromkeys(SIDES, self.keyboard)
+                self.keyboard = KeyboardButtons(keys or self._reader, momentary=events or {})
+                self.gamepad = find_gamepad()  # when one is present: both hands from its sticks, its buttons too
+                self.device.buttons = dict.fromkeys(SIDES, AnyButtons(self.keyboard, self.gamepad)
+                                                    if self.gamepad else self.keyboard)
             if operator == "scripted":
                 self.expert = expert_factory(follower.task_def.name, control_dt=follower.control_dt)
             self._speeds = (float(hand_speed), float(hand_ang_speed))
@@ -121,7 +131,11 @@ class Teleop(gym.Wrapper):
             l0 = self.device.l0
             l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
             controller = make_controller(tuple(geometries), home, scale=scale, l0=l0)
-            self.agent = MasterAgent(self.device, controller, env_dt=follower.control_dt,
+            read = self.device
+            if events:
+                self._reader = KeyReader() if keys is None else None
+                read = _KeyboardPedals(self.device, KeyboardButtons(keys or self._reader, momentary=events))
+            self.agent = MasterAgent(read, controller, env_dt=follower.control_dt,
                                      control_every=control_every, delay=delay, jitter=jitter)
         self.action_names = list(follower.action_names)
         if operator == "agent":
@@ -142,9 +156,11 @@ class Teleop(gym.Wrapper):
         dev.pre_step.clear()
         if self.operator == "agent":
             self.sources = [RateLimitedTarget(hand_target_at(dev, s), *self._speeds) for s in SIDES]
-        else:  # keyboard: the left hand holds, the right hand follows the keys
-            self.sources = [None, KeyboardTarget(hand_target_at(dev, "right"), keys=self.keyboard)]
+        else:  # keyboard: the jog keys move one hand at a time (Tab / 1 / 2 switch), a gamepad's sticks both
             self.keyboard.unmapped.clear()
+            self.hand_keys = HandKeys(self.keyboard)
+            self.sources = [KeyboardTarget(hand_target_at(dev, s), keys=AnyKeys(self.hand_keys.side(s), *(
+                (self.gamepad.side(s),) if self.gamepad else ()))) for s in SIDES]
         for side, src in zip(SIDES, self.sources, strict=True):
             Operator(dev, side, src)
 
@@ -171,6 +187,11 @@ class Teleop(gym.Wrapper):
     # ----------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
+        self.reset_master(seed)
+        return obs, {**info, **self._master_info()}
+
+    def reset_master(self, seed: int | None = None) -> None:
+        """The master side of reset(seed), for a follower already reset to `seed`."""
         home = self.follower.home_target()
         if seed is not None:
             self.agent.seed(seed)
@@ -183,9 +204,15 @@ class Teleop(gym.Wrapper):
         else:
             self.agent.reset(home)
         self._action = home
-        return obs, {**info, **self._master_info()}
 
     def step(self, action=None):
+        obs, reward, terminated, truncated, info = self.env.step(self.act(action))
+        self.agent.feedback(info)
+        return obs, reward, terminated, truncated, {**info, **self._master_info()}
+
+    def act(self, action=None) -> np.ndarray:
+        """The master side of step(action): the operator and the master loop for one env step (control_dt s);
+        the follower action (16,) float32 it produced. The follower is not stepped."""
         if self.operator == "agent":
             a = self._check_hands(action)
             for k, (src, btn) in enumerate(zip(self.sources, self.rig.buttons, strict=True)):
@@ -197,9 +224,7 @@ class Teleop(gym.Wrapper):
             self._action = self.rig.act(self.follower)
         else:
             self._action = self.agent.act()
-        obs, reward, terminated, truncated, info = self.env.step(self._action)
-        self.agent.feedback(info)
-        return obs, reward, terminated, truncated, {**info, **self._master_info()}
+        return self._action
 
     def _master_info(self) -> dict:
         """info's action (16,) float32, action_names and (once the master loop ran) master: per side pose,
@@ -215,10 +240,30 @@ class Teleop(gym.Wrapper):
         return info
 
     def close(self) -> None:
-        self.device.close()
+        self.agent.close()  # a real master's loop thread stops before its device closes
         if self._reader is not None:
             self._reader.close()
+        if getattr(self, "gamepad", None) is not None:
+            self.gamepad.close()
         super().close()
+
+
+class _KeyboardPedals:
+    """A real master whose pedal readings are OR-ed with a keyboard's buttons."""
+
+    def __init__(self, device, keyboard: KeyboardButtons) -> None:
+        self.device = device
+        self.keyboard = keyboard
+
+    def read(self):
+        readings = self.device.read()
+        for r in readings:
+            pressed = self.keyboard.poll(r.timestamp)
+            r.buttons = {k: r.buttons.get(k, False) or v for k, v in pressed.items()}
+        return readings
+
+    def __getattr__(self, name):
+        return getattr(self.device, name)
 
 
 def _resolve(dotted: str) -> ExpertFactory:
@@ -243,6 +288,7 @@ def make_teleop(
     hand_ang_speed: float = 4.0,
     keys=None,
     seed: int = 0,
+    events: dict[str, str] | None = None,
     sim_kwargs: dict | None = None,
     **follower_kwargs,
 ) -> Teleop:
@@ -262,4 +308,4 @@ def make_teleop(
     return Teleop(env, master=master, operator=operator, expert_factory=expert_factory,
                   dynamixel_config=dynamixel_config, scale=scale, control_every=control_every, delay=delay,
                   jitter=jitter, hand_speed=hand_speed, hand_ang_speed=hand_ang_speed, keys=keys, seed=seed,
-                  **(sim_kwargs or {}))
+                  events=events, **(sim_kwargs or {}))

@@ -4,8 +4,8 @@ lerobot-teleoperate), paired with the `cdpr_follower_sim` robot.
     --teleop.type=cdpr_master --teleop.device=sim|dynamixel --teleop.operator=scripted|keyboard
     [--teleop.dynamixel_config=FILE] [--teleop.port=LEFT,RIGHT]
 
-`get_action()` runs the master for one follower step (cables → FK → clutch → mapping, the recorder's own action
-sources) and returns the 16 named follower targets, the robot's action features. With `device=sim`,
+`get_action()` runs the master for one follower step (cables → FK → clutch → mapping, the teleop env's master
+side, `Teleop.act`) and returns the 16 named follower targets, the robot's action features. With `device=sim`,
 `operator=scripted` the task's scripted expert moves the simulated operator's hands, headless; `keyboard` jogs
 them from the keyboard; a Dynamixel master is moved by the person at its handles.
 
@@ -51,8 +51,8 @@ class CdprMasterConfig(TeleoperatorConfig):
 
 
 class CdprMaster(Teleoperator):
-    """The master behind lerobot's Teleoperator interface; `source` is the recorder's action source (built on
-    the first action, once the follower is connected)."""
+    """The master behind lerobot's Teleoperator interface; `source` is the teleop env around the connected follower
+    (the recorder's, built on the first action once the follower is connected; its master side alone)."""
 
     config_class = CdprMasterConfig
     name = "cdpr_master"
@@ -101,14 +101,14 @@ class CdprMaster(Teleoperator):
             raise DeviceError(f"{self.name}: needs the cdpr_follower_sim robot connected in this process")
         if self.source is None or follower is not self._follower:
             from policies.experts import make_expert
-            from recorder.sources import make_source
+            from recorder.sources import make_teleop_env
 
             if self.source is not None:
                 self.source.close()
             ports = tuple(p for p in (self.config.port or "").split(",") if p)
             operator = "human" if self.config.device == "dynamixel" else self.config.operator
-            self.source = make_source(follower.env, follower.task, self.config.device, operator,
-                                      self.config.dynamixel_config, ports, expert_factory=make_expert)
+            self.source = make_teleop_env(follower.env, self.config.device, operator, self.config.dynamixel_config,
+                                          ports, expert_factory=make_expert)
             self._follower, self._scene = follower, -1
         return follower
 
@@ -118,19 +118,19 @@ class CdprMaster(Teleoperator):
             raise DeviceError(f"{self.name}: not connected")
         follower = self._bind()
         if follower.scene != self._scene:  # a new scene: master home, hands on the handles, expert reset
-            self.source.reset(follower.env, follower.seed)
+            self.source.reset_master(follower.seed)
             self._scene, self._fed = follower.scene, follower.steps
         elif follower.steps != self._fed:
-            self.source.feedback(follower.last_info)
+            self.source.agent.feedback(follower.last_info)
             self._fed = follower.steps
-        action = self.source.act(follower.env)
+        action = self.source.act()
         return {n: float(v) for n, v in zip(self.action_features, action, strict=True)}
 
     def send_feedback(self, feedback: dict) -> None:
         """Follower events by name (`left_halted`, `right_contact_force` in N, ...) to the master's haptics."""
         if self.source is None:
             return
-        self.source.feedback({
+        self.source.agent.feedback({
             "follower_halted": np.array([bool(feedback[f"{s}_halted"]) for s in SIDES]),
             "contact_force": np.array([float(feedback[f"{s}_contact_force"]) for s in SIDES]),
         })
