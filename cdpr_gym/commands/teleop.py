@@ -1,0 +1,121 @@
+"""`cdpr teleop`: teleoperate the follower through the master (no recording) with a live view, in real time."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from cdpr_gym.commands import reraise
+from cdpr_gym.errors import CdprError, ValidationError
+
+STOP_KEYS = {"q": "stop", "\x1b": "stop"}
+
+
+def add_view_arguments(parser: argparse.ArgumentParser) -> None:
+    """--view, --screenshot, --rerun-save (shared with `cdpr record`)."""
+    parser.add_argument("--view", choices=("mujoco", "rerun", "none"),
+                        help="the operator's live view (default: mujoco when a display is present, else none)")
+    parser.add_argument("--screenshot", type=Path, help="write a PNG of the operator's view at the end (--view mujoco)")
+    parser.add_argument("--rerun-save", type=Path, help="--view rerun: write an .rrd file instead of spawning a viewer")
+
+
+def view_kind(args: argparse.Namespace) -> str:
+    """The view asked for or the default; prints the one line that says which."""
+    from cdpr_gym.master.view import default_view, describe
+
+    kind = args.view or default_view()
+    if args.screenshot is not None and kind != "mujoco":
+        raise ValidationError(f"--screenshot: needs --view mujoco (the view is {kind})")
+    print(describe(kind, args.view is not None), file=sys.stderr)
+    return kind
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--master", default="sim", choices=("sim", "dynamixel"), help="the simulated or real master")
+    parser.add_argument("--operator", choices=("keyboard", "scripted", "human"),
+                        help="who moves the master: keyboard (sim, default), scripted (sim: the task's expert), "
+                             "human (dynamixel, default: the person at the handles)")
+    parser.add_argument("--fps", type=int, default=50, help="env steps per second (real time); must divide 1000")
+    parser.add_argument("--seconds", type=float, help="stop after this many wall seconds (default: until q / Esc)")
+    parser.add_argument("--seed", type=int, default=0, help="the first scene's seed, +1 per new scene")
+    parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
+    add_view_arguments(parser)
+    parser.add_argument("--json", type=Path, help="write the end summary here (fps, steps, the last overlay)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from cdpr_gym.envs import resolve_task, task_name
+    from cdpr_gym.master.teleop_env import make_teleop
+    from cdpr_gym.master.view import KEY_MAP, TELEOP_KEYS, RealTime, make_view
+
+    operator = args.operator or ("keyboard" if args.master == "sim" else "human")
+    if args.fps < 1 or 1000 % args.fps:
+        raise ValidationError(f"--fps: must divide 1000 (1 ms physics steps), got {args.fps}")
+    kind = view_kind(args)
+    with reraise(ValidationError, ValueError):
+        env = make_teleop(task_name(resolve_task(args.task)), master=args.master, operator=operator,
+                          dynamixel_config=args.dynamixel_config, seed=args.seed, events=STOP_KEYS,
+                          obs_type="state", control_dt=1.0 / args.fps)
+    keys = (KEY_MAP if operator == "keyboard" else ()) + TELEOP_KEYS
+    try:
+        with reraise(CdprError, OSError):
+            view = make_view(kind, env, keys=keys, rerun_save=args.rerun_save, screenshot=args.screenshot)
+    except BaseException:
+        env.close()
+        raise
+    if operator == "keyboard":
+        print("keys: " + "; ".join(f"{k} = {v}" for k, v in keys), file=sys.stderr)
+    try:
+        summary = _teleop(env, view, RealTime(1.0 / args.fps), args)
+    finally:
+        view.close()
+        env.close()
+    summary.update(view_summary(view, summary["wall_s"], args.screenshot))
+    print(f"teleop {summary['steps']} steps, {summary['scenes']} scenes, {summary['fps']:.1f} fps "
+          f"(target {args.fps}), view {kind}")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    return 0
+
+
+def _teleop(env, view, clock, args) -> dict:
+    """Step the teleop env in real time until stop / --seconds / Ctrl-C, a new scene after each episode."""
+    seed, scenes, steps = args.seed, 1, 0
+    obs, info = env.reset(seed=seed)
+    t0 = time.perf_counter()
+    interrupted = False
+    try:
+        while args.seconds is None or time.perf_counter() - t0 < args.seconds:
+            clock.wait()
+            obs, _, terminated, truncated, info = env.step(None)
+            steps += 1
+            view.update(env, info, {"episode": scenes - 1, "state": "teleop"}, obs)
+            readings = env.agent.readings or ()
+            if any(r.buttons.get("stop", False) for r in readings):
+                break
+            if terminated or truncated:
+                seed, scenes = seed + 1, scenes + 1
+                obs, info = env.reset(seed=seed)
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - t0
+    return {"task": env.unwrapped.task_def.name, "master": env.master_kind, "operator": env.operator,
+            "steps": steps, "scenes": scenes, "wall_s": wall,
+            "fps": steps / wall if wall > 0 else 0.0, "fps_target": args.fps,
+            "interrupted": interrupted}
+
+
+def view_summary(view, wall: float, screenshot) -> dict:
+    """The view's part of a summary: its kind, frames drawn, their rate (per wall s), mean draw time (ms), the
+    last overlay text, the screenshot path and the load average."""
+    n = int(getattr(view, "frames_drawn", 0))
+    return {"view": view.kind, "view_frames": n, "view_fps": n / wall if wall > 0 else 0.0,
+            "view_draw_ms": getattr(view, "draw_s", 0.0) / n * 1e3 if n else 0.0,
+            "overlay": [f"{a}: {b}" for a, b in view.last_overlay],
+            "screenshot": None if screenshot is None else str(screenshot), "load_average": list(os.getloadavg())}
