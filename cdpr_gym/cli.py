@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("cdpr_gym.commands.bench", "run a benchmark against its anchors; `cdpr bench --help` lists them"),
     "experts": ("cdpr_gym.commands.experts", "run a scripted expert on a task and report its success rate"),
     "hw": ("cdpr_gym.commands.hw", "Dynamixel hardware: scan | emulate | hil | bench"),
+    "teleop": ("cdpr_gym.commands.teleop", "teleoperate the follower through the master, with a live view"),
     "record": ("cdpr_gym.commands.record", "record teleop demonstrations into a LeRobot v3.0 dataset"),
     "replay": ("cdpr_gym.commands.replay", "replay a recorded episode against the follower"),
     "train": ("cdpr_gym.commands.train", "train a lerobot policy on a recorded dataset"),
