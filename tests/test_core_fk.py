@@ -1,8 +1,10 @@
-"""Forward kinematics: round trips from the coarse start, warm start, restarts, batch, NaN, translation-only."""
+"""Forward kinematics: round trips from the coarse start, warm start, restarts (also past sub-noise wrong minima),
+batch, NaN, translation-only."""
 
 import numpy as np
 import pytest
 
+from cdpr_gym.config import shipped
 from cdpr_gym.core import CdprGeometry, ForwardKinematics, cable_lengths
 from tests.strategies import random_geometry, random_poses
 
@@ -42,9 +44,9 @@ def test_restarts_continue_until_the_residual_reaches_noise_level():
     """A first LM run from the coarse start that ends above the noise level (here: cut to 3 iterations) is
     not reported; the solver restarts from orientation seeds around the best position until the residual is at
     noise level. Warm-started solves never restart (they must stay cheap when lengths are inconsistent).
-    (The shipped geometry has no wrong minimum within the pose bounds: a plain LM from the coarse start finds
-    the true pose for all sampled poses, see test_round_trip_from_the_coarse_start.)"""
-    g = CdprGeometry.default("left")
+    (The crossed layout, whose LM from the coarse start finds every sampled pose; 3 iterations are too few for
+    the weakly observed orientation of the radial default, see the next test.)"""
+    g = CdprGeometry.from_yaml(shipped("cdpr_left_crossed.yaml"))
     q = g.home_pose + np.array([0.15, -0.12, 0.2, 0.15, -0.13, 0.12])
     lengths = cable_lengths(g, q)
     fk = ForwardKinematics(g, max_iterations=3)
@@ -56,6 +58,26 @@ def test_restarts_continue_until_the_residual_reaches_noise_level():
     assert np.abs(r.pose[:3] - q[:3]).max() < 3 * g.encoder_resolution
     warm = fk.solve(lengths + 0.01, q)  # inconsistent lengths, warm start: flagged without restarts
     assert not warm.converged and warm.restarts == 0
+
+
+def test_a_wrong_minimum_below_the_noise_level_is_not_accepted_from_the_coarse_start():
+    """The radial default observes its orientation weakly: from the coarse start a plain LM sometimes ends in a
+    wrong minimum (cm off) whose residual is below the noise level (residual_tol). The solver does not take it:
+    short of an exact fit it restarts from orientation seeds and keeps the lowest residual."""
+    g = CdprGeometry.default("left")
+    fk = ForwardKinematics(g)
+    poses = random_poses(g, np.random.default_rng(7), 200)
+    lengths = cable_lengths(g, poses)
+    traps = []
+    for q, l in zip(poses, lengths):
+        p, cost, _ = fk._lm(l, fk.coarse_start)
+        if fk.exact_tol < np.sqrt(cost / g.m) <= fk.residual_tol and np.abs(p - q).max() > 1e-3:
+            traps.append((q, l))
+    assert len(traps) >= 3
+    for q, l in traps:
+        r = fk.solve(l)
+        assert r.restarts > 0 and r.converged and r.residual < 1e-9
+        np.testing.assert_allclose(r.pose, q, atol=1e-8)
 
 
 def test_warm_start_tracks_a_trajectory_in_few_iterations():

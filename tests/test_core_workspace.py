@@ -1,38 +1,71 @@
-"""Workspace analysis: the capacity margin agrees with an LP, the fixture fits the default geometry."""
+"""Workspace analysis: the capacity margin agrees with an LP (all six rows and the force rows), the fixture fits the
+workspace: the radial default's at its passive equilibrium orientation (its design relies on passive orientation:
+no moment authority at zero orientation), the crossed layout's at zero orientation."""
 
 import numpy as np
+import pytest
 from scipy.optimize import linprog
 
-from cdpr_gym.commands.plots import plot_workspace
+from cdpr_gym.commands.plots import plot_stiffness, plot_workspace
+from cdpr_gym.config import shipped
 from cdpr_gym.core import CdprGeometry, structure_matrix
+from cdpr_gym.core.stiffness import analyse_passive
 from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, wrench_set
 
 
-def _lp_feasible(g, pose, wrenches):
-    W = structure_matrix(g, pose)
-    for w in wrenches:
+def _crossed(side: str) -> CdprGeometry:
+    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_crossed.yaml"))
+
+
+def _lp_feasible(g, pose, wrenches, rows=6):
+    W = structure_matrix(g, pose)[:rows]
+    for w in wrenches[:, :rows]:
         r = linprog(np.zeros(g.m), A_eq=W, b_eq=w, bounds=[(g.f_min, g.f_max)] * g.m, method="highs")
         if r.status != 0:
             return False
     return True
 
 
-def test_capacity_margin_agrees_with_linear_programming():
-    g = CdprGeometry.default("left")
+@pytest.mark.parametrize(("geometry", "rows", "force"), [("crossed", 6, 5.0), ("default", 3, 12.0)])
+def test_capacity_margin_agrees_with_linear_programming(geometry, rows, force):
+    g = _crossed("left") if geometry == "crossed" else CdprGeometry.default("left")
     rng = np.random.default_rng(0)
     pts = g.home_pose[:3] + rng.uniform(-1, 1, (60, 3)) * [0.3, 0.3, 0.4]
-    poses = np.hstack([pts, np.zeros_like(pts)])
-    ws = wrench_set(g, 5.0)
-    margin = capacity_margin(g, poses, ws)
+    poses = np.hstack([pts, rng.uniform(-0.2, 0.2, (60, 3)) if rows == 3 else np.zeros_like(pts)])
+    ws = wrench_set(g, force)
+    margin = capacity_margin(g, poses, ws, rows=rows)
     clear = np.abs(margin) > 1e-6
-    lp = np.array([_lp_feasible(g, q, ws) for q in poses])
+    lp = np.array([_lp_feasible(g, q, ws, rows) for q in poses])
     assert clear.sum() > 50
     np.testing.assert_array_equal(margin[clear] >= 0, lp[clear])
     assert lp.any() and not lp.all()
 
 
-def test_default_fixture_fits_the_wrench_feasible_workspace(tmp_path):
-    g = CdprGeometry.default("right")
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_default_fixture_is_renderable_at_the_passive_orientation(side, tmp_path):
+    """The radial default holds its orientation passively (nominal tension mode): inside the whole fixture the
+    platform settles under 15° and the cables can render ±5 N there (force rows at the settled orientation)."""
+    g = CdprGeometry.default(side)
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(150, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    radius = np.r_[np.full(100, 0.999), rng.uniform(0, 1, 50) ** (1 / 3)]  # the shell and the inside
+    shell = g.home_pose[:3] + d * g.fixture_radii * radius[:, None]
+    res = analyse_passive(g, shell, haptic_force=5.0)
+    s = res.summary()
+    assert res.in_fixture.all() and s["fixture_renderable_at_passive_orientation"], s
+    assert s["passive_below_15_fraction_fixture"] == 1.0 and s["min_rotational_stiffness_fixture"] > 1.0, s
+    assert s["force_margin_fixture_min_N"] > 2.0, s
+    # the same test fails where the fixture does not fit: ±25 N cannot be rendered on the fixture's shell
+    assert not analyse_passive(g, shell[:20], haptic_force=25.0).summary()["fixture_renderable_at_passive_orientation"]
+    png = tmp_path / "stiffness.png"
+    grid = analyse_workspace(g, spacing=0.08, orientation_samples=1)
+    plot_stiffness(analyse_passive(g, grid.points), g, 0.08, str(png))
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_crossed_fixture_fits_the_zero_orientation_wrench_feasible_workspace(tmp_path):
+    g = _crossed("right")
     res = analyse_workspace(g, spacing=0.05, orientation_samples=2)
     fixture_litres = 4 / 3 * np.pi * np.prod(g.fixture_radii) * 1000
     assert res.fixture_inside and res.fixture_margin > 0.1
@@ -45,7 +78,7 @@ def test_default_fixture_fits_the_wrench_feasible_workspace(tmp_path):
 
 
 def test_bigger_haptic_forces_shrink_the_workspace():
-    g = CdprGeometry.default("left")
+    g = _crossed("left")
     small = analyse_workspace(g, spacing=0.06, haptic_force=2.0, orientation_samples=1)
     big = analyse_workspace(g, spacing=0.06, haptic_force=12.0, orientation_samples=1)
     assert big.zero_orientation_litres < small.zero_orientation_litres

@@ -1,7 +1,8 @@
-# Paper-sized left CDPR master (Cheng & Hughes): 0.68 × 0.68 × 0.9 m frame, 8 crossed cables to a 0.1 m
+# Candidate geometry 'crossed' (left hand), the seed's layout: 0.68 × 0.68 × 0.9 m frame, 8 crossed cables to a 0.1 m
 # platform carrying the gimbal; XL330-M077 spools (r = 8.5 mm, k_t = 0.146 N·m/A at 5 V, 1.47 A → 25.2 N).
-# `cdpr workspace` shows its wrench-feasible workspace and the fixture ellipsoid (a = b = 0.175, c = 0.233 m).
-name: cdpr_left
+# Moment authority at zero orientation but negative rotational stiffness: it needs tension_mode 'measured' and the
+# orientation hold with a fast (≤ ~3 ms) loop. `cdpr workspace --geometry` maps it.
+name: cdpr_left_crossed
 anchors:
 - [-0.08, 0.34, 0.9]
 - [-0.76, 0.34, 0.9]

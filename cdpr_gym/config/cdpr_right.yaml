@@ -1,8 +1,11 @@
-# Candidate geometry 'twisted_wide' (right hand): the default frame and motors, 8 radial cables (each attachment on
-# its anchor's side) to a 0.14 m platform, top corners twisted +10° and bottom -20° about z for moment
-# authority. Positive tension-induced rotational stiffness: with the core's tension_mode 'nominal' and no
-# orientation hold the platform stays upright passively at any loop latency; `cdpr workspace --geometry` maps it.
-name: cdpr_right_twisted_wide
+# Paper-sized right CDPR master (Cheng & Hughes), the default: 0.68 × 0.68 × 0.9 m frame, 8 radial cables (each
+# attachment on its anchor's side) to a 0.14 m platform carrying the gimbal, top corners twisted +10° and bottom
+# -20° about z for moment authority (candidate 'twisted_wide'); XL330-M077 spools (r = 8.5 mm, k_t = 0.146 N·m/A
+# at 5 V, 1.47 A → 25.2 N). Positive tension-induced rotational stiffness: with the core's default tension_mode
+# 'nominal' and no orientation hold the platform stays upright passively at any loop latency (README, "Why it
+# stays upright"). `cdpr workspace` maps it and the fixture ellipsoid (a = b = 0.175, c = 0.233 m) at the passive
+# orientation. The seed's crossed layout is cdpr_right_crossed.yaml.
+name: cdpr_right
 anchors:
 - [0.76, 0.34, 0.9]
 - [0.08, 0.34, 0.9]

@@ -3,8 +3,10 @@
 min_q ‖l − l_q(q)‖²  s.t.  q_min ≤ q ≤ q_max, with l = l0 + Δl, analytic Jacobian dl/dq, projected
 (box-constrained) LM steps. Start: the previous pose (warm) or the paper's coarse start (workspace centre,
 zero orientation). From a coarse start plain LM can land in a wrong local minimum (e.g. roll flipped, mm
-off, small but non-zero residual); the solver then restarts from other orientation seeds and never reports
-`converged` while the residual stays above the expected measurement noise.
+off, small but non-zero residual). Radial (passively stable) layouts observe the orientation weakly, so some wrong
+minima lie even below the measurement noise (residual ~1e-6..3e-5 m, up to 3 cm off). A coarse-start solve that
+does not reach an exact fit therefore restarts from orientation seeds and keeps the lowest residual; it never
+reports `converged` while that residual stays above the expected measurement noise.
 """
 
 from __future__ import annotations
@@ -61,7 +63,8 @@ class ForwardKinematics:
     """Bounded LM forward kinematics for one CDPR.
 
     tol: stop when the step is below tol (m / rad). residual_tol: largest RMS length residual (m) that
-    counts as converged (default: 3 encoder counts, the expected noise level). translation_only: solve
+    counts as converged (default: 3 encoder counts, the expected noise level). exact_tol: RMS residual (m) of an
+    exact fit, below any wrong minimum's: a coarse-start solve above it tries the restart seeds. translation_only: solve
     x, y, z with the orientation held at `orientation` (rad, default zero).
     """
 
@@ -74,11 +77,13 @@ class ForwardKinematics:
         translation_only: bool = False,
         orientation: np.ndarray | None = None,
         restart_step: float = 0.35,
+        exact_tol: float = 1e-9,
     ) -> None:
         self.geometry = geometry
         self.tol = float(tol)
         self.max_iterations = int(max_iterations)
         self.residual_tol = float(3.0 * geometry.encoder_resolution if residual_tol is None else residual_tol)
+        self.exact_tol = min(float(exact_tol), self.residual_tol)
         self.translation_only = bool(translation_only)
         self.orientation = np.zeros(3) if orientation is None else np.asarray(orientation, dtype=float).copy()
         self.lower = geometry.pose_lower.copy()
@@ -216,7 +221,8 @@ class ForwardKinematics:
         """Pose from absolute cable lengths (m,) m. initial: warm-start pose (6,); None → coarse start.
 
         Never raises on a bad solve: NaN lengths or a wrong minimum give converged=False. Orientation-seed
-        restarts run from the coarse start only: a warm start sits in the true basin, and a failed warm solve
+        restarts run from the coarse start only, while the fit is not exact (`exact_tol`): the lowest residual
+        wins (with noisy lengths every seed runs). A warm start sits in the true basin, and a failed warm solve
         (e.g. a slack cable) must stay cheap inside a 1 kHz loop.
         """
         l_meas = np.asarray(lengths, dtype=float)
@@ -231,10 +237,9 @@ class ForwardKinematics:
         if self.translation_only:
             q0 = np.concatenate([q0[:3], self.orientation])
         q, cost, iters = self._lm(l_meas, q0)
-        rms = math.sqrt(cost / m)
         restarts = 0
-        if rms > self.residual_tol and initial is None and not self.translation_only:
-            # Wrong basin: restart from orientation seeds around the best position found so far.
+        if initial is None and not self.translation_only and cost > m * self.exact_tol**2:
+            # Maybe a wrong basin: restart from orientation seeds around the best position found so far.
             best = (cost, q)
             for seed in self.seeds:
                 restarts += 1
@@ -242,17 +247,17 @@ class ForwardKinematics:
                 iters += ir
                 if cr < best[0]:
                     best = (cr, qr)
-                if math.sqrt(best[0] / m) <= self.residual_tol:
+                if best[0] <= m * self.exact_tol**2:
                     break
             cost, q = best
-            rms = math.sqrt(cost / m)
+        rms = math.sqrt(cost / m)
         return FkResult(q, rms <= self.residual_tol, iters, rms, restarts)
 
     # ------------------------------------------------------------------ batch
     def solve_batch(self, lengths: np.ndarray, initial: np.ndarray | None = None) -> FkBatchResult:
         """Vectorised LM over N length vectors (N, m); initial (N, 6) or None (coarse start).
 
-        Poses whose residual stays above residual_tol are re-solved one by one with restarts.
+        Poses whose fit stays above exact_tol are re-solved one by one (with restarts from the coarse start).
         """
         L = np.atleast_2d(np.asarray(lengths, dtype=float))
         N, m = L.shape
@@ -308,8 +313,8 @@ class ForwardKinematics:
             active &= ~done
         rms = np.sqrt(cost / m)
         rms[bad] = np.inf
-        for i in np.flatnonzero(~bad & (rms > self.residual_tol)):
-            res = self.solve(L[i], qs[i])
+        for i in np.flatnonzero(~bad & (rms > self.exact_tol)):
+            res = self.solve(L[i], None if initial is None else qs[i])
             if res.residual < rms[i]:
                 qs[i], rms[i] = res.pose, res.residual
             iters[i] += res.iterations
