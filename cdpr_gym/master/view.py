@@ -11,7 +11,7 @@ drawing never blocks the env step and never runs on the master loop (a real mast
   (episode, time, recording state, per hand clutch / wall / halted, faults, master loop rate, the key map).
   Keys typed with the window focused reach the keyboard inputs (a KeyFeed); closing the window is `stop`.
   `screenshot(path)` writes the window's last frame as a PNG.
-- RerunView: the same as rerun streams (rerun-sdk: lerobot's `viz` extra or this project's `view` extra): head
+- RerunView: the same as rerun streams (rerun-sdk, from lerobot's `viz` extra: `pip install 'cdpr-gym[viz]'`): head
   camera, follower action, master pose / tensions / cables / flags per hand, the overlay text and events.
 - NoView: nothing.
 
@@ -134,6 +134,15 @@ def overlay_lines(s: Snapshot, keys: tuple = ()) -> list[tuple[str, str]]:
     return lines + list(keys)
 
 
+def _attr(env, name: str):
+    """`name` of env or of the first wrapper under it that has one (gymnasium wrappers do not forward it)."""
+    while env is not None:
+        if name in vars(env):
+            return vars(env)[name]
+        env = vars(env).get("env")
+    return None
+
+
 def _hand_states(agent) -> tuple[HandState, HandState] | None:
     out = getattr(agent, "output", None)
     if out is None:
@@ -206,10 +215,10 @@ class _ThreadedView:
         module docstring; obs: its observation, for the head image). Never blocks."""
         follower = env.unwrapped
         d = follower.data
-        agent = getattr(env, "agent", None)
+        agent = _attr(env, "agent")
         info = info or {}
         pixels = (obs or {}).get("pixels") if isinstance(obs, dict) else None
-        hand_keys = getattr(env, "hand_keys", None)
+        hand_keys = _attr(env, "hand_keys")
         self._frame += 1
         self._latest = Snapshot(
             frame=self._frame, t=float(d.time), qpos=d.qpos.copy(), mocap_pos=d.mocap_pos.copy(),
@@ -464,7 +473,7 @@ class RerunView(_ThreadedView):
         try:
             import rerun as rr
         except ImportError:
-            raise RuntimeError("rerun-sdk is not installed (pip install 'cdpr-gym[view]' or 'lerobot[viz]')") from None
+            raise RuntimeError("rerun-sdk is not installed (pip install 'cdpr-gym[viz]')") from None
         import mujoco
 
         self._rr, self._mj = rr, mujoco
@@ -534,7 +543,7 @@ def make_view(kind: str, env, keys: tuple = (), rerun_save=None, screenshot=None
         raise ValidationError(f"view: {kind!r} is not one of {', '.join(VIEWS)}")
     if kind == "none":
         return NoView()
-    agent = getattr(env, "agent", None)
+    agent = _attr(env, "agent")
     geometries = None if agent is None else (agent.controller.left.geometry, agent.controller.right.geometry)
     model = env.unwrapped.model
     if kind == "mujoco":
