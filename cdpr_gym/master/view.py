@@ -299,7 +299,7 @@ class MujocoView(_ThreadedView):
                  size: tuple[int, int] = (1024, 576), screenshot_path=None) -> None:
         self.size, self.screenshot_path = size, screenshot_path
         self.feed = KeyFeed()
-        self._shot: tuple[str, threading.Event] | None = None
+        self._shot: tuple[str, threading.Event, int] | None = None
         super().__init__(model, geometries, keys, max_fps)
         add_key_feed(self.feed)
 
@@ -327,7 +327,7 @@ class MujocoView(_ThreadedView):
             scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self.opt, self.pert = mujoco.MjvOption(), mujoco.MjvPerturb()
         self.cam = mujoco.MjvCamera()
-        self.cam.lookat[:], self.cam.distance, self.cam.azimuth, self.cam.elevation = (0.15, 0.0, 0.05), 1.5, 0, -35
+        self.cam.lookat[:], self.cam.distance, self.cam.azimuth, self.cam.elevation = (0.15, 0.0, 0.05), 1.5, 180, -35
         self.head = mujoco.MjvCamera()
         self.head.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self.head.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "head")
@@ -431,7 +431,7 @@ class MujocoView(_ThreadedView):
         mj.mjr_overlay(font, grid.mjGRID_TOPLEFT, master, "master (cables: blue f_min .. red f_max)", None,
                        self.ctx)
         shot = self._shot
-        if shot is not None:
+        if shot is not None and s.frame >= shot[2]:  # a frame of the latest snapshot at the request
             rgb = np.zeros((h, w, 3), dtype=np.uint8)
             mj.mjr_readPixels(rgb, None, mj.MjrRect(0, 0, w, h), self.ctx)
             from PIL import Image
@@ -448,8 +448,8 @@ class MujocoView(_ThreadedView):
             raise DeviceError("view mujoco: the window is closed; no screenshot")
         done = threading.Event()
         self._latest = dataclasses.replace(self._latest) if self._latest is not None else None  # redraw
-        self._shot = (str(path), done)
-        if not done.wait(10.0):
+        self._shot = (str(path), done, self._frame)
+        if not done.wait(30.0):
             raise DeviceError(f"view mujoco: no frame drawn for the screenshot {path}")
 
     def _close(self) -> None:
