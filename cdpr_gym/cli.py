@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "hw": ("cdpr_gym.commands.hw", "Dynamixel hardware: scan | emulate | hil | bench"),
     "teleop": ("cdpr_gym.commands.teleop", "teleoperate the follower through the master, with a live view"),
     "record": ("cdpr_gym.commands.record", "record teleop demonstrations into a LeRobot v3.0 dataset"),
+    "merge": ("cdpr_gym.commands.merge", "merge recorded shards (cdpr record --shard I/N) into one dataset"),
     "replay": ("cdpr_gym.commands.replay", "replay a recorded episode against the follower"),
     "train": ("cdpr_gym.commands.train", "train a lerobot policy on a recorded dataset"),
     "eval": ("cdpr_gym.commands.eval", "evaluate a trained policy in the follower env"),

@@ -65,14 +65,23 @@ def episode_seeds(root: str | Path) -> list[int]:
     """Env reset seed of each episode of a dataset: its `replay.seed` (read from the per-episode stats lerobot
     keeps in meta/episodes through delete/split/merge: one row per episode, no data file opened), else the
     recorder's notes, else the episode index."""
-    meta = open_metadata(root)
+    import pyarrow.parquet as pq
+
+    total = open_metadata(root).total_episodes
     column = f"stats/{REPLAY_SEED}/min"
-    if meta.total_episodes and column in meta.episodes.column_names:
-        return [int(v[0]) for v in meta.episodes[column]]
+    seeds: dict[int, int] = {}
+    for path in sorted(Path(root).glob("meta/episodes/*/*.parquet")):  # lerobot's loader drops the stats columns
+        if column not in pq.read_schema(path).names:
+            break
+        rows = pq.read_table(path, columns=["episode_index", column]).to_pydict()
+        for e, v in zip(rows["episode_index"], rows[column], strict=True):
+            seeds.setdefault(int(e), int(v[0]))
+    if all(e in seeds for e in range(total)):
+        return [seeds[e] for e in range(total)]
     notes = read_episode_metadata(root)
-    if len(notes) == meta.total_episodes:
+    if len(notes) == total:
         return [int(m["seed"]) for m in notes]
-    return list(range(meta.total_episodes))
+    return list(range(total))
 
 
 def max_seed(root: str | Path) -> int | None:

@@ -37,6 +37,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--events", help="headless episode events: ATTEMPT:keep|rerecord|discard|stop@STEP,...")
     parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
     parser.add_argument("--port", help="--master dynamixel: LEFT[,RIGHT] serial ports (e.g. `cdpr hw emulate` ptys)")
+    parser.add_argument("--workers", type=positive_int, default=1,
+                        help="recorder processes over disjoint scene seeds, merged into one dataset at the end "
+                             "(lerobot's merge; shards kept in ROOT.shards/ until it succeeds)")
+    parser.add_argument("--shard", help="I/N: record shard I of N (seeds seed+I+N*k) into --root, one job per "
+                        "shard (SLURM array, Ray task); join the shards with `cdpr merge OUT SHARD...`")
+    parser.add_argument("--push-to-hub", metavar="REPO", help="upload the dataset to the Hugging Face Hub as REPO "
+                        "(LeRobotDataset.push_to_hub) once recorded")
     parser.add_argument("--json", type=Path, help="write the end summary here")
 
 
@@ -56,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
     from cdpr_gym.envs import resolve_task, task_name
     from policies.experts import make_expert
+    from recorder.parallel import parse_shard, record_parallel
     from recorder.session import RecordConfig, parse_events, record
 
     cameras = _cameras(args.cameras)
@@ -66,7 +74,10 @@ def run(args: argparse.Namespace) -> int:
             success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
             scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
             ports=tuple(p for p in (args.port or "").split(",") if p), cameras=cameras, image_size=args.image_size,
-            expert_factory=make_expert)
+            expert_factory=make_expert, shard=parse_shard(args.shard) if args.shard else (0, 1))
+        if args.workers > 1 and (cfg.operator == "keyboard" or cfg.master == "dynamixel"):
+            raise ValidationError("workers: parallel recording is for headless sessions (--master none|sim "
+                                  "--operator scripted)")
     if cfg.operator == "keyboard" or cfg.master == "dynamixel":
         print("keys: n = keep (save now), r = re-record, x = discard, q / Esc = stop"
               + (", space = clutch; right hand: w/s a/d e/c move, u/j i/k o/l rotate, t/g trigger, y/h rotation"
@@ -88,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         with reraise(ValidationError, ValueError), reraise(CdprError, OSError):
-            summary = record(cfg, progress)
+            summary = record_parallel(cfg, args.workers, progress) if args.workers > 1 else record(cfg, progress)
     finally:
         bar.close()
     print(f"episodes {summary['episodes']} (dataset total {summary['total_episodes']}), frames {summary['frames']}, "
@@ -96,8 +107,15 @@ def run(args: argparse.Namespace) -> int:
           f"discarded attempts {summary['discarded']}, "
           f"recorder overhead {summary['overhead_ms_per_frame']:.2f} ms/frame, "
           f"max wait between episodes {summary['inter_episode_wait_s_max']:.2f} s"
+          + (f", {summary['workers']} workers: {summary['episodes_per_s']:.2f} episodes/s, merge "
+             f"{summary['merge_s']:.1f} s" if "workers" in summary else "")
           + (" (interrupted)" if summary["interrupted"] else ""))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    if args.push_to_hub and not summary["interrupted"]:
+        from recorder.dataset import push_to_hub
+
+        push_to_hub(args.root, args.push_to_hub)
+        print(f"pushed to the Hub as {args.push_to_hub}")
     return 130 if summary["interrupted"] else 0

@@ -1,0 +1,29 @@
+"""`cdpr merge`: join recorded shards (`cdpr record --shard I/N`, one job each) into one LeRobot dataset."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from cdpr_gym.commands import reraise
+from cdpr_gym.errors import ValidationError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("out", type=Path, help="the merged dataset's directory (new)")
+    parser.add_argument("shards", type=Path, nargs="+", help="the shard datasets, in the order to merge")
+    parser.add_argument("--json", type=Path, help="write the summary here")
+
+
+def run(args: argparse.Namespace) -> int:
+    from recorder.parallel import merge
+
+    with reraise(ValidationError, ValueError):
+        summary = merge(args.out, args.shards)
+    print(f"merged {summary['shards']} shards into {args.out}: {summary['episodes']} episodes, "
+          f"{summary['frames']} frames in {summary['merge_s']:.1f} s")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    return 0
