@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from cdpr_gym.commands import image_size, positive_int, reraise
+from cdpr_gym.commands.teleop import add_view_arguments, view_kind, view_summary
 from cdpr_gym.errors import CdprError, UnknownNameError, ValidationError
 
 
@@ -44,6 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "shard (SLURM array, Ray task); join the shards with `cdpr merge OUT SHARD...`")
     parser.add_argument("--push-to-hub", metavar="REPO", help="upload the dataset to the Hugging Face Hub as REPO "
                         "(LeRobotDataset.push_to_hub) once recorded")
+    add_view_arguments(parser)
     parser.add_argument("--json", type=Path, help="write the end summary here")
 
 
@@ -56,6 +58,35 @@ def _cameras(text: str) -> tuple[str, ...]:
         if c not in CAMERAS:
             raise UnknownNameError(f"cameras: unknown camera {c!r}; choose from {', '.join(CAMERAS)} or none")
     return cams
+
+
+class _ViewOpener:
+    """Opens the operator's view on the env the recorder steps (record's `view`), and keeps it for the summary."""
+
+    def __init__(self, kind: str, keys: tuple, screenshot, rerun_save) -> None:
+        self.kind, self.keys, self.screenshot, self.rerun_save = kind, keys, screenshot, rerun_save
+        self.view = None
+
+    def __call__(self, env):
+        from cdpr_gym.master.view import make_view
+
+        self.view = make_view(self.kind, env, keys=self.keys, rerun_save=self.rerun_save, screenshot=self.screenshot)
+        return self.view
+
+
+def _view_opener(args: argparse.Namespace, cfg) -> _ViewOpener | None:
+    """The view the recording shows (--view; parallel workers record headless), None for none."""
+    from cdpr_gym.master.view import KEY_MAP, RECORD_KEYS
+
+    if args.workers > 1:
+        if args.view not in (None, "none") or args.screenshot is not None:
+            raise ValidationError("view: parallel workers record headless; use --view none or --workers 1")
+        return None
+    kind = view_kind(args)
+    if kind == "none":
+        return None
+    keys = (KEY_MAP if cfg.master == "sim" and cfg.operator == "keyboard" else ()) + RECORD_KEYS
+    return _ViewOpener(kind, keys, args.screenshot, args.rerun_save)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,8 +111,10 @@ def run(args: argparse.Namespace) -> int:
                                   "--operator scripted)")
     if cfg.operator == "keyboard" or cfg.master == "dynamixel":
         print("keys: n = keep (save now), r = re-record, x = discard, q / Esc = stop"
-              + (", space = clutch; right hand: w/s a/d e/c move, u/j i/k o/l rotate, t/g trigger, y/h rotation"
+              + (", space = clutch; Tab / 1 / 2 pick the jogged hand: w/s a/d e/c move, u/j i/k o/l rotate, "
+                 "t/g trigger, y/h rotation"
                  if cfg.master == "sim" else ""), file=sys.stderr)
+    open_view = _view_opener(args, cfg)
     bar = tqdm(total=cfg.episodes, desc=f"record {cfg.task}", unit="ep")
     wins = [0, 0]
 
@@ -99,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         with reraise(ValidationError, ValueError), reraise(CdprError, OSError):
-            summary = record_parallel(cfg, args.workers, progress) if args.workers > 1 else record(cfg, progress)
+            summary = record_parallel(cfg, args.workers, progress) if args.workers > 1 else record(
+                cfg, progress, view=open_view)
     finally:
         bar.close()
     print(f"episodes {summary['episodes']} (dataset total {summary['total_episodes']}), frames {summary['frames']}, "
@@ -110,6 +144,8 @@ def run(args: argparse.Namespace) -> int:
           + (f", {summary['workers']} workers: {summary['episodes_per_s']:.2f} episodes/s, merge "
              f"{summary['merge_s']:.1f} s" if "workers" in summary else "")
           + (" (interrupted)" if summary["interrupted"] else ""))
+    if open_view is not None:
+        summary.update(view_summary(open_view.view, summary["record_s"], args.screenshot))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
