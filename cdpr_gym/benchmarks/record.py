@@ -13,6 +13,11 @@ Cases (ratio > 1 = ours better): recorder overhead per frame in the loop (ms), w
 sustained fps including every save until the last episode is on disk, and the share of the bare loop's fps
 each path keeps (bare runs bracket each recording run, since a shared machine's speed drifts).
 
+Workers case: `cdpr record --workers 2` vs `--workers 1` (the anchor), episodes per second end to end (forked
+workers, their shards and lerobot's merge included), `WORKER_EPISODES` full-length pick_place episodes through the
+sim master, state only (goal >= 1.7x on 2 cores). --workers 1 runs before and after (a shared machine drifts);
+the case carries the 1-minute load average before and after, since other processes share the cores.
+
 `--scaling` (`run(scaling=True)`): the cost of saving into a dataset that already holds N = 10, 100, 1,000 and
 10,000 episodes. Each base dataset is built synthetically (tiny episodes of `BASE_FRAMES` frames, the metadata
 rows of a real lerobot-written episode, packed as lerobot packs them); on a copy of it each path resumes and
@@ -28,6 +33,7 @@ of our save time from 10 to 10,000 episodes (goal <= 1.2x) beside lerobot's.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 import time
@@ -44,6 +50,7 @@ FPS = 50
 STEPS = 100
 EPISODES = 3
 TASK = "pick_place"
+WORKER_EPISODES = 6
 SCALING_SIZES = (10, 100, 1000, 10000)
 SCALING_EPISODES = 10
 SCALING_FRAMES = 50
@@ -130,6 +137,46 @@ def run(scaling: bool = False) -> list[dict]:
         {"case": "background save per episode (off the loop)", "ours": ours["background_save_s_max"],
          "anchor": None, "unit": "s", "ratio": None},
         {"case": "dropped frames", "ours": ours["dropped_frames"], "anchor": None, "unit": "frames", "ratio": None},
+        *run_workers(),
+    ]
+
+
+def run_workers(workers: int = 2, episodes: int = WORKER_EPISODES) -> list[dict]:
+    """Episodes per second of `cdpr record --workers K` vs --workers 1 (state only, sim master, full episodes),
+    and the time per episode of each."""
+    import resource
+
+    from recorder.parallel import record_parallel
+
+    def cpu() -> float:  # user + sys s of this process and its finished workers
+        return sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
+                                                       resource.getrusage(resource.RUSAGE_CHILDREN)))
+
+    tmp = Path(tempfile.mkdtemp(prefix="cdpr-bench-workers-"))
+    load = [os.getloadavg()[0]]
+    rates, cpu_s = {1: [], workers: []}, {1: [], workers: []}
+    try:
+        for k, name in ((1, "w1a"), (workers, "wk"), (1, "w1b")):
+            cfg = RecordConfig(task=TASK, root=tmp / name, episodes=episodes, cameras=(), fps=FPS,
+                               expert_factory=make_expert)
+            t0, c0 = time.perf_counter(), cpu()
+            s = record_parallel(cfg, k) if k > 1 else record(cfg)
+            rates[k].append(s["episodes"] / (time.perf_counter() - t0))
+            cpu_s[k].append((cpu() - c0) / s["episodes"])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    load.append(os.getloadavg()[0])
+    one, many = float(np.mean(rates[1])), rates[workers][0]
+    label = f"state only, {episodes} pick_place episodes through the sim master, load avg {load[0]:.1f}->{load[1]:.1f}"
+    return [
+        {"case": f"episodes/s, --workers {workers} vs --workers 1 ({label}; goal >= 1.7)", "ours": many,
+         "anchor": one, "unit": "episodes/s", "ratio": many / one, "load_avg_1min": load},
+        {"case": f"time per episode, --workers {workers} vs --workers 1 (wall s / episode)", "ours": 1 / many,
+         "anchor": 1 / one, "unit": "s", "ratio": many / one},
+        {"case": f"CPU s per episode, all processes, --workers {workers} vs --workers 1 (fork + merge overhead; "
+                 f"the speed-up a quiet {workers}-core machine allows is about {workers}x this ratio)",
+         "ours": cpu_s[workers][0], "anchor": float(np.mean(cpu_s[1])), "unit": "s",
+         "ratio": float(np.mean(cpu_s[1])) / cpu_s[workers][0]},
     ]
 
 
