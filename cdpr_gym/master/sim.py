@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from cdpr_gym.config import SIDES
+from cdpr_gym.core.errors_model import ErrorModel, pulley_path_lengths, spool_angles, unstretched_lengths
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, euler_from_rotation, rotation_xyz
 from cdpr_gym.errors import ValidationError
@@ -47,6 +48,7 @@ class _Hand:
         self.free_qpos = model.jnt_qposadr[free]
         self.free_dof = model.jnt_dofadr[free]
         self.tendons = np.array([name(model, mujoco.mjtObj.mjOBJ_TENDON, f"{side}_cable{i}") for i in range(m)])
+        self.attach_sites = np.array([name(model, mujoco.mjtObj.mjOBJ_SITE, f"{side}_attach{i}") for i in range(m)])
         self.winches = np.array([name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{side}_winch{i}") for i in range(m)])
         joints = [name(model, mujoco.mjtObj.mjOBJ_JOINT, f"{side}_{j}") for j in GIMBAL_JOINTS]
         self.gimbal_qpos = model.jnt_qposadr[joints]
@@ -61,6 +63,10 @@ class SimMaster:
 
     geometries: (left, right) CdprGeometry the controller uses (nominal); default CdprGeometry.default(side).
     anchor_error: m, each true anchor coordinate differs from the nominal one by U(−e, e) (calibration error).
+    errors: the real device's error sources (cdpr_gym.core.errors_model.ErrorModel, e.g. ErrorModel.paper()): true
+    anchors, spool radii and winding, cable stretch, outlet pulleys in what the encoders read, the tracker's noise
+    in `tracked_position`; the physics keeps straight cables between the true outlets (the pulley moves the exit
+    point by under its radius). anchor_error is its shorthand (give one of the two).
     encoder_noise: std of additive spool-encoder noise, counts. buttons: per-hand button sources with
     `poll(t) -> dict` (cdpr_gym.master.inputs), default all released. cable_damping N·s/m, cable_friction N
     (Coulomb) and spool_armature kg: the geared winch's residual viscous and dry friction and reflected rotor
@@ -85,6 +91,7 @@ class SimMaster:
         timestep: float = 1e-3,
         seed: int | None = None,
         loop_latency: float = 0.0,
+        errors: ErrorModel | None = None,
     ) -> None:
         if not (math.isfinite(loop_latency) and loop_latency >= 0):
             raise ValidationError(f"loop latency: must be a finite number of seconds >= 0, got {loop_latency}")
@@ -97,13 +104,15 @@ class SimMaster:
         self.geometry = dict(zip(SIDES, geometries, strict=False))
         self.gimbal_spec = gimbal or GimbalSpec()
         self._gimbal_range = np.array(self.gimbal_spec.ranges, dtype=float).T  # (2, 5) rad: lower, upper
-        self.anchor_error = float(anchor_error)
+        if errors is not None and anchor_error:
+            raise ValueError("SimMaster: give anchor_error or errors (ErrorModel.anchor_error), not both")
+        self.errors = errors if errors is not None else ErrorModel(anchor_error=float(anchor_error))
+        self.anchor_error = self.errors.anchor_error
         self.encoder_noise = float(encoder_noise)
         self._rng = np.random.default_rng(seed)
-        self.true_anchors = {
-            s: g.anchors + self._rng.uniform(-self.anchor_error, self.anchor_error, g.anchors.shape)
-            for s, g in self.geometry.items()
-        }
+        #: each hand's drawn device (true anchors, spool radii, pulley feed directions)
+        self.device_errors = {s: self.errors.draw(g, self._rng) for s, g in self.geometry.items()}
+        self.true_anchors = {s: d.anchors for s, d in self.device_errors.items()}
         #: the geometry the physics really has (true anchors); the controller sees `geometry`.
         self.true_geometry = {s: g.replace(anchors=self.true_anchors[s]) for s, g in self.geometry.items()}
         self.xml = build_mjcf(self.geometry, self.true_anchors, self.gimbal_spec, cable_damping, spool_armature,
@@ -152,24 +161,51 @@ class SimMaster:
             self.set_gimbal_mode(s, "current")
         mujoco.mj_forward(self.model, self.data)
         self._l_cal_both = self.data.ten_length[self._tendons].copy()
+        self._u_cal = {s: self._unstretched(s) for s in SIDES} if self.errors.active else None
         #: nominal cable lengths at the calibration pose (what a home calibration gives the core as l0), m.
         self.l0 = {s: cable_lengths(g, g.home_pose) for s, g in self.geometry.items()}
 
     # -------------------------------------------------------------- device
+    def _unstretched(self, side: str) -> np.ndarray:
+        """One hand's unstretched cable lengths (m,) m along the true path (outlet pulleys, stretch under the
+        winch tensions): what the spools have paid out, up to a constant."""
+        h, dev, g = self._hands[side], self.device_errors[side], self.geometry[side]
+        home = g.home_pose[:3] + g.attachments @ rotation_xyz(g.home_pose[3:6]).T
+        path = pulley_path_lengths(dev.anchors, dev.feed, self.errors.pulley_radius, home,
+                                   self.data.site_xpos[h.attach_sites])
+        if not math.isfinite(self.errors.cable_ea):
+            return path
+        return unstretched_lengths(path, self.data.actuator_force[h.winches], self.errors.cable_ea)
+
+    def _spool_counts(self) -> np.ndarray:
+        """Both hands' spool rotations since calibration (2m,) in encoder counts (not rounded), through the error
+        model: the true payout turned by each spool's true radius and winding."""
+        if self._u_cal is None:
+            return (self.data.ten_length[self._tendons] - self._l_cal_both) * self._counts_per_m
+        out = []
+        for s in SIDES:
+            dev, g = self.device_errors[s], self.geometry[s]
+            angle = spool_angles(self._unstretched(s) - self._u_cal[s], dev.spool_radii, dev.layer_pitch)
+            out.append(angle * (g.encoder_counts / (2 * np.pi)))
+        return np.concatenate(out)
+
     def _encoders(self) -> tuple[np.ndarray, np.ndarray]:
-        """Both hands' multi-turn spool counts since calibration (2m,) int, with optional noise, and gimbal readings
-        (10,) rad quantised at the gimbal encoders' counts per rev; left then right, in one pass."""
-        counts = (self.data.ten_length[self._tendons] - self._l_cal_both) * self._counts_per_m
+        """Both hands' multi-turn spool counts since calibration (2m,) (whole counts unless the error model turns
+        quantisation off), with optional noise, and gimbal readings (10,) rad quantised at the gimbal encoders'
+        counts per rev; left then right, in one pass."""
+        counts = self._spool_counts()
         if self.encoder_noise > 0:
             counts = counts + self._rng.normal(0.0, self.encoder_noise, counts.shape)
         res = 2 * np.pi / self.gimbal_spec.encoder_counts
-        return np.rint(counts).astype(np.int64), np.rint(self.data.qpos[self._gimbal_qpos] / res) * res
+        gimbal = np.rint(self.data.qpos[self._gimbal_qpos] / res) * res
+        return (np.rint(counts) if self.errors.quantise else counts), gimbal
 
     def read(self) -> tuple[HandReading, HandReading]:
         """(left, right) readings at the current sim time."""
         t = self.time
         counts, gimbal = self._encoders()
         delta_l = counts * self._m_per_count
+        counts = np.rint(counts).astype(np.int64)
         out = []
         for k, s in enumerate(SIDES):
             src = self.buttons[s]
@@ -258,6 +294,24 @@ class SimMaster:
         return self._renderer.render()
 
     # --------------------------------------------------------------- truth
+    def set_pose(self, side: str, pose: np.ndarray) -> None:
+        """Place one hand's platform at pose (6,) [x, y, z, rx, ry, rz] (m, rad, XYZ Euler) at rest (a static
+        measurement pose; the operator's hand mocap moves with it)."""
+        h = self._hands[side]
+        pose = np.asarray(pose, dtype=float)
+        self.data.qpos[h.free_qpos : h.free_qpos + 3] = pose[:3]
+        self.data.qpos[h.free_qpos + 3 : h.free_qpos + 7] = mat_to_quat(rotation_xyz(pose[3:6]))
+        self.data.qvel[h.free_dof : h.free_dof + 6] = 0.0
+        self.data.mocap_pos[h.mocap] = pose[:3]
+        mujoco.mj_forward(self.model, self.data)
+
+    def tracked_position(self, side: str) -> np.ndarray:
+        """The handle's position (3,) m as a motion-capture system measures it: true plus the error model's
+        tracker noise (N(0, σ/√3) per axis, σ the 3-D RMS)."""
+        pos = self.data.xpos[self._hands[side].handle].copy()
+        sigma = self.errors.tracker_noise / math.sqrt(3.0)
+        return pos + self._rng.normal(0.0, sigma, 3) if sigma > 0 else pos
+
     def true_pose(self, side: str) -> np.ndarray:
         """The platform's true pose [x, y, z, rx, ry, rz] (m, rad, XYZ Euler) in the world frame."""
         h = self._hands[side]

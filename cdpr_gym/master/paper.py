@@ -1,0 +1,264 @@
+"""The seed paper's evaluation (Cheng & Hughes) rerun on the simulated master, one function per figure.
+
+- `displacement`: Fig. 6, FK displacement error relative to the start pose over static poses along a random walk
+  through the fixture ellipsoid, uncalibrated (home l0, nominal anchors) and self-calibrated (l0 and anchors from a
+  short motion, cdpr_gym.core.calibration.self_calibrate), against the true and the tracked handle position.
+- `orientation_from_coarse_guess`: Fig. 7, the FK platform orientation solved from the coarse start vs the truth.
+- `passive_map`: Fig. 5a, the settled passive orientation of the seed's tension mode over the workspace.
+- `haptic_trace`: the wall's vibrating force on the operator's hand vs time.
+- `max_force`: the largest force the cables render in every direction at home (Table I's "Max Force").
+- `workspace_volumes`: used (zero-orientation) and overall (orientation) wrench-feasible volumes, litres.
+
+The static poses come from the MuJoCo master with the error model (cdpr_gym.core.errors_model): each pose is placed
+at the passive equilibrium orientation of its (true) cables' tensions, held by the operator's hand spring and
+settled a few milliseconds before the encoders are read. Units SI, angles rad.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cdpr_gym.config import SIDES
+from cdpr_gym.core.calibration import l0_from_home, self_calibrate
+from cdpr_gym.core.errors_model import compensate_delta_l
+from cdpr_gym.core.fk import ForwardKinematics
+from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.stiffness import analyse_passive, nominal_tensions, passive_rotation
+from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, wrench_set
+from cdpr_gym.master.operator import HoldTarget, Operator
+from cdpr_gym.master.sim import SimMaster
+
+__all__ = [
+    "PAPER", "StaticSamples", "fixture_walk", "measure_static", "displacement_errors", "displacement",
+    "orientation_from_coarse_guess", "passive_map", "haptic_trace", "max_force", "workspace_volumes",
+]
+
+#: The seed paper's numbers (text, Fig. 5a, Fig. 6, Table I) and its hardware facts.
+PAPER = {
+    "used_l": 30.0, "overall_l": 35.0, "passive_below_15deg_fraction": 0.985, "displacement_below_4mm_fraction": 0.80,
+    "samples": 9000, "max_force_n": 25.0, "dof": 8, "link_delay_s": (0.05, 0.10), "anchor_error_m": 2e-3,
+    "tracker_error_m": 1.2e-3, "pitch_yaw_error_deg": 10.0,
+}
+
+
+#: self_calibrate options of the evaluation: anchors and spool scales with the priors of the paper's tolerances
+#: (U(±2 mm) → σ 1.15 mm; U(±0.2 mm) on 8.5 mm → σ 1.4 %), length residuals weighed at the unmodelled errors' level.
+CALIBRATION = {"anchors": True, "spool_scale": True, "anchor_sigma": 1.15e-3, "scale_sigma": 0.014,
+               "noise_sigma": 2e-4}
+
+
+def fixture_walk(geometry: CdprGeometry, n: int, rng: np.random.Generator, step: float = 0.005,
+                 scale: float = 1.0) -> np.ndarray:
+    """n positions (n, 3) m of a smooth random walk (≈ step m apart) from home (the first) through the fixture
+    ellipsoid shrunk by `scale`: an operator sweeping the handle over the workspace from the calibration pose."""
+    centre, radii = geometry.home_pose[:3], geometry.fixture_radii * scale
+    out = np.empty((n, 3))
+    x, v = np.zeros(3), rng.normal(size=3)
+    out[0] = centre
+    for k in range(1, n):
+        v = 0.9 * v + 0.45 * rng.normal(size=3)
+        x_new = x + step * v / max(np.linalg.norm(v), 1e-9) / radii
+        if np.linalg.norm(x_new) > 1.0:  # bounce off the ellipsoid (unit-sphere coordinates)
+            v = -v
+            x_new = x
+        x = x_new
+        out[k] = centre + x * radii
+    return out
+
+
+@dataclasses.dataclass
+class StaticSamples:
+    """Static measurement poses of one hand: handle (N, 3) m true position; tracked (N, 3) m as the tracker sees
+    it; pose (N, 6) the true platform pose; delta_l (N, m) m the encoder readings; tensions (N, m) N the commanded
+    ones; tipped (N,) bool: no passive equilibrium within 60° (placed level instead)."""
+
+    handle: np.ndarray
+    tracked: np.ndarray
+    pose: np.ndarray
+    delta_l: np.ndarray
+    tensions: np.ndarray
+    tipped: np.ndarray
+
+
+def _equilibrium(master: SimMaster, side: str, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Winch tensions (N, m) N of the seed's mode at `points` (N, 3) (nominal geometry), the true platform's
+    passive orientation (N, 3) rad under them, and a tipped mask (N,)."""
+    tensions = nominal_tensions(master.geometry[side], points)
+    theta = passive_rotation(master.true_geometry[side], points, tensions)
+    tipped = ~np.isfinite(theta).all(-1)
+    return tensions, np.where(tipped[:, None], 0.0, theta), tipped
+
+
+def measure_static(master: SimMaster, points: dict[str, np.ndarray], settle_steps: int = 30) -> dict:
+    """Encoder readings at static poses: points[side] (N, 3) m for both hands (equal N), each placed at its passive
+    equilibrium, held by the operator's hand and settled `settle_steps` physics steps. {side: StaticSamples}."""
+    n = len(points[SIDES[0]])
+    plan = {s: _equilibrium(master, s, points[s]) for s in SIDES}
+    holds = {s: HoldTarget(np.zeros(8)) for s in SIDES}
+    master.reset()
+    master.pre_step.clear()
+    for s in SIDES:
+        Operator(master, s, holds[s])
+    out = {s: {"handle": [], "tracked": [], "pose": [], "delta_l": []} for s in SIDES}
+    hands = {s: master.hand(s) for s in SIDES}
+    for k in range(n):
+        for s in SIDES:
+            p = points[s][k]
+            tensions, theta, _ = plan[s]
+            master.set_pose(s, np.concatenate([p, theta[k]]))
+            master.data.ctrl[hands[s].winches] = tensions[k]
+            holds[s].target[:3] = p
+        master.step(settle_steps)
+        readings = master.read()
+        for s, r in zip(SIDES, readings, strict=True):
+            out[s]["handle"].append(master.handle_pose(s)[0])
+            out[s]["tracked"].append(master.tracked_position(s))
+            out[s]["pose"].append(master.true_pose(s))
+            out[s]["delta_l"].append(r.delta_l)
+    master.pre_step.clear()
+    return {s: StaticSamples(*(np.array(out[s][f]) for f in ("handle", "tracked", "pose", "delta_l")),
+                             tensions=plan[s][0], tipped=plan[s][2]) for s in SIDES}
+
+
+def _fk_track(fk: ForwardKinematics, lengths: np.ndarray) -> np.ndarray:
+    """FK poses (N, 6) along a motion: the first from the coarse start, each next warm-started from the last."""
+    poses = np.empty((len(lengths), 6))
+    prev = None
+    for k, lv in enumerate(lengths):
+        prev = fk.solve(lv, prev).pose
+        poses[k] = prev
+    return poses
+
+
+def displacement_errors(fk_pos: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """|(p_k − p_0) − (t_k − t_0)| (N−1,) m: the displacement error relative to the start pose (the seed's Fig. 6)."""
+    return np.linalg.norm((fk_pos[1:] - fk_pos[0]) - (truth[1:] - truth[0]), axis=-1)
+
+
+def error_summary(err: np.ndarray) -> dict:
+    """Fractions under 2 and 4 mm, median and 95th percentile (m) of displacement errors (m)."""
+    return {"below_2mm_fraction": round(float(np.mean(err < 2e-3)), 4),
+            "below_4mm_fraction": round(float(np.mean(err < 4e-3)), 4),
+            "median_m": round(float(np.median(err)), 6), "p95_m": round(float(np.percentile(err, 95)), 6),
+            "poses": int(err.size)}
+
+
+def displacement(master: SimMaster, poses_per_hand: int, seed: int = 0, calibration_samples: int = 60,
+                 calibration_step: float = 0.03, calibration_scale: float = 1.0,
+                 calibration_options: dict | None = None) -> dict:
+    """Fig. 6 on `master` (with its error model): per hand a short self-calibration motion (calibration_samples
+    poses within half the fixture), then poses_per_hand poses of a walk from home through the fixture.
+
+    Returns {"uncalibrated"|"calibrated": {"true"|"tracked": errors (N,) m}, "samples": {side: StaticSamples},
+    "calibration": {side: CalibrationResult}, "fk": {"uncalibrated"|"calibrated": {side: poses (N, 6)}}}."""
+    rng = np.random.default_rng(seed)
+    walks = {s: fixture_walk(master.geometry[s], poses_per_hand, rng) for s in SIDES}
+    short = {s: fixture_walk(master.geometry[s], calibration_samples, rng, step=calibration_step,
+                             scale=calibration_scale) for s in SIDES}
+    samples = measure_static(master, walks)
+    cal_samples = measure_static(master, short)
+    errs = {c: {"true": [], "tracked": []} for c in ("uncalibrated", "calibrated")}
+    fk_poses = {c: {} for c in errs}
+    calibration = {}
+    for s in SIDES:
+        g, smp = master.geometry[s], samples[s]
+        dl_cal = compensate_delta_l(cal_samples[s].delta_l, g, master.errors, cal_samples[s].tensions)
+        track = _fk_track(ForwardKinematics(g), l0_from_home(g) + dl_cal)
+        cal = self_calibrate(g, dl_cal, initial_poses=track, **(calibration_options or CALIBRATION))
+        calibration[s] = cal
+        dl = compensate_delta_l(smp.delta_l, g, master.errors, smp.tensions)
+        setups = {"uncalibrated": (g, l0_from_home(g) + smp.delta_l), "calibrated": (cal.geometry(g), cal.lengths(dl))}
+        for name, (geom, lengths) in setups.items():
+            poses = _fk_track(ForwardKinematics(geom), lengths)
+            fk_poses[name][s] = poses
+            errs[name]["true"].append(displacement_errors(poses[:, :3], smp.handle))
+            errs[name]["tracked"].append(displacement_errors(poses[:, :3], smp.tracked))
+    errors = {c: {k: np.concatenate(v) for k, v in d.items()} for c, d in errs.items()}
+    return {**errors, "samples": samples, "calibration": calibration, "fk": fk_poses}
+
+
+def orientation_from_coarse_guess(geometry: CdprGeometry, l0: np.ndarray, samples: StaticSamples,
+                                  n: int | None = None) -> dict:
+    """Fig. 7: FK from the coarse start (workspace centre, zero orientation) for each of the first n samples.
+    {"estimated": (n, 3), "true": (n, 3) rad XYZ Euler, "error_deg": (n, 3) per axis, "position_error_m": (n,)}."""
+    n = len(samples.pose) if n is None else min(n, len(samples.pose))
+    fk = ForwardKinematics(geometry)
+    est = np.array([fk.solve(l0 + dl).pose for dl in samples.delta_l[:n]])
+    true = samples.pose[:n]
+    return {"estimated": est[:, 3:], "true": true[:, 3:], "error_deg": np.degrees(est[:, 3:] - true[:, 3:]),
+            "position_error_m": np.linalg.norm(est[:, :3] - samples.handle[:n], axis=-1)}
+
+
+def passive_map(geometry: CdprGeometry, spacing: float, haptic_force: float = 5.0, pretension=None):
+    """Fig. 5a: the passive orientation of the seed's mode (constant pretension, translational gravity compensation,
+    no orientation hold) on the overall (orientation) wrench-feasible workspace sampled at `spacing` m.
+    (PassiveResult over those points, WorkspaceResult)."""
+    ws = analyse_workspace(geometry, spacing=spacing, haptic_force=haptic_force)
+    return analyse_passive(geometry, ws.points[ws.orientation], haptic_force, pretension), ws
+
+
+def workspace_volumes(ws) -> dict:
+    """{"used_l": zero-orientation WFW, "overall_l": orientation WFW} litres of a WorkspaceResult."""
+    return {"used_l": round(ws.zero_orientation_litres, 2), "overall_l": round(ws.orientation_litres, 2)}
+
+
+def max_force(geometry: CdprGeometry, rows: int = 3, tol: float = 0.01) -> float:
+    """Largest force (N) the cables render along every ±x, ±y, ±z at home besides gravity compensation (bisection
+    on the capacity margin; rows=3: the seed's mode, moments left to the passive stiffness)."""
+    pose = geometry.home_pose[None]
+    lo, hi = 0.0, geometry.f_max * geometry.m
+    if capacity_margin(geometry, pose, wrench_set(geometry, 0.0), rows=rows)[0] < 0:
+        return 0.0
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        ok = capacity_margin(geometry, pose, wrench_set(geometry, mid), rows=rows)[0] >= 0
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    return lo
+
+
+def haptic_trace(seconds: float = 3.0, push: float = 0.05, controller_options: dict | None = None,
+                 master_options: dict | None = None) -> dict:
+    """The virtual wall's force on the operator: the left hand moves from home up through the fixture's top
+    (c + push m) and back while the core loop runs at 500 Hz. {"t": (T,) s, "felt": (T, 3) N on the hand, "inside":
+    (T,) bool, "tensions": (T, m) N}."""
+    from cdpr_gym.master.agent import make_controller
+    from cdpr_gym.master.device import HandCommand
+    from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
+
+    master = SimMaster(**(master_options or {}))
+    ctl = make_controller((master.geometry["left"], master.geometry["right"]), np.zeros(16),
+                          **(controller_options or {}))
+    g = master.geometry["left"]
+    x0 = hand_target_at(master, "left")
+    out_pt = x0.copy()
+    out_pt[2] += g.fixture_radii[2] + push
+    traj = WaypointTrajectory(np.array([x0, out_pt, x0]), max_speed=0.15, holds=[0.2, 1.0, 0.5])
+    op = Operator(master, "left", traj)
+    Operator(master, "right")
+    steps = int(min(seconds, traj.duration + 0.5) / master.timestep)
+    log = {"t": [], "felt": [], "inside": [], "tensions": []}
+    every = 2
+    for _ in range(0, steps, every):
+        out = ctl.cycle(master.read())
+        master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
+        master.step(every)
+        log["t"].append(master.time)
+        log["felt"].append(op.felt_force.copy())
+        log["inside"].append(out.left.inside)
+        log["tensions"].append(master.cable_tensions("left"))
+    return {k: np.array(v) for k, v in log.items()}
+
+
+def hands_pooled(per_side: dict) -> np.ndarray:
+    """Both hands' arrays, left then right, concatenated."""
+    return np.concatenate([per_side[s] for s in SIDES])
+
+
+def angle_deg(theta: np.ndarray) -> np.ndarray:
+    """Rotation angle (deg) of small XYZ Euler angles (N, 3) rad: the norm (the seed's 'passive rotation')."""
+    return np.degrees(np.linalg.norm(theta, axis=-1)) if theta.size else np.zeros(0)
+
+
+
