@@ -13,9 +13,10 @@ def _errors(results, poses):
     return np.array([np.abs(r.pose - q).max() for r, q in zip(results, poses)])
 
 
+@pytest.mark.parametrize("variant", ["", "_twisted_wide"])
 @pytest.mark.parametrize("side", ["left", "right"])
-def test_round_trip_from_the_coarse_start(side):
-    g = CdprGeometry.default(side)
+def test_round_trip_from_the_coarse_start(side, variant):
+    g = CdprGeometry.from_yaml(shipped(f"cdpr_{side}{variant}.yaml"))
     poses = random_poses(g, np.random.default_rng(7), 400)
     fk = ForwardKinematics(g)
     results = [fk.solve(l) for l in cable_lengths(g, poses)]
@@ -44,9 +45,9 @@ def test_restarts_continue_until_the_residual_reaches_noise_level():
     """A first LM run from the coarse start that ends above the noise level (here: cut to 3 iterations) is
     not reported; the solver restarts from orientation seeds around the best position until the residual is at
     noise level. Warm-started solves never restart (they must stay cheap when lengths are inconsistent).
-    (The crossed layout, whose LM from the coarse start finds every sampled pose; 3 iterations are too few for
-    the weakly observed orientation of the radial default, see the next test.)"""
-    g = CdprGeometry.from_yaml(shipped("cdpr_left_crossed.yaml"))
+    (The crossed default, whose LM from the coarse start finds every sampled pose; 3 iterations are too few for
+    the weakly observed orientation of the radial passive preset, see the next test.)"""
+    g = CdprGeometry.default("left")
     q = g.home_pose + np.array([0.15, -0.12, 0.2, 0.15, -0.13, 0.12])
     lengths = cable_lengths(g, q)
     fk = ForwardKinematics(g, max_iterations=3)
@@ -61,10 +62,10 @@ def test_restarts_continue_until_the_residual_reaches_noise_level():
 
 
 def test_a_wrong_minimum_below_the_noise_level_is_not_accepted_from_the_coarse_start():
-    """The radial default observes its orientation weakly: from the coarse start a plain LM sometimes ends in a
-    wrong minimum (cm off) whose residual is below the noise level (residual_tol). The solver does not take it:
-    short of an exact fit it restarts from orientation seeds and keeps the lowest residual."""
-    g = CdprGeometry.default("left")
+    """The radial passive preset (twisted_wide) observes its orientation weakly: from the coarse start a plain LM
+    sometimes ends in a wrong minimum (cm off) whose residual is below the noise level (residual_tol). The solver
+    does not take it: short of an exact fit it restarts from orientation seeds and keeps the lowest residual."""
+    g = CdprGeometry.from_yaml(shipped("cdpr_left_twisted_wide.yaml"))
     fk = ForwardKinematics(g)
     poses = random_poses(g, np.random.default_rng(7), 200)
     lengths = cable_lengths(g, poses)

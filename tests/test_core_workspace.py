@@ -1,6 +1,6 @@
 """Workspace analysis: the capacity margin agrees with an LP (all six rows and the force rows), the fixture fits the
-workspace: the radial default's at its passive equilibrium orientation (its design relies on passive orientation:
-no moment authority at zero orientation), the crossed layout's at zero orientation."""
+workspace: the crossed default's at zero orientation, the radial passive preset's (twisted_wide) at its passive
+equilibrium orientation (its design relies on passive orientation: no moment authority at zero orientation)."""
 
 import numpy as np
 import pytest
@@ -13,8 +13,9 @@ from cdpr_gym.core.stiffness import analyse_passive
 from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, wrench_set
 
 
-def _crossed(side: str) -> CdprGeometry:
-    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_crossed.yaml"))
+def _radial(side: str) -> CdprGeometry:
+    """The passive preset: the radial 'twisted_wide' layout."""
+    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_twisted_wide.yaml"))
 
 
 def _lp_feasible(g, pose, wrenches, rows=6):
@@ -26,9 +27,9 @@ def _lp_feasible(g, pose, wrenches, rows=6):
     return True
 
 
-@pytest.mark.parametrize(("geometry", "rows", "force"), [("crossed", 6, 5.0), ("default", 3, 12.0)])
+@pytest.mark.parametrize(("geometry", "rows", "force"), [("crossed", 6, 5.0), ("radial", 3, 12.0)])
 def test_capacity_margin_agrees_with_linear_programming(geometry, rows, force):
-    g = _crossed("left") if geometry == "crossed" else CdprGeometry.default("left")
+    g = CdprGeometry.default("left") if geometry == "crossed" else _radial("left")
     rng = np.random.default_rng(0)
     pts = g.home_pose[:3] + rng.uniform(-1, 1, (60, 3)) * [0.3, 0.3, 0.4]
     poses = np.hstack([pts, rng.uniform(-0.2, 0.2, (60, 3)) if rows == 3 else np.zeros_like(pts)])
@@ -42,10 +43,10 @@ def test_capacity_margin_agrees_with_linear_programming(geometry, rows, force):
 
 
 @pytest.mark.parametrize("side", ["left", "right"])
-def test_default_fixture_is_renderable_at_the_passive_orientation(side, tmp_path):
-    """The radial default holds its orientation passively (nominal tension mode): inside the whole fixture the
+def test_radial_fixture_is_renderable_at_the_passive_orientation(side, tmp_path):
+    """The radial passive preset holds its orientation passively (nominal tension mode): inside the whole fixture the
     platform settles under 15° and the cables can render ±5 N there (force rows at the settled orientation)."""
-    g = CdprGeometry.default(side)
+    g = _radial(side)
     rng = np.random.default_rng(3)
     d = rng.normal(size=(150, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -64,8 +65,8 @@ def test_default_fixture_is_renderable_at_the_passive_orientation(side, tmp_path
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_crossed_fixture_fits_the_zero_orientation_wrench_feasible_workspace(tmp_path):
-    g = _crossed("right")
+def test_default_fixture_fits_the_zero_orientation_wrench_feasible_workspace(tmp_path):
+    g = CdprGeometry.default("right")
     res = analyse_workspace(g, spacing=0.05, orientation_samples=2)
     fixture_litres = 4 / 3 * np.pi * np.prod(g.fixture_radii) * 1000
     assert res.fixture_inside and res.fixture_margin > 0.1
@@ -78,7 +79,7 @@ def test_crossed_fixture_fits_the_zero_orientation_wrench_feasible_workspace(tmp
 
 
 def test_bigger_haptic_forces_shrink_the_workspace():
-    g = _crossed("left")
+    g = CdprGeometry.default("left")
     small = analyse_workspace(g, spacing=0.06, haptic_force=2.0, orientation_samples=1)
     big = analyse_workspace(g, spacing=0.06, haptic_force=12.0, orientation_samples=1)
     assert big.zero_orientation_litres < small.zero_orientation_litres

@@ -1,7 +1,7 @@
-"""Upright at real latencies (issue 11): the geometric stiffness against finite differences, the crossed seed
-layout's negative rotational stiffness and the radial default's passive stability (and the other candidates'), the
-'nominal' tension mode (the default), the sim master's loop latency delay line and loop rate, the experts' new
-options, and the slow-loop case (100 Hz core loop, 10 ms reading → tension) through the master at defaults."""
+"""Upright at real latencies (issue 11): the geometric stiffness against finite differences, the crossed default's
+negative rotational stiffness and the twisted candidate's passive stability, the 'nominal' tension mode, the sim
+master's loop latency delay line and loop rate, the experts' new options, and the slow-loop case (100 Hz core
+loop, 10 ms reading → tension) through the master."""
 
 import numpy as np
 import pytest
@@ -21,13 +21,8 @@ from cdpr_gym.errors import ValidationError
 from tests.strategies import random_geometry
 
 
-def _radial(side: str = "left") -> CdprGeometry:
-    """The default: the radial 'twisted_wide' layout."""
-    return CdprGeometry.default(side)
-
-
-def _shipped(variant: str, side: str = "left") -> CdprGeometry:
-    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_{variant}.yaml"))
+def _twisted(side: str = "left") -> CdprGeometry:
+    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_twisted.yaml"))
 
 
 def _fixture_points(g: CdprGeometry, n: int, seed: int = 0) -> np.ndarray:
@@ -55,32 +50,32 @@ def test_geometric_stiffness_matches_central_differences(seed):
     np.testing.assert_allclose(batch[0], K)
 
 
-def test_crossed_layout_is_rotationally_unstable_and_the_radial_default_is_stable():
-    g = _shipped("crossed")
+def test_crossed_default_is_rotationally_unstable_and_twisted_is_stable():
+    g = CdprGeometry.default("left")
     f = distribute_tensions(structure_matrix(g, g.home_pose), gravity_wrench(g, g.home_pose), g.f_min, g.f_max).tensions
     eig = np.linalg.eigvalsh(rotational_stiffness(g, g.home_pose, f, gravity=False))
     np.testing.assert_allclose(eig, [-5.9, -1.3, -0.355], atol=0.01)  # issue 11's measurement
     assert np.all(np.linalg.eigvalsh(geometric_stiffness(g, g.home_pose, f)[:3, :3]) > 50)
-    for tw in (_radial(), _shipped("twisted"), _shipped("twisted30")):
-        pts = _fixture_points(tw, 80)
-        assert min_rotational_stiffness(tw, np.hstack([pts, 0 * pts]), nominal_tensions(tw, pts)).min() > 1.0
+    tw = _twisted()
+    pts = _fixture_points(tw, 80)
+    assert min_rotational_stiffness(tw, np.hstack([pts, 0 * pts]), nominal_tensions(tw, pts)).min() > 1.0
 
 
-def test_passive_rotation_of_the_default_stays_under_15_degrees_in_the_fixture():
+def test_passive_rotation_of_the_twisted_candidate_stays_under_15_degrees_in_the_fixture():
     for side in ("left", "right"):
-        tw = _radial(side)
+        tw = _twisted(side)
         res = analyse_passive(tw, _fixture_points(tw, 60, seed=1))
         s = res.summary()
         assert s["passive_below_15_fraction_fixture"] == 1.0, s
         assert s["fixture_renderable_at_passive_orientation"] and s["force_margin_fixture_min_N"] > 5.0, s
-    crossed = analyse_passive(_shipped("crossed"), _fixture_points(tw, 10))
+    crossed = analyse_passive(CdprGeometry.default("left"), _fixture_points(tw, 10))
     assert np.isnan(crossed.rotation_deg).all()  # tips over without the hold
 
 
 def test_nominal_tension_mode_regulates_the_force_at_the_nominal_orientation():
-    tw = _radial()
-    hand = HandController(tw, HandMapping(np.zeros(8)), pretension=10.0)
-    assert hand.tension_mode == "nominal" and hand.orientation_hold is None  # the defaults
+    tw = _twisted()
+    hand = HandController(tw, HandMapping(np.zeros(8)), tension_mode="nominal", pretension=10.0)
+    assert hand.orientation_hold is None
     q = tw.home_pose + np.array([0.05, -0.04, 0.03, 0.0, 0.0, 0.0])
     tilted = q + np.array([0, 0, 0, 0.1, -0.1, 0.05])
     from cdpr_gym.core import cable_lengths
@@ -143,15 +138,14 @@ def test_experts_loop_options_are_validated(capsys):
 
 
 def test_slow_loop_pick_place_through_the_master_stays_upright(tmp_path, capsys):
-    """100 Hz core loop, 10 ms from reading to tension, at the defaults: the radial geometry, nominal tension mode."""
+    """100 Hz core loop, 10 ms from reading to tension: the passive preset (twisted_wide), nominal tension mode."""
     import json
 
     out = tmp_path / "experts.json"
     code = main(["experts", "--task", "pick_place", "--episodes", "1", "--loop-rate", "100", "--loop-latency",
-                 "0.01", "--json", str(out)])
+                 "0.01", "--orientation-hold", "off", "--geometry", "twisted_wide", "--json", str(out)])
     assert code == 0, capsys.readouterr().err
     report = json.loads(out.read_text())
     assert report["successes"] == 1
     assert report["tilt_below_15_fraction"] >= 0.985 and report["platform_tilt_deg"]["p98"] < 15.0, report
-    assert report["tension_mode"] == "nominal" and report["orientation_hold"] == "off"
-    assert report["loop_rate_hz"] == 100.0
+    assert report["tension_mode"] == "nominal" and report["loop_rate_hz"] == 100.0

@@ -106,15 +106,14 @@ def bench_fk_coarse(g: CdprGeometry, n: int = 300) -> dict:
 
 
 def bench_tensions(g: CdprGeometry, n: int = 500) -> list[dict]:
-    """Tensions for gravity + a 3 N haptic force at trajectory poses: the force rows at the nominal orientation, as
-    the default 'nominal' tension mode solves them."""
+    """Tensions for gravity + a 3 N haptic force at trajectory poses."""
     poses = hand_trajectory(g)[:: max(1, 2000 // n)][:n]
     poses[:, 3:] = 0.0
     rng = np.random.default_rng(1)
     items = []
     for q in poses:
         f = rng.normal(size=3)
-        items.append((structure_matrix(g, q)[:3], gravity_wrench(g, q)[:3] + 3.0 * f / np.linalg.norm(f)))
+        items.append((structure_matrix(g, q), gravity_wrench(g, q) + np.r_[3.0 * f / np.linalg.norm(f), 0, 0, 0]))
     ours_t, ours = _timed(lambda it: distribute_tensions(it[0], it[1], g.f_min, g.f_max), items)
     bounds = [(g.f_min, g.f_max)] * g.m
     ref_t, _ = _timed(lambda it: linprog(np.ones(g.m), A_eq=it[0], b_eq=it[1], bounds=bounds, method="highs"),

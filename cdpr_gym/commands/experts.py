@@ -38,14 +38,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="master delay from encoder reading to applied tension, s (default 0)")
     parser.add_argument("--orientation-hold", choices=["on", "off"], default=None,
                         help="the core's active platform orientation hold (tension mode measured; it needs a fast "
-                             "loop); off: the cables' passive stiffness holds the platform (default: on with "
-                             "--tension-mode measured, else off)")
+                             "loop); off: the cables' passive stiffness holds the platform (default: on unless "
+                             "--tension-mode nominal)")
     parser.add_argument("--tension-mode", choices=["nominal", "measured"], default=None,
                         help="nominal: translational force at the nominal orientation (the seed's mode, for the "
-                             "default radial geometry); measured: the full wrench at the measured pose (e.g. with "
-                             "--geometry crossed; default: nominal unless --orientation-hold on)")
+                             "twisted geometries); measured: the full wrench at the measured pose (default: measured "
+                             "unless --orientation-hold off)")
     parser.add_argument("--geometry", default=None, metavar="NAME",
-                        help="a shipped geometry variant cdpr_<side>_NAME.yaml (e.g. crossed) instead of the default")
+                        help="a shipped geometry variant cdpr_<side>_NAME.yaml instead of the default (e.g. "
+                             "twisted_wide, the passive preset)")
     parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate, ...} here")
 
 
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from cdpr_gym.envs import resolve_task, task_name
 
     task = task_name(resolve_task(args.task))
-    mode = args.tension_mode or ("measured" if args.orientation_hold == "on" else "nominal")
+    mode = args.tension_mode or ("nominal" if args.orientation_hold == "off" else "measured")
     hold = args.orientation_hold == "on" or (args.orientation_hold is None and mode == "measured")
     if hold and mode != "measured":
         raise ValidationError("--orientation-hold on needs --tension-mode measured")

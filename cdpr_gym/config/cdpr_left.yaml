@@ -1,10 +1,6 @@
-# Paper-sized left CDPR master (Cheng & Hughes), the default: 0.68 × 0.68 × 0.9 m frame, 8 radial cables (each
-# attachment on its anchor's side) to a 0.14 m platform carrying the gimbal, top corners twisted +10° and bottom
-# -20° about z for moment authority (candidate 'twisted_wide'); XL330-M077 spools (r = 8.5 mm, k_t = 0.146 N·m/A
-# at 5 V, 1.47 A → 25.2 N). Positive tension-induced rotational stiffness: with the core's default tension_mode
-# 'nominal' and no orientation hold the platform stays upright passively at any loop latency (README, "Why it
-# stays upright"). `cdpr workspace` maps it and the fixture ellipsoid (a = b = 0.175, c = 0.233 m) at the passive
-# orientation. The seed's crossed layout is cdpr_left_crossed.yaml.
+# Paper-sized left CDPR master (Cheng & Hughes): 0.68 × 0.68 × 0.9 m frame, 8 crossed cables to a 0.1 m
+# platform carrying the gimbal; XL330-M077 spools (r = 8.5 mm, k_t = 0.146 N·m/A at 5 V, 1.47 A → 25.2 N).
+# `cdpr workspace` shows its wrench-feasible workspace and the fixture ellipsoid (a = b = 0.175, c = 0.233 m).
 name: cdpr_left
 anchors:
 - [-0.08, 0.34, 0.9]
@@ -16,14 +12,14 @@ anchors:
 - [-0.76, -0.34, 0.0]
 - [-0.08, -0.34, 0.0]
 attachments:
-- [0.05678, 0.08109, 0.07]
-- [-0.08109, 0.05678, 0.07]
-- [-0.05678, -0.08109, 0.07]
-- [0.08109, -0.05678, 0.07]
-- [0.08972, 0.04184, -0.07]
-- [-0.04184, 0.08972, -0.07]
-- [-0.08972, -0.04184, -0.07]
-- [0.04184, -0.08972, -0.07]
+- [0.05, -0.05, -0.05]
+- [-0.05, -0.05, -0.05]
+- [-0.05, 0.05, -0.05]
+- [0.05, 0.05, -0.05]
+- [0.05, -0.05, 0.05]
+- [-0.05, -0.05, 0.05]
+- [-0.05, 0.05, 0.05]
+- [0.05, 0.05, 0.05]
 pose_lower: [-0.76, -0.34, 0.02, -0.7, -0.7, -0.7]
 pose_upper: [-0.08, 0.34, 0.88, 0.7, 0.7, 0.7]
 home_pose: [-0.42, 0.0, 0.45, 0.0, 0.0, 0.0]

@@ -50,17 +50,15 @@ class HandController:
     """One hand: geometry, l0 (m,) (default: Δl = 0 at the home pose), fixture (default: the geometry's
     ellipsoid at home), mapping, FK. `external_force` (3,) N (e.g. follower contact) is added to the haptics.
 
-    tension_mode (default 'nominal'): how the tensions are solved (cdpr_gym.core.stiffness explains the physics):
-      'nominal' — the seed's mode and the default: only the translational force, with the structure matrix of the
-      nominal (zero) orientation at the FK position, so the tension pattern does not follow the platform's tilt and
-      the cables' passive (geometric) stiffness of the default radial layout holds it upright, however late the
-      tensions arrive;
+    tension_mode (default 'measured'): how the tensions are solved (cdpr_gym.core.stiffness explains the physics):
       'measured' — the full wrench (forces and moments) with the structure matrix of the FK pose: every moment is
-      cancelled at the measured pose, so the platform's orientation is neutral and needs the orientation hold (the
-      crossed layout, cdpr_<side>_crossed.yaml, with e.g. orientation_hold=(1.0, 0.03)).
+      cancelled at the measured pose, so the platform's orientation is neutral and needs the orientation hold;
+      'nominal' — the seed's mode: only the translational force, with the structure matrix of the nominal (zero)
+      orientation at the FK position, so the tension pattern does not follow the platform's tilt and the
+      cables' passive (geometric) stiffness holds it upright, however late the tensions arrive.
     orientation_hold: (k N·m/rad, d N·m·s/rad) adds τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles) to the cable wrench
-    in 'measured' mode (it needs a fast loop: ≤ ~3 ms; 'nominal' mode ignores it); None (default) leaves the
-    orientation to the cables.
+    in 'measured' mode (it needs a fast loop: ≤ ~3 ms; 'nominal' mode ignores it); None leaves the orientation to
+    the cables.
     pretension: the preferred tension (N, scalar or (m,)) whose null-space part (internal force) the tensions
     keep; None = mid-range of [f_min, f_max]. The geometric stiffness grows with it.
     """
@@ -73,8 +71,8 @@ class HandController:
         fixture: VirtualFixture | None = None,
         fk: ForwardKinematics | None = None,
         gravity_compensation: bool = True,
-        orientation_hold: tuple[float, float] | None = None,
-        tension_mode: str = "nominal",
+        orientation_hold: tuple[float, float] | None = (1.0, 0.03),
+        tension_mode: str = "measured",
         pretension: float | np.ndarray | None = None,
     ) -> None:
         if tension_mode not in TENSION_MODES:

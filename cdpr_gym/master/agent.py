@@ -36,17 +36,17 @@ def make_controller(
     scale: float = 1.0,
     frame: np.ndarray | None = None,
     l0: tuple[np.ndarray, np.ndarray] | None = None,
-    orientation_hold: tuple[float, float] | None = None,
-    tension_mode: str = "nominal",
+    orientation_hold: tuple[float, float] | None = (1.0, 0.03),
+    tension_mode: str = "measured",
     pretension: float | None = None,
     **mapping_kwargs,
 ) -> DualController:
     """The core DualController for two geometries and a follower home action (16,); scale: follower m per
     master m; frame: R_mf, the master→follower frame rotation (default R_MASTER_TO_FOLLOWER); l0: per-hand
     cable lengths at calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the core's
-    platform orientation hold ('measured' mode), None (default) for a passive orientation; tension_mode (default
-    'nominal'), pretension: HandController's (how the tensions are solved, the preferred tension N); mapping_kwargs
-    go to both HandMappings (trigger angles, rail gain / offset / range)."""
+    platform orientation hold, None for a passive orientation; tension_mode, pretension: HandController's (how
+    the tensions are solved, the preferred tension N); mapping_kwargs go to both HandMappings (trigger angles,
+    rail gain / offset / range)."""
     home = np.asarray(follower_home, dtype=float)
     if home.shape != (16,):
         raise ValueError(f"follower_home: expected shape (16,), got {home.shape}")
