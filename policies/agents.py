@@ -2,6 +2,7 @@
 
 Every agent has `env_kwargs()` (what `gym.make` needs so the env produces the agent's observations),
 `reset(seed)` before each episode (seed = the env reset seed) and `act(obs) -> (16,) float32` follower target.
+Batched, for a vector env: `reset([seed, ...])` and `act(obs)` with (B, ...) observations → (B, 16).
 
     agent = make_agent("runs/act/checkpoints/last/pretrained_model")   # or a dataset root, or "expert"
     env = gym.make(resolve_task("pick_place"), **agent.env_kwargs())
@@ -20,6 +21,17 @@ import numpy as np
 from recorder.dataset import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE, episode_seeds, open_dataset, open_metadata
 
 ENV_NAMES = {STATE: "state_names", ENV_STATE: "environment_state_names", ACTION: "action_names"}
+
+
+def batch_size(obs: dict) -> int | None:
+    """Rows of a vector env's observation, None for a single env's."""
+    first = obs.get("agent_pos", obs.get("environment_state"))
+    return None if first is None or np.ndim(first) == 1 else len(first)
+
+
+def row(obs: dict, i: int) -> dict:
+    """Row i of a batched (vector env) observation dict."""
+    return {k: row(v, i) if isinstance(v, dict) else v[i] for k, v in obs.items()}
 
 
 def resolve_checkpoint(path: str | Path) -> Path:
@@ -120,21 +132,22 @@ class PolicyAgent:
         if missing:
             raise ValueError(f"observation: the env gave {sorted(mapped)}, the policy needs {missing}")
         batch = {k: mapped[k] for k in self.input_keys}
-        batch["task"] = [self.instruction]
+        batch["task"] = [self.instruction] * len(batch[self.input_keys[0]])
         return batch
 
-    def reset(self, seed: int | None = None) -> None:
-        """Clear the policy's action queue / ensembler before an episode."""
+    def reset(self, seed: int | list[int] | None = None) -> None:
+        """Clear the policy's action queue / ensembler before an episode (or a batch of them)."""
         self.policy.reset()
 
     def act(self, obs: dict) -> np.ndarray:
-        """16-D follower target (float32) for this step."""
+        """16-D follower target (float32) for this step; (B, 16) for a batched observation."""
         import torch
 
         with torch.inference_mode():
             batch = self.preprocessor(self.observation(obs))
             action = self.postprocessor(self.policy.select_action(batch))
-        return action.reshape(-1).cpu().numpy().astype(np.float32)
+        action = action.cpu().numpy().astype(np.float32)
+        return action.reshape(-1) if batch_size(obs) is None else action.reshape(len(action), -1)
 
 
 class ReplayAgent:
@@ -160,17 +173,19 @@ class ReplayAgent:
         """Raise ValueError unless the env's action names equal the dataset's."""
         check_env_features(env, self.features, [ACTION])
 
-    def reset(self, seed: int | None = None) -> None:
-        """Start the episode recorded with env seed `seed`."""
-        if seed not in self._actions:
-            raise ValueError(f"seed: no episode of {self.root} was recorded with seed {seed}; seeds: {self.seeds}")
-        self._current, self._t = self._actions[seed], 0
+    def reset(self, seed: int | list[int] | None = None) -> None:
+        """Start the episode recorded with env seed `seed` (or one per row for a list of seeds)."""
+        self._batched = isinstance(seed, list)
+        for s in seed if self._batched else [seed]:
+            if s not in self._actions:
+                raise ValueError(f"seed: no episode of {self.root} was recorded with seed {s}; seeds: {self.seeds}")
+        self._current, self._t = [self._actions[s] for s in (seed if self._batched else [seed])], 0
 
     def act(self, obs: dict) -> np.ndarray:
-        """The recorded action of this step (the last one once the episode's frames run out)."""
-        action = self._current[min(self._t, len(self._current) - 1)]
+        """The recorded action of this step (the last one once the episode's frames run out); (B, 16) batched."""
+        actions = np.stack([a[min(self._t, len(a) - 1)] for a in self._current])
         self._t += 1
-        return action
+        return actions if self._batched else actions[0]
 
 
 class ExpertAgent:
@@ -179,7 +194,8 @@ class ExpertAgent:
     def __init__(self, task: str, control_dt: float = 0.02):
         from policies.experts import make_expert
 
-        self.expert = make_expert(task, control_dt=control_dt)
+        self.task, self.control_dt = task, control_dt
+        self.experts = [make_expert(task, control_dt=control_dt)]
 
     def env_kwargs(self) -> dict:
         """The expert plans from `environment_state`: obs_type state."""
@@ -188,13 +204,22 @@ class ExpertAgent:
     def check_env(self, env) -> None:
         """Nothing to check: the expert reads the env's own layout."""
 
-    def reset(self, seed: int | None = None) -> None:
-        """Forget the plan; the expert's own variations are drawn from `seed`."""
-        self.expert.reset(seed)
+    def reset(self, seed: int | list[int] | None = None) -> None:
+        """Forget the plan; the expert's own variations are drawn from `seed` (one expert per row of a list)."""
+        from policies.experts import make_expert
+
+        seeds = seed if isinstance(seed, list) else [seed]
+        while len(self.experts) < len(seeds):
+            self.experts.append(make_expert(self.task, control_dt=self.control_dt))
+        for expert, s in zip(self.experts, seeds, strict=False):
+            expert.reset(s)
 
     def act(self, obs: dict) -> np.ndarray:
-        """The expert's 16-D target for this step."""
-        return self.expert.act(obs)
+        """The expert's 16-D target for this step; (B, 16) for a batched observation."""
+        n = batch_size(obs)
+        if n is None:
+            return self.experts[0].act(obs)
+        return np.stack([self.experts[i].act(row(obs, i)) for i in range(n)])
 
 
 def make_agent(spec: str | Path, task: str | None = None, device: str | None = None):

@@ -4,8 +4,10 @@
     result.success_rate, result.ci95
 
 Episode i runs from `env.reset(seed=seeds[i])` (default seed + i) until success (the env terminates) or the
-task's step limit. Videos (mp4, H.264 via lerobot's writer) show the first `videos` episodes from the
-env's head camera.
+task's step limit. Episodes run `envs` at a time in a vector env (`gym.make_vec`, async: one process per env)
+whose observations the agent answers as one batch (one policy forward for all of them). Videos (mp4, H.264 via
+lerobot's writer) show the first `videos` episodes and the first failure among the rendered ones, from the
+env's head camera; `EvalResult.strips` keeps a few frames of the first rendered success and failure.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ import numpy as np
 from cdpr_gym.envs import resolve_task
 
 VIDEO_SIZE = (240, 320)  # (H, W) of videos for agents that do not see images
+ENVS = 8  # episodes run at once (vector env size)
+STRIP_EVERY = 10  # env steps between the frames kept for strips
+STRIP_FRAMES = 6  # frames in a strip
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -42,6 +47,7 @@ class EvalResult:
     successes: list[bool]
     lengths: list[int]
     videos: list[str] = field(default_factory=list)
+    strips: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)  # "success"/"fail" → frames
 
     @property
     def episodes(self) -> int:
@@ -59,7 +65,7 @@ class EvalResult:
         """JSON-ready summary."""
         lo, hi = self.ci95
         return {
-            **asdict(self),
+            **{k: v for k, v in asdict(self).items() if k != "strips"},
             "episodes": self.episodes,
             "success_rate": self.success_rate,
             "ci95": [lo, hi],
@@ -75,45 +81,114 @@ def evaluate(
     videos: int = 0,
     video_dir: str | Path | None = None,
     progress: bool = True,
+    envs: int = ENVS,
 ) -> EvalResult:
-    """Run `episodes` episodes of `agent` on `task` (seeds seed .. seed+N-1 unless `seeds`)."""
+    """Run `episodes` episodes of `agent` on `task` (seeds seed .. seed+N-1 unless `seeds`), `envs` at a time."""
     from lerobot.utils.io_utils import write_video
     from tqdm import tqdm
 
     seeds = list(seeds) if seeds is not None else [seed + i for i in range(episodes)]
     if videos and video_dir is None:
         raise ValueError("video_dir: needed when videos > 0")
+    if envs < 1:
+        raise ValueError(f"envs: must be at least 1, got {envs}")
     kwargs = agent.env_kwargs()
     if videos:
         kwargs.setdefault("image_size", VIDEO_SIZE)
         kwargs["render_mode"] = "rgb_array"
-    env = gym.make(resolve_task(task), **kwargs)
-    agent.check_env(env)
-    fps = env.metadata["render_fps"]
-    result = EvalResult(task, seeds, [], [])
-    bar = tqdm(seeds, desc="Eval", unit="ep", disable=not progress)
+    env_id = resolve_task(task)
+    probe = gym.make(env_id, **kwargs)
     try:
-        for i, s in enumerate(bar):
-            obs, _ = env.reset(seed=s)
-            agent.reset(s)
-            frames = [env.render()] if i < videos else None
-            steps, success = 0, False
-            while True:
-                obs, _, terminated, truncated, info = env.step(agent.act(obs))
-                steps += 1
-                if frames is not None:
-                    frames.append(env.render())
-                if terminated or truncated:
-                    success = bool(info["is_success"])
-                    break
-            result.successes.append(success)
-            result.lengths.append(steps)
-            if frames is not None:
-                path = Path(video_dir) / f"episode_{i:03d}_seed{s}_{'success' if success else 'fail'}.mp4"
-                path.parent.mkdir(parents=True, exist_ok=True)
-                write_video(str(path), np.stack(frames), fps)
-                result.videos.append(str(path))
-            bar.set_postfix(success=f"{sum(result.successes)}/{i + 1}")
+        agent.check_env(probe)
+        fps = probe.metadata["render_fps"]
     finally:
-        env.close()
+        probe.close()
+    n = min(envs, len(seeds))
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="async" if n > 1 else "sync",
+                       wrappers=[FrameTap] if videos else None, **kwargs)
+    result = EvalResult(task, seeds, [False] * len(seeds), [0] * len(seeds))
+    bar = tqdm(total=len(seeds), desc="Eval", unit="ep", disable=not progress)
+    try:
+        for start in range(0, len(seeds), n):
+            batch = seeds[start : start + n]
+            rows = len(batch)
+            padded = batch + [batch[-1]] * (n - rows)  # spare envs repeat the last seed; their results are unused
+            # render the first `videos` episodes every step; the others sparsely (strips) until a success and a
+            # failure have been seen
+            render = videos > 0 and (start < videos or len(result.strips) < 2)
+            if videos:
+                every = [(1 if start + i < videos else STRIP_EVERY) if render and i < rows else 0 for i in range(n)]
+                vec.set_attr("every", every)
+            obs, _ = vec.reset(seed=padded)
+            agent.reset(padded)
+            active = np.arange(n) < rows
+            while active.any():
+                obs, _, terminated, truncated, info = vec.step(agent.act(obs))
+                done = active & (terminated | truncated)
+                for i in np.flatnonzero(active):
+                    result.lengths[start + i] += 1
+                for i in np.flatnonzero(done):
+                    result.successes[start + i] = bool(info["is_success"][i])
+                    bar.update()
+                active &= ~done
+                bar.set_postfix(success=f"{sum(result.successes)}/{bar.n}")
+            if render:
+                frames = list(vec.call("take"))[:rows]
+                _keep_frames(result, start, frames, videos, Path(video_dir), fps, write_video)
+    finally:
+        bar.close()
+        vec.close()
     return result
+
+
+class FrameTap(gym.Wrapper):
+    """Keeps a render every `every` env steps (0 = none) of the current episode, from its reset to its end, in
+    the env's own process; `take()` hands them over and clears them."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.every, self.frames, self._t = 0, [], 0
+
+    def reset(self, **kwargs):
+        out = self.env.reset(**kwargs)
+        self._t = 0
+        self._grab()
+        return out
+
+    def step(self, action):
+        out = self.env.step(action)
+        self._t += 1
+        self._grab()
+        if out[2] or out[3]:
+            self.every = 0  # the episode ended: a vector env's autoreset must not add to it
+        return out
+
+    def _grab(self) -> None:
+        if self.every and self._t % self.every == 0:
+            self.frames.append(self.env.render())
+
+    def take(self) -> list[np.ndarray]:
+        frames, self.frames = self.frames, []
+        return frames
+
+
+def _keep_frames(result: EvalResult, start: int, frames: list[list[np.ndarray]], videos: int, video_dir: Path,
+                 fps: int, write_video) -> None:
+    """mp4s of a round's episodes below `videos` (every frame) and of its first failure if none is kept yet (a
+    time-lapse of the strip frames); strips of its first success and failure (if none yet)."""
+    for i, rendered in enumerate(frames):
+        k = start + i
+        if not rendered:
+            continue
+        ok = result.successes[k]
+        kind = "success" if ok else "fail"
+        full = k < videos
+        if full or (not ok and "fail" not in result.strips):
+            path = video_dir / f"episode_{k:03d}_seed{result.seeds[k]}_{kind}.mp4"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_video(str(path), np.stack(rendered), fps if full else max(1, fps // STRIP_EVERY))
+            result.videos.append(str(path))
+        if kind not in result.strips:
+            sparse = rendered[::STRIP_EVERY] if full else rendered
+            pick = np.linspace(0, len(sparse) - 1, min(STRIP_FRAMES, len(sparse))).round().astype(int)
+            result.strips[kind] = [sparse[j] for j in pick]

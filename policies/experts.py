@@ -60,9 +60,17 @@ def quat_yaw(quat) -> float:
 
 class ScriptedExpert:
     """Waypoint expert: plans phases from the object poses at the first `act()` after `reset()`, then moves
-    its target toward each phase's goals at bounded speed; both arms advance phase by phase together."""
+    its target toward each phase's goals at bounded speed. With `independent_arms` False both arms advance phase
+    by phase together (each waits for the other at every phase end: a handover needs it); True, each arm walks
+    its own goals (phases where it has a goal) at its own pace, so an arm's motion depends only on its own
+    object and progress, never on the other arm's timing.
+
+    Per episode (from the reset seed) each arm draws a speed factor and extra hold steps (human-like pace
+    variation), so demonstrations do not share one rhythm a policy could key on."""
 
     task = ""
+    independent_arms = False
+    extra_hold = 4  # up to this many extra steps per hold, drawn per arm and episode
 
     def __init__(
         self,
@@ -84,37 +92,63 @@ class ScriptedExpert:
         self.rng = np.random.default_rng(seed)
         self.speed_factor = float(self.rng.uniform(0.85, 1.0))
         self.carry_lift = float(self.rng.uniform(-0.01, 0.01))
+        if self.independent_arms:  # each arm its own pace: speed factor and extra hold steps
+            self.arm_speed = self.rng.uniform(0.8, 1.0, len(SIDES))
+            self.arm_extra_hold = self.rng.integers(0, self.extra_hold + 1, len(SIDES))
+        else:
+            self.arm_speed = np.full(len(SIDES), self.speed_factor)
+            self.arm_extra_hold = np.zeros(len(SIDES), dtype=int)
         self._phases: list[Phase] | None = None
-        self._index = 0
-        self._hold = 0
+        self._index = [0] * len(SIDES)  # per arm when independent, else both entries equal
+        self._hold = [0] * len(SIDES)
         self._target = np.concatenate([goal(HOME_POS[s], 0.0, GRIPPER_OPEN, 0.0) for s in SIDES])
 
     @property
     def done(self) -> bool:
-        """Whether every phase has been completed."""
-        return self._phases is not None and self._index >= len(self._phases)
+        """Whether every phase has been completed (by both arms)."""
+        return self._phases is not None and min(self._index) >= len(self._phases)
 
     def act(self, obs_or_env) -> np.ndarray:
         """Desired 16-D follower target (float32) for this control step."""
         if self._phases is None:
             self._phases = self.plan(self._scene(obs_or_env))
-        if self._index < len(self._phases):
-            phase = self._phases[self._index]
-            reached = True
-            for k, g in enumerate((phase.left, phase.right)):
-                if g is not None:
-                    self._target[8 * k : 8 * k + 8] = self._advance(self._target[8 * k : 8 * k + 8], g)
-                    reached &= bool(np.allclose(self._target[8 * k : 8 * k + 8], g, atol=1e-9))
-            if reached:
-                if self._hold >= phase.hold:
-                    self._index += 1
-                    self._hold = 0
-                else:
-                    self._hold += 1
+        if self.independent_arms:
+            for k in range(len(SIDES)):
+                self._step_arms((k,))
+        else:
+            self._step_arms(range(len(SIDES)))
         return self._target.astype(np.float32)
 
-    def _advance(self, cur: np.ndarray, g: np.ndarray) -> np.ndarray:
-        dt = self.control_dt * self.speed_factor
+    def _step_arms(self, arms) -> None:
+        """Advance the given arms (sharing the first one's phase index) toward their goals; next phase once all
+        have reached theirs and held."""
+        i = self._index[arms[0]]
+        while i < len(self._phases) and all(self._goal(i, k) is None for k in arms):
+            i += 1  # an independent arm skips the phases it has no goal in
+        if i >= len(self._phases):
+            for k in arms:
+                self._index[k] = i
+            return
+        reached = True
+        for k in arms:
+            g = self._goal(i, k)
+            if g is not None:
+                self._target[8 * k : 8 * k + 8] = self._advance(self._target[8 * k : 8 * k + 8], g, k)
+                reached &= bool(np.allclose(self._target[8 * k : 8 * k + 8], g, atol=1e-9))
+        hold = self._phases[i].hold + (int(self.arm_extra_hold[arms[0]]) if self._phases[i].hold else 0)
+        if reached and self._hold[arms[0]] >= hold:
+            i, h = i + 1, 0
+        else:
+            h = self._hold[arms[0]] + int(reached)
+        for k in arms:
+            self._index[k], self._hold[k] = i, h
+
+    def _goal(self, i: int, k: int) -> np.ndarray | None:
+        phase = self._phases[i]
+        return phase.left if k == 0 else phase.right
+
+    def _advance(self, cur: np.ndarray, g: np.ndarray, arm: int = 0) -> np.ndarray:
+        dt = self.control_dt * float(self.arm_speed[arm])
         d = g - cur
         step = np.zeros(8)
         dist = np.linalg.norm(d[:3])
@@ -152,9 +186,10 @@ class ScriptedExpert:
 
 
 class PickPlaceExpert(ScriptedExpert):
-    """Both arms at once: pick the cube on their side top-down, carry it to its zone, set it down, let go."""
+    """Each arm on its own: pick the cube on its side top-down, carry it to its zone, set it down, let go."""
 
     task = "pick_place"
+    independent_arms = True
     grasp_z = 0.028  # gripper-site height at grasp (m): pads 5 mm above the table
     place_z = 0.032  # site height when letting go (m): cube a few mm above the table
     carry_z = 0.12  # transport height (m)
@@ -189,6 +224,7 @@ class TubeSortingExpert(ScriptedExpert):
     along x so neighbouring tubes stay clear."""
 
     task = "tube_sorting"
+    independent_arms = True
     grasp_dz = 0.03  # gripper site above the tube centre at grasp (m)
     carry_z = 0.18  # transport height of the gripper site (m): tube bottom clears the rack walls
     release_open = 0.6  # gripper opening when letting go in the slot (fingertips stay above the walls)

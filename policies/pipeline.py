@@ -5,8 +5,9 @@
 OUT/data is the dataset (scripted operator on the simulated master by default, state only for the cpu preset,
 head camera for gpu), OUT/train the training run, OUT/eval.json the evaluation, OUT/videos a few episodes,
 OUT/report.md + report.png the report. Evaluation seeds start at `eval_seed` (default 1000), away from the
-demos' seeds 0..N-1, so the policy is scored on layouts it never saw. Re-running with the same OUT reuses a
-complete dataset and resumes the training run.
+demos' seeds 0..N-1 (an overlap is refused), so the policy is scored on layouts it never saw; the learning
+curve's success points are each intermediate checkpoint on the first `curve_episodes` of them. Re-running
+with the same OUT reuses a complete dataset and resumes the training run.
 """
 
 from __future__ import annotations
@@ -39,6 +40,19 @@ def record_demos(task: str, demos: int, root: Path, master: str = "sim", cameras
     }
 
 
+def checkpoint_success(run_dir: Path, task: str, seeds: list[int], envs: int) -> list[tuple[int, float]]:
+    """(step, success rate on `seeds`) of each saved checkpoint of a training run but the last."""
+    from policies.agents import PolicyAgent
+    from policies.evaluate import evaluate
+
+    steps = sorted(int(d.name) for d in (run_dir / "checkpoints").iterdir() if d.name.isdigit())
+    points = []
+    for step in steps[:-1]:
+        agent = PolicyAgent(run_dir / "checkpoints" / f"{step:06d}" / "pretrained_model")
+        points.append((step, evaluate(agent, task, seeds=seeds, progress=False, envs=envs).success_rate))
+    return points
+
+
 def run_pipeline(
     task: str = "pick_place",
     demos: int = 50,
@@ -52,13 +66,23 @@ def run_pipeline(
     master: str = "sim",
     threads: int | None = None,
     workers: int | None = None,
+    envs: int | None = None,
+    curve_episodes: int = 10,
+    comparisons: list[dict] = (),
 ) -> dict:
-    """Run the pipeline into `out`; returns the summary (also OUT/summary.json)."""
+    """Run the pipeline into `out`; returns the summary (also OUT/summary.json). curve_episodes: episodes (the
+    first evaluation seeds) run on each intermediate checkpoint for the learning curve (0 = none); comparisons:
+    rows (policies.report.comparison_row) for the report's comparison table, this run's row added."""
+    import os
+
     from policies.agents import PolicyAgent
-    from policies.evaluate import evaluate
-    from policies.report import write_report
+    from policies.evaluate import ENVS, evaluate
+    from policies.report import comparison_row, write_report
     from policies.train import train
 
+    if eval_seed < demos:
+        raise ValueError(f"eval_seed: {eval_seed} overlaps the demonstrations' seeds 0..{demos - 1}")
+    envs = envs or ENVS
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cameras = () if preset == "cpu" else ("head",)
@@ -68,8 +92,12 @@ def run_pipeline(
     trained = train(
         None if resume else out / "data", policy, preset, steps, run_dir, resume, threads=threads, workers=workers
     )
+    load_avg = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    seeds = [eval_seed + i for i in range(eval_episodes)]
+    curve = checkpoint_success(run_dir, task, seeds[:curve_episodes], envs) if curve_episodes else []
     agent = PolicyAgent(trained.checkpoint)
-    result = evaluate(agent, task, eval_episodes, seed=eval_seed, videos=videos, video_dir=out / "videos")
+    result = evaluate(agent, task, seeds=seeds, videos=videos, video_dir=out / "videos", envs=envs)
     (out / "eval.json").write_text(json.dumps(result.to_dict(), indent=2))
     summary = {
         "demos": demo["episodes"],
@@ -84,7 +112,13 @@ def run_pipeline(
         "demo_source": f"scripted operator, master={demo['master']}",
         "demo_success": demo["success_rate"],
         "record_minutes": demo["minutes"],
+        "eval_minutes": (time.perf_counter() - t0) / 60.0,
+        "eval_envs": envs,
+        "load_avg": load_avg,
+        "success_curve": [*curve, (trained.steps, result.success_rate)],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    write_report(out, summary, trained.curve, result)
+    row = comparison_row(f"{task} {policy}/{preset}, master={master}, {trained.steps} steps (this run)",
+                         sum(result.successes), result.episodes, trained.minutes, load_avg)
+    write_report(out, summary, trained.curve, result, [*comparisons, row])
     return summary

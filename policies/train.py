@@ -10,28 +10,38 @@ no pretrained backbone download, no Hub push.
 
 Presets: `cpu` is state-based (`observation.state` + `observation.environment_state`), small and CPU-friendly;
 `gpu` is image-based (`observation.state` + every `observation.images.*`), lerobot's full-size models.
-When the dataset holds features the policy does not use (the recorder's `master.*` and `replay.*`, cameras for a
-state-based run), training reads a copy holding only the policy's features, `OUT.dataset` (lerobot's
-`remove_feature`): lerobot's loader reads and decodes every feature of every sample, which here costs more
-than the optimizer step. Next to the checkpoints the run keeps `dataset_features.json` (the dataset's
-features, with names, that the policy was trained on) and `learning_curve.csv` (step, mean training loss over
+Training reads a copy of the dataset holding only the policy's features, `OUT.dataset` (lerobot's
+`remove_feature` drops the recorder's `master.*` and `replay.*`, cameras for a state-based run: lerobot's
+loader reads and decodes every feature of every sample, which here costs more than the optimizer step), with
+its normalisation std floored (`STD_FLOOR`); a state-only dataset is served from memory (`FrameCache`).
+Next to the checkpoints the run keeps `dataset_features.json` (the dataset's features, with names, that the
+policy was trained on) and `learning_curve.csv` (step, mean training loss over
 the log window).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import logging
+import shutil
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from recorder.dataset import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE, open_dataset, open_metadata, video_backend
 
 CURVE_FILE = "learning_curve.csv"
 MINUTES_FILE = "train_minutes.txt"
+# Normalisation floor: a dimension's std used for mean/std normalisation is at least this fraction of the largest
+# std of its feature. Dims that barely move (a wrist joint held at 0, a resting cube's tilt quaternion parts, the
+# operator's roll/pitch tremor through the master) would otherwise be blown up to unit variance: noise the
+# policy fits (an episode fingerprint in the inputs, a third of the action loss spent on tremor).
+STD_FLOOR = 0.1
 
 # Per preset: which inputs, training-loop settings and per-policy config overrides (lerobot field names).
 PRESETS: dict[str, dict] = {
@@ -204,13 +214,96 @@ def _use_training_view(cfg, out: Path) -> None:
     meta = open_metadata(cfg.dataset.root)
     used = {*cfg.policy.input_features, *cfg.policy.output_features, *DEFAULT_FEATURES}
     extra = [k for k in meta.features if k not in used]
-    if not extra:
-        return
     view = out.parent / f"{out.name}.dataset"
     if not (view / "meta" / "info.json").is_file():
-        src = open_dataset(cfg.dataset.root)
-        remove_feature(src, extra, output_dir=view, repo_id=cfg.dataset.repo_id)
+        if extra:
+            remove_feature(open_dataset(cfg.dataset.root), extra, output_dir=view, repo_id=cfg.dataset.repo_id)
+        else:
+            shutil.copytree(cfg.dataset.root, view)
+        floor_std(view / "meta" / "stats.json", [k for k in (STATE, ENV_STATE, ACTION) if k in used])
     cfg.dataset.root = str(view)
+
+
+def floor_std(stats_path: Path, keys: list[str], fraction: float = STD_FLOOR) -> None:
+    """Raise each dim's std in a dataset's stats.json to at least `fraction` × the largest std of its feature."""
+    stats = json.loads(stats_path.read_text())
+    for key in keys:
+        std = np.asarray(stats[key]["std"], dtype=float)
+        stats[key]["std"] = np.maximum(std, fraction * std.max()).tolist()
+    stats_path.write_text(json.dumps(stats, indent=4))
+
+
+class FrameCache:
+    """A state-only LeRobotDataset served from memory: its columns are read once into tensors, and an item is
+    what lerobot's own `dataset[i]` returns (the frame's values, each `delta_indices` window clamped to the
+    episode with its `<key>_is_pad` mask, the task text), cut from them. lerobot reads an item through the
+    Hugging Face dataset, which costs more CPU than the optimizer step of a small state-based policy."""
+
+    def __init__(self, dataset):
+        import torch
+        from lerobot.datasets.feature_utils import get_delta_indices
+
+        self.dataset = dataset
+        table = dataset.hf_dataset.with_format(None).data.table
+        keys = [k for k, f in dataset.meta.features.items() if f["dtype"] not in ("video", "image", "string")]
+        self.columns = {}
+        for key in keys:
+            col = table.column(key).combine_chunks()
+            if hasattr(col.type, "list_size"):
+                arr = col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), col.type.list_size)
+            else:
+                arr = col.to_numpy(zero_copy_only=False)
+            # as lerobot's torch transform (torch.tensor of Python values): floats → float32, integers → int64
+            dtype = {"f": np.float32, "i": np.int64, "u": np.int64}.get(arr.dtype.kind)
+            self.columns[key] = torch.from_numpy(np.array(arr, dtype=dtype))
+        episodes = dataset.meta.episodes
+        ep = self.columns["episode_index"].numpy()
+        self.ep_start = np.asarray(episodes["dataset_from_index"])[ep]
+        self.ep_end = np.asarray(episodes["dataset_to_index"])[ep]
+        deltas = get_delta_indices(dataset.delta_timestamps, dataset.fps) if dataset.delta_timestamps else {}
+        self.deltas = {k: np.asarray(d) for k, d in deltas.items()}
+        self.tasks = list(dataset.meta.tasks.index)
+
+    def __len__(self) -> int:
+        return len(self.columns["index"])
+
+    def __getitem__(self, idx: int) -> dict:
+        import torch
+
+        item = {k: v[idx] for k, v in self.columns.items()}
+        a = int(item["index"])
+        start, end = self.ep_start[idx], self.ep_end[idx]
+        for key, delta in self.deltas.items():
+            q = np.clip(a + delta, start, end - 1)
+            a2r = self.dataset.absolute_to_relative_idx
+            rel = q if a2r is None else np.array([a2r[i] for i in q])
+            item[key] = self.columns[key][rel]
+            item[f"{key}_is_pad"] = torch.from_numpy((a + delta < start) | (a + delta >= end))
+        item["task"] = self.tasks[int(item["task_index"])]
+        return item
+
+    def __getattr__(self, name):
+        return getattr(self.dataset, name)
+
+
+@contextlib.contextmanager
+def _cached_training_data():
+    """While active, lerobot's training loop reads state-only datasets through a FrameCache."""
+    import lerobot.scripts.lerobot_train as lt
+
+    make = lt.make_train_eval_datasets
+
+    def cached(cfg):
+        train_ds, eval_ds = make(cfg)
+        if not train_ds.meta.video_keys and not train_ds.meta.image_keys:
+            train_ds = FrameCache(train_ds)
+        return train_ds, eval_ds
+
+    lt.make_train_eval_datasets = cached
+    try:
+        yield
+    finally:
+        lt.make_train_eval_datasets = make
 
 
 def _write_features(cfg, out: Path) -> None:
@@ -286,7 +379,8 @@ def train(
     saved_argv, sys.argv = sys.argv, argv  # lerobot's validate() reads --config_path from sys.argv on resume
     t0 = time.perf_counter()
     try:
-        lerobot_train(cfg)
+        with _cached_training_data():
+            lerobot_train(cfg)
     finally:
         sys.argv = saved_argv
         root_logger.removeFilter(curve)

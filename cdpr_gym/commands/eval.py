@@ -21,10 +21,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
     parser.add_argument("--episodes", type=positive_int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (replay: the dataset's seeds)")
-    parser.add_argument("--videos", type=count, default=0, help="write mp4s of the first K episodes")
+    parser.add_argument("--videos", type=count, default=0,
+                        help="write mp4s of the first K episodes (and of the first failure among those rendered)")
     parser.add_argument("--video-dir", type=Path, help="where videos go (default: next to --json, else ./eval_videos)")
     parser.add_argument("--device", help="torch device for a checkpoint (default cuda if available, else cpu)")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--envs", type=positive_int, default=8,
+                        help="episodes run at once, one process each (vector env; 1 = one env in this process)")
     parser.add_argument("--json", type=Path, help="write the summary (seeds, successes, success_rate, ci95) here")
 
 
@@ -46,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         if isinstance(agent, ReplayAgent):
             seeds = agent.seeds[: args.episodes]
         video_dir = args.video_dir or (args.json.parent / "videos" if args.json else Path("eval_videos"))
-        result = evaluate(agent, task, args.episodes, args.seed, seeds, args.videos, video_dir)
+        result = evaluate(agent, task, args.episodes, args.seed, seeds, args.videos, video_dir, envs=args.envs)
     summary = {"policy": str(args.policy), **result.to_dict()}
     lo, hi = result.ci95
     print(f"{task}: {sum(result.successes)}/{result.episodes} = {result.success_rate:.1%} (95% CI {lo:.1%}..{hi:.1%})")

@@ -29,6 +29,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="sim",
         help="demos through the simulated master (sim) or the expert straight to the follower (none)",
     )
+    parser.add_argument("--envs", type=positive_int, help="evaluation episodes run at once (vector env; default 8)")
+    parser.add_argument("--curve-episodes", type=count, default=10,
+                        help="episodes run on each intermediate checkpoint for the learning curve (0 = none)")
+    parser.add_argument("--comparisons", type=Path,
+                        help="JSON list of {setting, successes, episodes, train_minutes, load_avg} rows for the "
+                             "report's comparison table")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
     parser.add_argument("--out", type=Path, required=True, help="output dir (data, train, videos, report)")
@@ -62,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
             args.master,
             args.threads,
             args.workers,
+            args.envs,
+            args.curve_episodes,
+            _comparisons(args.comparisons),
         )
     lo, hi = summary["ci95"]
     print(
@@ -73,3 +82,20 @@ def run(args: argparse.Namespace) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({k: summary[k] for k in KEYS}, indent=2))
     return 0
+
+
+def _comparisons(path: Path | None) -> list[dict]:
+    """Comparison rows from a JSON file (a list of rows, or an object with a "rows" list)."""
+    from policies.report import COMPARISON_KEYS
+
+    if path is None:
+        return []
+    if not path.is_file():
+        raise ValidationError(f"comparisons: no file {path}")
+    data = json.loads(path.read_text())
+    rows = data.get("rows", []) if isinstance(data, dict) else data
+    for r in rows:
+        missing = [k for k in COMPARISON_KEYS if k not in r]
+        if missing:
+            raise ValidationError(f"comparisons: {path}: a row lacks {', '.join(missing)}")
+    return rows

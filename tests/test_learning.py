@@ -1,0 +1,132 @@
+"""What a learned policy sees is what was recorded: observation–action alignment of recorded datasets in the
+evaluation env, the training view's normalisation and in-memory frames, the experts' independent arms and the
+vector-env evaluation."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from cdpr_gym.envs import resolve_task
+from policies.agents import ExpertAgent, PolicyAgent
+from policies.evaluate import evaluate
+from policies.experts import make_expert
+from policies.train import FrameCache, floor_std, make_config
+from recorder.dataset import ACTION, ENV_STATE, STATE, open_dataset
+from recorder.replay import load_episode
+from recorder.session import RecordConfig, record
+
+TASK = "pick_place"
+
+
+@pytest.fixture(scope="module", params=["none", "sim"])
+def recorded(request, tmp_path_factory):
+    """A 2-episode, 60-frame state-only recording of the scripted operator, direct and through the sim master."""
+    root = tmp_path_factory.mktemp(f"align_{request.param}") / "pp"
+    record(RecordConfig(task=TASK, root=root, episodes=2, master=request.param, cameras=(), max_steps=60,
+                        expert_factory=make_expert))
+    return root
+
+
+def _eval_env(root):
+    """The env `cdpr eval` builds for a state-based policy trained on `root` (no recorder helpers)."""
+    env = gym.make(resolve_task(TASK), obs_type="state")
+    assert round(1.0 / env.unwrapped.control_dt) == open_dataset(root).meta.fps  # same control rate
+    return env
+
+
+def _replay(env, meta, data, shift: int = 0) -> tuple[float, float]:
+    """Max |recorded − observed| of observation.state and environment_state when the eval env, reset to the
+    recorded seed, is stepped with the recorded actions (shifted by `shift` frames)."""
+    obs, _ = env.reset(seed=meta["seed"])
+    actions = np.roll(data[ACTION], -shift, axis=0)
+    d_state = d_env = 0.0
+    for t in range(len(actions) - 1):
+        d_state = max(d_state, float(np.abs(obs["agent_pos"].astype(np.float32) - data[STATE][t]).max()))
+        d_env = max(d_env, float(np.abs(obs["environment_state"].astype(np.float32) - data[ENV_STATE][t]).max()))
+        obs, *_ = env.step(actions[t])
+    return d_state, d_env
+
+
+def test_frame_t_action_follows_frame_t_observation_in_the_eval_env(recorded):
+    env = _eval_env(recorded)
+    try:
+        for episode in range(2):
+            _, meta, data = load_episode(recorded, episode)
+            # the eval env's reset(seed) is the recording's initial state, and frame t's observation is what the
+            # env showed before frame t's action was sent: bit-exact, every frame
+            assert _replay(env, meta, data) == (0.0, 0.0)
+            # the check can see a one-frame misalignment
+            assert _replay(env, meta, data, shift=1)[0] > 1e-4
+    finally:
+        env.close()
+
+
+def test_training_view_floors_small_std_and_serves_lerobot_items(recorded, tmp_path):
+    from lerobot.datasets.factory import make_dataset
+
+    stats = json.loads((recorded / "meta" / "stats.json").read_text())
+    path = tmp_path / "stats.json"
+    path.write_text(json.dumps(stats))
+    floor_std(path, [STATE, ACTION], fraction=0.1)
+    floored = json.loads(path.read_text())
+    for key in (STATE, ACTION):
+        std, new = np.asarray(stats[key]["std"]), np.asarray(floored[key]["std"])
+        np.testing.assert_allclose(new, np.maximum(std, 0.1 * std.max()))
+    assert floored[ENV_STATE] == stats[ENV_STATE]  # keys not asked for stay
+    cfg = make_config(recorded, "act", "cpu", out=tmp_path / "run")
+    ds = make_dataset(cfg)
+    cache = FrameCache(ds)
+    assert len(cache) == len(ds) and cache.meta is ds.meta
+    for i in (0, 59, 60, len(ds) - 1):  # episode starts and ends: padded action chunks
+        a, b = cache[i], ds[i]
+        assert set(a) == set(b)
+        for k, v in b.items():
+            same = v == a[k] if isinstance(v, str) else (v.dtype, v.shape) == (a[k].dtype, a[k].shape) and bool(
+                (v == a[k]).all())
+            assert same, k
+
+
+def test_pick_place_arms_move_independently():
+    expert = make_expert(TASK)
+    env = gym.make(resolve_task(TASK), obs_type="state")
+    try:
+        env.reset(seed=3)
+        expert.reset(3)
+        assert expert.arm_speed[0] != expert.arm_speed[1]
+        actions = np.stack([expert.act(env.unwrapped) for _ in range(400)])
+    finally:
+        env.close()
+    # each arm closes its gripper on its own schedule (the coupled expert closed both on the same step)
+    closed = [int(np.argmax(actions[:, 8 * k + 6] < 0.5)) for k in range(2)]
+    assert closed[0] != closed[1] and min(closed) > 0
+    handover = make_expert("handover")
+    handover.reset(3)
+    assert handover.arm_speed[0] == handover.arm_speed[1]  # a handover keeps both arms in step
+
+
+def test_vector_eval_equals_one_env_and_keeps_strips(tmp_path):
+    agent = ExpertAgent(TASK)
+    one = evaluate(agent, TASK, 3, seed=1000, envs=1, progress=False)
+    vec = evaluate(agent, TASK, 3, seed=1000, envs=2, progress=False, videos=1, video_dir=tmp_path)
+    assert vec.successes == one.successes and vec.lengths == one.lengths
+    assert [p.split("/")[-1] for p in vec.videos] == ["episode_000_seed1000_success.mp4"]
+    assert len(vec.strips["success"]) == 6 and vec.strips["success"][0].shape == (240, 320, 3)
+
+
+def test_policy_agent_acts_on_a_batch(recorded, tmp_path):
+    from policies.train import train
+
+    run = train(recorded, "act", "cpu", steps=2, out=tmp_path / "act", batch_size=4, threads=1)
+    agent = PolicyAgent(run.checkpoint, device="cpu")
+    env = gym.make_vec(resolve_task(TASK), num_envs=2, vectorization_mode="sync", obs_type="state")
+    try:
+        obs, _ = env.reset(seed=[0, 1])
+        agent.reset([0, 1])
+        action = agent.act(obs)
+    finally:
+        env.close()
+    assert action.shape == (2, 16) and action.dtype == np.float32 and np.all(np.isfinite(action))
