@@ -28,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("cdpr_gym.commands.train", "train a lerobot policy on a recorded dataset"),
     "eval": ("cdpr_gym.commands.eval", "evaluate a trained policy in the follower env"),
     "pipeline": ("cdpr_gym.commands.pipeline", "record -> train -> eval -> report"),
+    "paper": ("cdpr_gym.commands.paper", "rerun the seed paper's evaluation on the sim master: figures + table"),
 }
 DEBUG = "--debug"
 

@@ -11,7 +11,8 @@ from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.stiffness import PassiveResult
 from cdpr_gym.core.workspace import WorkspaceResult
 
-__all__ = ["plot_workspace", "plot_stiffness", "progress_bar"]
+__all__ = ["plot_workspace", "plot_stiffness", "progress_bar", "plot_displacement_cdf", "plot_orientation_estimates",
+           "plot_haptic_trace"]
 
 
 def progress_bar(desc: str) -> Callable[[int, int], None]:
@@ -107,4 +108,73 @@ def plot_stiffness(result: PassiveResult, geometry: CdprGeometry, spacing: float
                  f"{s['min_rotational_stiffness_fixture']:.2f} N·m/rad")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_displacement_cdf(curves: dict[str, np.ndarray], path: str, title: str) -> None:
+    """PNG: CDFs of displacement errors (mm) per named curve (m arrays), with the seed's 2 and 4 mm marks."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, err in curves.items():
+        e = np.sort(np.asarray(err) * 1e3)
+        ax.plot(e, np.arange(1, e.size + 1) / max(e.size, 1), label=f"{name} (n = {e.size})")
+    for x in (2.0, 4.0):
+        ax.axvline(x, color="grey", ls=":", lw=1)
+    ax.axhline(0.8, color="grey", ls="--", lw=1, label="seed: 80 % < 4 mm")
+    ax.set_xlabel("displacement error relative to the start pose (mm)")
+    ax.set_ylabel("fraction of poses")
+    ax.set_xlim(0, max(8.0, min(20.0, max(float(np.percentile(np.asarray(e) * 1e3, 99)) for e in curves.values()))))
+    ax.set_ylim(0, 1.01)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_orientation_estimates(error_deg: np.ndarray, path: str, title: str) -> None:
+    """PNG: the FK platform orientation error (deg) per axis from the coarse guess over the samples (Fig. 7)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for k, name in enumerate(("roll (x)", "pitch (y)", "yaw (z)")):
+        ax.plot(error_deg[:, k], ".", ms=2.5, label=name)
+    ax.axhline(10, color="grey", ls="--", lw=1)
+    ax.axhline(-10, color="grey", ls="--", lw=1, label="±10° (the seed's threshold)")
+    ax.set_xlabel("sample")
+    ax.set_ylabel("estimated − true orientation (deg)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, markerscale=4)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_haptic_trace(t: np.ndarray, felt: np.ndarray, commanded: np.ndarray, inside: np.ndarray, path: str) -> None:
+    """PNG: the core's commanded haptic force and the force on the operator's hand (N, norms) vs time (s), outside
+    the wall shaded."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(t, np.linalg.norm(commanded, axis=1), lw=0.8, color="#2e86c1", label="|commanded haptic force|")
+    ax.plot(t, np.linalg.norm(felt, axis=1), "k", lw=1.2, label="|force on the hand|")
+    out = ~np.asarray(inside, dtype=bool)
+    ax.fill_between(t, 0, 1, where=out, color="red", alpha=0.12, transform=ax.get_xaxis_transform(),
+                    label="outside the virtual wall")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("force on the operator's hand (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=3)
+    ax.set_title("Haptic feedback at the virtual wall (vibrating repulsive force)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)

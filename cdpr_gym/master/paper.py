@@ -218,11 +218,13 @@ def max_force(geometry: CdprGeometry, rows: int = 3, tol: float = 0.01) -> float
     return lo
 
 
-def haptic_trace(seconds: float = 3.0, push: float = 0.05, controller_options: dict | None = None,
+def haptic_trace(seconds: float = 4.0, push: float = 0.05, controller_options: dict | None = None,
                  master_options: dict | None = None) -> dict:
     """The virtual wall's force on the operator: the left hand moves from home up through the fixture's top
-    (c + push m) and back while the core loop runs at 500 Hz. {"t": (T,) s, "felt": (T, 3) N on the hand, "inside":
-    (T,) bool, "tensions": (T, m) N}."""
+    (c + push m) and back while the core loop runs at 500 Hz. {"t": (T,) s, "felt": (T, 3) N on the hand (through
+    the hand's spring), "commanded": (T, 3) N the core's haptic force (cable wrench less gravity compensation),
+    "inside": (T,) bool, "tensions": (T, m) N}."""
+    from cdpr_gym.core.haptics import gravity_wrench
     from cdpr_gym.master.agent import make_controller
     from cdpr_gym.master.device import HandCommand
     from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
@@ -234,11 +236,11 @@ def haptic_trace(seconds: float = 3.0, push: float = 0.05, controller_options: d
     x0 = hand_target_at(master, "left")
     out_pt = x0.copy()
     out_pt[2] += g.fixture_radii[2] + push
-    traj = WaypointTrajectory(np.array([x0, out_pt, x0]), max_speed=0.15, holds=[0.2, 1.0, 0.5])
+    traj = WaypointTrajectory(np.array([x0, out_pt, x0]), max_speed=0.3, holds=[0.2, 1.5, 0.5])
     op = Operator(master, "left", traj)
     Operator(master, "right")
     steps = int(min(seconds, traj.duration + 0.5) / master.timestep)
-    log = {"t": [], "felt": [], "inside": [], "tensions": []}
+    log = {"t": [], "felt": [], "commanded": [], "inside": [], "tensions": []}
     every = 2
     for _ in range(0, steps, every):
         out = ctl.cycle(master.read())
@@ -246,6 +248,7 @@ def haptic_trace(seconds: float = 3.0, push: float = 0.05, controller_options: d
         master.step(every)
         log["t"].append(master.time)
         log["felt"].append(op.felt_force.copy())
+        log["commanded"].append(out.left.wrench[:3] - gravity_wrench(g, out.left.pose)[:3])
         log["inside"].append(out.left.inside)
         log["tensions"].append(master.cable_tensions("left"))
     return {k: np.array(v) for k, v in log.items()}
