@@ -177,7 +177,7 @@ def compensate_delta_l(delta_l: np.ndarray, geometry: CdprGeometry, model: Error
                        calibration_tension: float | None = None) -> np.ndarray:
     """Encoder Δl (..., m) m corrected with the nominal spool radius, `model`'s winding (layer pitch) and cable E·A
     for the commanded `tensions` (..., m) N (calibration_tension N at the zero, default f_min): the change of the
-    stretched (geometric) cable length, to first order in f/EA, taking the home lengths as the lengths."""
+    stretched (geometric) cable length, taking the nominal home lengths as the calibration lengths."""
     dl = np.asarray(delta_l, dtype=float)
     phi = dl / geometry.spool_radius
     payout = geometry.spool_radius * phi - 0.5 * model.layer_pitch * phi * phi
@@ -185,4 +185,5 @@ def compensate_delta_l(delta_l: np.ndarray, geometry: CdprGeometry, model: Error
         return payout
     f0 = geometry.f_min if calibration_tension is None else calibration_tension
     home = cable_lengths(geometry, geometry.home_pose)
-    return payout + ((home + payout) * np.asarray(tensions, dtype=float) - home * f0) / model.cable_ea
+    ea = model.cable_ea
+    return (home * ea / (ea + f0) + payout) * (ea + np.asarray(tensions, dtype=float)) / ea - home
