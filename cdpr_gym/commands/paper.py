@@ -29,10 +29,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--geometry", default=None, metavar="NAME",
                         help="a shipped geometry variant cdpr_<side>_NAME.yaml (e.g. twisted_wide, the passive "
                              "preset) instead of the default")
+    parser.add_argument("--tension-mode", choices=["nominal", "measured"], default=None,
+                        help="the core's tension mode for the haptic and latency runs (nominal: the seed's mode, no "
+                             "orientation hold, for the passive preset; default: the controller's defaults)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the device draw, poses and episodes")
 
 
-def _latency(delays, episodes: int, seed: int, geometries) -> list[dict]:
+def _latency(delays, episodes: int, seed: int, geometries, controller: dict | None) -> list[dict]:
     """Success rate and mean task time (s, successful episodes) of the scripted pick_place operator through the
     master for each master → follower link delay (s)."""
     import gymnasium as gym
@@ -47,7 +50,8 @@ def _latency(delays, episodes: int, seed: int, geometries) -> list[dict]:
     out = []
     try:
         for delay in delays:
-            rig = MasterRig(base, seed=seed, delay=delay, **({"geometries": geometries} if geometries else {}))
+            rig = MasterRig(base, seed=seed, delay=delay, controller=controller,
+                            **({"geometries": geometries} if geometries else {}))
             wins, times = 0, []
             for ep in range(episodes):
                 n, success = 0, False
@@ -136,10 +140,15 @@ def run(args: argparse.Namespace) -> int:
 
         geometries = shipped_geometries(args.geometry)
     g = geometries[0] if geometries else CdprGeometry.default("left")
+    controller = None
+    if args.tension_mode is not None:
+        controller = {"tension_mode": args.tension_mode}
+        if args.tension_mode == "nominal":
+            controller["orientation_hold"] = None
     args.out.mkdir(parents=True, exist_ok=True)
     timings = {}
-    summary: dict = {"geometry": g.name, "errors": dataclasses.asdict(ErrorModel.paper()),
-                     "dof": 3 + len(GIMBAL_JOINTS)}
+    summary: dict = {"geometry": g.name, "controller": controller or "defaults",
+                     "errors": dataclasses.asdict(ErrorModel.paper()), "dof": 3 + len(GIMBAL_JOINTS)}
 
     # Fig. 5a and Table I's workspace: the seed's mode on a grid and on ≥ 9000 points of the fixture ellipsoid
     t = time.perf_counter()
@@ -201,7 +210,8 @@ def run(args: argparse.Namespace) -> int:
 
     # the haptic pulse trace at the wall
     t = time.perf_counter()
-    trace = paper.haptic_trace(master_options={"geometries": geometries} if geometries else None)
+    trace = paper.haptic_trace(controller_options=controller,
+                               master_options={"geometries": geometries} if geometries else None)
     felt = np.linalg.norm(trace["felt"], axis=1)
     cmd = np.linalg.norm(trace["commanded"], axis=1)
     outside = ~trace["inside"]
@@ -218,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
 
     # link latency: the scripted operator through the master
     t = time.perf_counter()
-    summary["latency"] = _latency(LATENCIES, episodes, args.seed, geometries)
+    summary["latency"] = _latency(LATENCIES, episodes, args.seed, geometries, controller)
     timings["latency_s"] = time.perf_counter() - t
 
     summary["timing"] = {k: round(v, 1) for k, v in timings.items()}
