@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from cdpr_gym.commands import positive_int
+from cdpr_gym.errors import ValidationError
 
 #: the seed's wireless link delays and a direct link, s
 LATENCIES = (0.0, 0.05, 0.1)
@@ -26,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="displacement poses over both hands (default 9000, --quick 2000)")
     parser.add_argument("--episodes", type=positive_int, default=None,
                         help="pick_place episodes per link latency (default 20, --quick 4)")
+    parser.add_argument("--spacing", type=float, default=None,
+                        help="workspace grid spacing, m (default 0.02, --quick 0.03)")
     parser.add_argument("--geometry", default=None, metavar="NAME",
                         help="a shipped geometry variant cdpr_<side>_NAME.yaml (e.g. twisted_wide, the passive "
                              "preset) instead of the default")
@@ -124,7 +127,6 @@ def run(args: argparse.Namespace) -> int:
     from cdpr_gym.core.calibration import l0_from_home
     from cdpr_gym.core.errors_model import ErrorModel
     from cdpr_gym.core.geometry import CdprGeometry
-    from cdpr_gym.core.stiffness import analyse_passive
     from cdpr_gym.master import paper
     from cdpr_gym.master.device import GIMBAL_JOINTS
     from cdpr_gym.master.sim import SimMaster
@@ -133,7 +135,9 @@ def run(args: argparse.Namespace) -> int:
     load0 = _load()
     poses = args.poses or (2000 if args.quick else 9000)
     episodes = args.episodes or (4 if args.quick else 20)
-    spacing = 0.03 if args.quick else 0.02
+    spacing = args.spacing or (0.03 if args.quick else 0.02)
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise ValidationError(f"--spacing must be a positive number of metres, got {spacing}")
     geometries = None
     if args.geometry:
         from policies.master_experts import shipped_geometries
@@ -152,29 +156,9 @@ def run(args: argparse.Namespace) -> int:
 
     # Fig. 5a and Table I's workspace: the seed's mode on a grid and on ≥ 9000 points of the fixture ellipsoid
     t = time.perf_counter()
-    lo, hi = g.pose_lower[:3], g.pose_upper[:3]
-    axes = [np.arange(lo[k] + spacing / 2, hi[k], spacing) for k in range(3)]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    passive_grid = analyse_passive(g, grid)
-    feasible = np.isfinite(passive_grid.rotation_deg) & (passive_grid.force_margin >= 0)
-    cell = spacing**3 * 1000.0
     rng = np.random.default_rng(args.seed)
-    unit = rng.normal(size=(max(9000, poses), 3))
-    unit *= (rng.uniform(size=(len(unit), 1)) ** (1 / 3)) / np.linalg.norm(unit, axis=1, keepdims=True)
-    fixture_pts = g.home_pose[:3] + unit * g.fixture_radii
-    passive_fix = analyse_passive(g, fixture_pts)
-    deg = np.nan_to_num(passive_fix.rotation_deg, nan=np.inf)
-    fix_ok = np.isfinite(passive_fix.rotation_deg) & (passive_fix.force_margin >= 0)
-    fixture_l = 4 / 3 * np.pi * float(np.prod(g.fixture_radii)) * 1000
-    summary["passive_rotation"] = {
-        "below_15deg_fraction": round(float(np.mean(deg < 15)), 4), "points": len(fixture_pts),
-        "below_10deg_fraction": round(float(np.mean(deg < 10)), 4),
-        "overall_below_15deg_fraction": (round(float(np.mean(passive_grid.rotation_deg[feasible] < 15)), 4)
-                                         if feasible.any() else None),
-        "max_deg": round(float(deg.max()), 2), "tipped_fraction": round(float(np.mean(~np.isfinite(deg))), 4)}
-    summary["workspace"] = {"used_l": round(fixture_l * float(np.mean(fix_ok & (deg <= 10))), 2),
-                            "overall_l": round(float(feasible.sum()) * cell, 2), "grid_spacing_m": spacing,
-                            "fixture_l": round(fixture_l, 2)}
+    summary["passive_rotation"], summary["workspace"], passive_grid = paper.passive_workspace(
+        g, spacing, max(9000, poses), rng)
     plot_stiffness(passive_grid, g, spacing, str(args.out / "fig5a_passive_rotation.png"))
     summary["max_force_n"] = round(paper.max_force(g), 2)
     timings["passive_workspace_s"] = time.perf_counter() - t

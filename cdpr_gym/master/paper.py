@@ -4,10 +4,10 @@
   through the fixture ellipsoid, uncalibrated (home l0, nominal anchors) and self-calibrated (l0 and anchors from a
   short motion, cdpr_gym.core.calibration.self_calibrate), against the true and the tracked handle position.
 - `orientation_from_coarse_guess`: Fig. 7, the FK platform orientation solved from the coarse start vs the truth.
-- `passive_map`: Fig. 5a, the settled passive orientation of the seed's tension mode over the workspace.
+- `passive_workspace`: Fig. 5a, the settled passive orientation of the seed's tension mode over the workspace,
+  and Table I's used / overall volumes.
 - `haptic_trace`: the wall's vibrating force on the operator's hand vs time.
 - `max_force`: the largest force the cables render in every direction at home (Table I's "Max Force").
-- `workspace_volumes`: used (zero-orientation) and overall (orientation) wrench-feasible volumes, litres.
 
 The static poses come from the MuJoCo master with the error model (cdpr_gym.core.errors_model): each pose is placed
 at the passive equilibrium orientation of its (true) cables' tensions, held by the operator's hand spring and
@@ -26,13 +26,13 @@ from cdpr_gym.core.errors_model import compensate_delta_l
 from cdpr_gym.core.fk import ForwardKinematics
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.stiffness import analyse_passive, nominal_tensions, passive_rotation
-from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, wrench_set
+from cdpr_gym.core.workspace import capacity_margin, wrench_set
 from cdpr_gym.master.operator import HoldTarget, Operator
 from cdpr_gym.master.sim import SimMaster
 
 __all__ = [
     "PAPER", "StaticSamples", "fixture_walk", "measure_static", "displacement_errors", "displacement",
-    "orientation_from_coarse_guess", "passive_map", "haptic_trace", "max_force", "workspace_volumes",
+    "orientation_from_coarse_guess", "passive_workspace", "haptic_trace", "max_force", "error_summary",
 ]
 
 #: The seed paper's numbers (text, Fig. 5a, Fig. 6, Table I) and its hardware facts.
@@ -191,17 +191,35 @@ def orientation_from_coarse_guess(geometry: CdprGeometry, l0: np.ndarray, sample
             "position_error_m": np.linalg.norm(est[:, :3] - samples.handle[:n], axis=-1)}
 
 
-def passive_map(geometry: CdprGeometry, spacing: float, haptic_force: float = 5.0, pretension=None):
-    """Fig. 5a: the passive orientation of the seed's mode (constant pretension, translational gravity compensation,
-    no orientation hold) on the overall (orientation) wrench-feasible workspace sampled at `spacing` m.
-    (PassiveResult over those points, WorkspaceResult)."""
-    ws = analyse_workspace(geometry, spacing=spacing, haptic_force=haptic_force)
-    return analyse_passive(geometry, ws.points[ws.orientation], haptic_force, pretension), ws
-
-
-def workspace_volumes(ws) -> dict:
-    """{"used_l": zero-orientation WFW, "overall_l": orientation WFW} litres of a WorkspaceResult."""
-    return {"used_l": round(ws.zero_orientation_litres, 2), "overall_l": round(ws.orientation_litres, 2)}
+def passive_workspace(geometry: CdprGeometry, spacing: float, fixture_points: int, rng: np.random.Generator,
+                      haptic_force: float = 5.0) -> tuple[dict, dict, object]:
+    """Fig. 5a and Table I's workspace in the seed's mode (constant pretension, translational gravity compensation
+    at the nominal orientation, no orientation hold; cdpr_gym.core.stiffness.analyse_passive): the settled passive
+    orientation on a grid (`spacing` m) of the pose box and on `fixture_points` uniform points of the fixture
+    ellipsoid. Overall workspace: grid points that settle and render gravity ± haptic_force N at that orientation;
+    used: the fixture's share of those within 10° (the seed's near-zero-orientation threshold).
+    Returns (passive_rotation summary, workspace summary, the grid's PassiveResult for the slices)."""
+    lo, hi = geometry.pose_lower[:3], geometry.pose_upper[:3]
+    axes = [np.arange(lo[k] + spacing / 2, hi[k], spacing) for k in range(3)]
+    grid = analyse_passive(geometry, np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3),
+                           haptic_force)
+    feasible = np.isfinite(grid.rotation_deg) & (grid.force_margin >= 0)
+    unit = rng.normal(size=(fixture_points, 3))
+    unit *= (rng.uniform(size=(fixture_points, 1)) ** (1 / 3)) / np.linalg.norm(unit, axis=1, keepdims=True)
+    fix = analyse_passive(geometry, geometry.home_pose[:3] + unit * geometry.fixture_radii, haptic_force)
+    deg = np.nan_to_num(fix.rotation_deg, nan=np.inf)
+    fix_ok = np.isfinite(fix.rotation_deg) & (fix.force_margin >= 0)
+    fixture_l = 4 / 3 * np.pi * float(np.prod(geometry.fixture_radii)) * 1000
+    passive = {
+        "below_15deg_fraction": round(float(np.mean(deg < 15)), 4), "points": fixture_points,
+        "below_10deg_fraction": round(float(np.mean(deg < 10)), 4),
+        "overall_below_15deg_fraction": (round(float(np.mean(grid.rotation_deg[feasible] < 15)), 4)
+                                         if feasible.any() else None),
+        "max_deg": round(float(deg.max()), 2), "tipped_fraction": round(float(np.mean(~np.isfinite(deg))), 4)}
+    workspace = {"used_l": round(fixture_l * float(np.mean(fix_ok & (deg <= 10))), 2),
+                 "overall_l": round(float(feasible.sum()) * spacing**3 * 1000.0, 2), "grid_spacing_m": spacing,
+                 "fixture_l": round(fixture_l, 2)}
+    return passive, workspace, grid
 
 
 def max_force(geometry: CdprGeometry, rows: int = 3, tol: float = 0.01) -> float:
@@ -252,16 +270,3 @@ def haptic_trace(seconds: float = 4.0, push: float = 0.05, controller_options: d
         log["inside"].append(out.left.inside)
         log["tensions"].append(master.cable_tensions("left"))
     return {k: np.array(v) for k, v in log.items()}
-
-
-def hands_pooled(per_side: dict) -> np.ndarray:
-    """Both hands' arrays, left then right, concatenated."""
-    return np.concatenate([per_side[s] for s in SIDES])
-
-
-def angle_deg(theta: np.ndarray) -> np.ndarray:
-    """Rotation angle (deg) of small XYZ Euler angles (N, 3) rad: the norm (the seed's 'passive rotation')."""
-    return np.degrees(np.linalg.norm(theta, axis=-1)) if theta.size else np.zeros(0)
-
-
-
