@@ -130,8 +130,8 @@ def evaluate(
                 for i in np.flatnonzero(done):
                     result.successes[start + i] = bool(info["is_success"][i])
                     bar.update()
+                    bar.set_postfix(success=f"{sum(result.successes)}/{bar.n}")
                 active &= ~done
-                bar.set_postfix(success=f"{sum(result.successes)}/{bar.n}")
             if render:
                 frames = list(vec.call("take"))[:rows]
                 _keep_frames(result, start, frames, videos, Path(video_dir), fps, write_video)

@@ -68,11 +68,12 @@ def run_pipeline(
     workers: int | None = None,
     envs: int | None = None,
     curve_episodes: int = 10,
-    comparisons: list[dict] = (),
+    comparisons=(),
 ) -> dict:
     """Run the pipeline into `out`; returns the summary (also OUT/summary.json). curve_episodes: episodes (the
     first evaluation seeds) run on each intermediate checkpoint for the learning curve (0 = none); comparisons:
-    rows (policies.report.comparison_row) for the report's comparison table, this run's row added."""
+    rows (policies.report.comparison_row) for the report's comparison table, or a callable returning them when
+    the report is written (e.g. reading a file that runs alongside fill); this run's row is added."""
     import os
 
     from policies.agents import PolicyAgent
@@ -120,5 +121,6 @@ def run_pipeline(
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     row = comparison_row(f"{task} {policy}/{preset}, master={master}, {trained.steps} steps (this run)",
                          sum(result.successes), result.episodes, trained.minutes, load_avg)
-    write_report(out, summary, trained.curve, result, [*comparisons, row])
+    rows = comparisons() if callable(comparisons) else comparisons
+    write_report(out, summary, trained.curve, result, [*rows, row])
     return summary

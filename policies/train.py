@@ -48,10 +48,10 @@ PRESETS: dict[str, dict] = {
     "cpu": {
         "inputs": "state",
         "device": "cpu",
-        "steps": 3000,
+        "steps": 9000,
         "batch_size": 32,
         "num_workers": 0,
-        "save_freq": 1000,
+        "save_freq": 3000,
         "log_freq": 50,
         "act": {
             "chunk_size": 20,
@@ -63,8 +63,9 @@ PRESETS: dict[str, dict] = {
             "n_encoder_layers": 2,
             "n_decoder_layers": 1,
             "use_vae": False,  # scripted demos are unimodal; the VAE encoder would double the step cost
-            "optimizer_lr": 1e-4,
-            "optimizer_lr_backbone": 1e-4,
+            # a small state-based transformer: 1e-3 reaches in 2000 steps the loss 1e-4 reaches in ~5000
+            "optimizer_lr": 1e-3,
+            "optimizer_lr_backbone": 1e-3,
         },
         "diffusion": {
             "n_obs_steps": 2,

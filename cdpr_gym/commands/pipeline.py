@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="episodes run on each intermediate checkpoint for the learning curve (0 = none)")
     parser.add_argument("--comparisons", type=Path,
                         help="JSON list of {setting, successes, episodes, train_minutes, load_avg} rows for the "
-                             "report's comparison table")
+                             "report's comparison table (read when the report is written)")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
     parser.add_argument("--out", type=Path, required=True, help="output dir (data, train, videos, report)")
@@ -50,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
     from policies.pipeline import run_pipeline
 
     task = task_name(resolve_task(args.task))
+    if args.comparisons is not None and not args.comparisons.is_file():
+        raise ValidationError(f"comparisons: no file {args.comparisons}")
     with reraise(ValidationError, ValueError, FileExistsError), reraise(DatasetError, FileNotFoundError):
         if args.threads is not None:
             import torch
@@ -70,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
             args.workers,
             args.envs,
             args.curve_episodes,
-            _comparisons(args.comparisons),
+            (lambda: _comparisons(args.comparisons)) if args.comparisons else (),
         )
     lo, hi = summary["ci95"]
     print(
@@ -84,14 +86,10 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _comparisons(path: Path | None) -> list[dict]:
+def _comparisons(path: Path) -> list[dict]:
     """Comparison rows from a JSON file (a list of rows, or an object with a "rows" list)."""
     from policies.report import COMPARISON_KEYS
 
-    if path is None:
-        return []
-    if not path.is_file():
-        raise ValidationError(f"comparisons: no file {path}")
     data = json.loads(path.read_text())
     rows = data.get("rows", []) if isinstance(data, dict) else data
     for r in rows:
