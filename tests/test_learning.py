@@ -130,3 +130,29 @@ def test_policy_agent_acts_on_a_batch(recorded, tmp_path):
     finally:
         env.close()
     assert action.shape == (2, 16) and action.dtype == np.float32 and np.all(np.isfinite(action))
+
+
+def test_pipeline_refuses_evaluation_seeds_among_the_demonstrations(tmp_path):
+    from policies.pipeline import run_pipeline
+
+    with pytest.raises(ValueError, match="overlaps the demonstrations' seeds 0..9"):
+        run_pipeline(TASK, demos=10, out=tmp_path / "p", eval_seed=5)
+    assert not (tmp_path / "p" / "data").exists()
+
+
+def test_report_has_the_comparison_table_and_frame_strips(tmp_path):
+    from policies.evaluate import EvalResult
+    from policies.report import comparison_markdown, comparison_row, write_report
+
+    rows = [comparison_row("direct", 40, 50, 12.5, 3.2), comparison_row("sim master", 0, 20, 6.6, 4.4)]
+    table = comparison_markdown(rows)
+    assert table[2] == "| direct | 40/50 (80%) | 67%..89% | 12.5 | 3.2 |"
+    assert table[3] == "| sim master | 0/20 (0%) | 0%..16% | 6.6 | 4.4 |"
+    frame = np.zeros((24, 32, 3), dtype=np.uint8)
+    result = EvalResult(TASK, [1000, 1001], [True, False], [250, 400],
+                        strips={"success": [frame] * 3, "fail": [frame] * 3})
+    summary = {"task": TASK, "policy": "act", "preset": "cpu", "demos": 2, "demo_source": "scripted operator",
+               "demo_success": 1.0, "train_steps": 10, "train_minutes": 0.1, "success_curve": [(5, 0.0), (10, 0.5)]}
+    md = write_report(tmp_path, summary, [(5, 0.3), (10, 0.2)], result, rows).read_text()
+    assert "\n".join(table) in md and "step 5: 0%, step 10: 50%" in md
+    assert (tmp_path / "report.png").stat().st_size > 0
