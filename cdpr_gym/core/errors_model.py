@@ -70,7 +70,7 @@ class ErrorModel:
         """The seed device (Cheng & Hughes: XL330 spools, 3D-printed spools and pulleys, Dingbear braid, OptiTrack).
 
         anchor_error 2 mm: the seed's OptiTrack anchor calibration, "approximately ±2 mm".
-        spool_radius_tolerance 0.15 mm: FDM print tolerance ±0.15 % / ±0.2 mm lower limit (Hubs/Protolabs
+        spool_radius_tolerance 0.2 mm: FDM print tolerance ±0.15 %, lower limit ±0.2 mm (Hubs/Protolabs
         "industrial FDM" published tolerance), on the 8.5 mm spool.
         cable_diameter 0.4 mm, spool_width 10 mm: a 50 lb UHMWPE braid (Dingbear 1093 yd line class, 0.40 mm
         nominal) on a 10 mm-wide spool (the seed gives no width; assumed): 25 turns per layer.
@@ -79,7 +79,7 @@ class ErrorModel:
         pulley_radius 5 mm: a 3D-printed outlet pulley (the seed names 3D-printed pulleys; radius assumed).
         tracker_noise 1.2 mm: the seed's OptiTrack error figure.
         """
-        return cls(anchor_error=2e-3, spool_radius_tolerance=0.15e-3, cable_diameter=0.4e-3, spool_width=10e-3,
+        return cls(anchor_error=2e-3, spool_radius_tolerance=0.2e-3, cable_diameter=0.4e-3, spool_width=10e-3,
                    cable_ea=2600.0, pulley_radius=5e-3, quantise=True, tracker_noise=1.2e-3)
 
     @property

@@ -1,8 +1,9 @@
 """The seed paper's evaluation (Cheng & Hughes) rerun on the simulated master, one function per figure.
 
 - `displacement`: Fig. 6, FK displacement error relative to the start pose over static poses along a random walk
-  through the fixture ellipsoid, uncalibrated (home l0, nominal anchors) and self-calibrated (l0 and anchors from a
-  short motion, cdpr_gym.core.calibration.self_calibrate), against the true and the tracked handle position.
+  through the fixture ellipsoid, uncalibrated (home l0, nominal anchors) and self-calibrated (l0, anchors and
+  spool scales from a short motion, cdpr_gym.core.calibration.self_calibrate, with the winding and stretch
+  compensated), against the true and the tracked handle position.
 - `orientation_from_coarse_guess`: Fig. 7, the FK platform orientation solved from the coarse start vs the truth.
 - `passive_workspace`: Fig. 5a, the settled passive orientation of the seed's tension mode over the workspace,
   and Table I's used / overall volumes.
@@ -145,11 +146,14 @@ def error_summary(err: np.ndarray) -> dict:
             "poses": int(err.size)}
 
 
-def displacement(master: SimMaster, poses_per_hand: int, seed: int = 0, calibration_samples: int = 60,
+def displacement(master: SimMaster, poses_per_hand: int, seed: int = 0, calibration_samples: int = 120,
                  calibration_step: float = 0.03, calibration_scale: float = 1.0,
                  calibration_options: dict | None = None) -> dict:
-    """Fig. 6 on `master` (with its error model): per hand a short self-calibration motion (calibration_samples
-    poses within half the fixture), then poses_per_hand poses of a walk from home through the fixture.
+    """Fig. 6 on `master` (with its error model): per hand poses_per_hand poses of a walk from home through the
+    fixture, and a self-calibration motion (calibration_samples poses ≈ calibration_step m apart within the fixture
+    shrunk by calibration_scale). Uncalibrated: home l0, nominal anchors and spools. Calibrated: `self_calibrate`
+    (CALIBRATION options: l0, anchors, spool scales) on Δl compensated for the model's winding and cable stretch
+    under the commanded tensions (`compensate_delta_l`, the datasheet values).
 
     Returns {"uncalibrated"|"calibrated": {"true"|"tracked": errors (N,) m}, "samples": {side: StaticSamples},
     "calibration": {side: CalibrationResult}, "fk": {"uncalibrated"|"calibrated": {side: poses (N, 6)}}}."""
