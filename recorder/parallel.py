@@ -7,8 +7,11 @@ videos, episode metadata and stats are copied once, O(total frames); the per-fra
 the data, and the recorder's session notes are concatenated after them. The merge writes `OUT.merging` and
 renames it to OUT at the end, so a crash mid-merge leaves the shards untouched and no half dataset at OUT.
 
-`record_parallel(cfg, workers)`: K forked recorder processes on one machine (shard I·K + j of N·K for shard I/N),
-their shards in `ROOT.shards/`, merged into ROOT and removed once merged. Across machines: one `cdpr record
+`record_parallel(cfg, workers)`: K recorder processes on one machine (shard I·K + j of N·K for shard I/N), their
+shards in `ROOT.shards/`, merged into ROOT and removed once merged. The workers fork from a single-threaded
+forkserver that has the recorder, MuJoCo and lerobot imported: a plain fork of a process that runs threads (a
+writer, torch, pytest) can deadlock the child on a lock that a thread held at the fork. Across machines: one
+`cdpr record
 --shard I/N` per job (SLURM array, Ray task), then `cdpr merge OUT SHARD...`.
 """
 
@@ -93,7 +96,7 @@ def _split(episodes: int, workers: int) -> list[int]:
 
 
 def _worker(cfg: RecordConfig, j: int, events) -> None:
-    """One forked recorder: its shard's record(); progress (episode outcomes, every 25th frame) and the
+    """One recorder process: its shard's record(); progress (episode outcomes, every 25th frame) and the
     summary or the error go to the parent over `events`."""
     def progress(ev: dict) -> None:
         if ev["kind"] != "frame" or ev["step"] % 25 == 0:
@@ -121,10 +124,9 @@ def record_parallel(cfg: RecordConfig, workers: int, progress: Callable[[dict], 
     if roots[0].parent.exists():
         raise RecorderError(f"{roots[0].parent}: shards of an earlier run are there; merge them with `cdpr merge "
                             f"{root} {roots[0].parent}/shard-*` or remove them")
-    import lerobot.datasets.lerobot_dataset  # noqa: F401  (imported once here, not in every worker)
-
     index, count = cfg.shard
-    ctx = mp.get_context("fork")  # the workers start from this process's imports (no re-import: seconds each)
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["recorder.session", "cdpr_gym.envs.follower_env", "lerobot.datasets.lerobot_dataset"])
     events = ctx.Queue()
     procs = []
     for j, n in enumerate(_split(cfg.episodes, workers)):
