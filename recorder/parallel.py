@@ -11,8 +11,7 @@ renames it to OUT at the end, so a crash mid-merge leaves the shards untouched a
 shards in `ROOT.shards/`, merged into ROOT and removed once merged. The workers fork from a single-threaded
 forkserver that has the recorder, MuJoCo and lerobot imported: a plain fork of a process that runs threads (a
 writer, torch, pytest) can deadlock the child on a lock that a thread held at the fork. Across machines: one
-`cdpr record
---shard I/N` per job (SLURM array, Ray task), then `cdpr merge OUT SHARD...`.
+`cdpr record --shard I/N` per job (SLURM array, Ray task), then `cdpr merge OUT SHARD...`.
 """
 
 from __future__ import annotations
