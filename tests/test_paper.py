@@ -55,8 +55,8 @@ def test_haptic_trace_pulses_toward_the_centre_outside_the_wall():
 
 def test_cdpr_paper_writes_the_figures_the_table_and_the_json(tmp_path, capsys):
     out, js = tmp_path / "paper", tmp_path / "paper.json"
-    rc = main(["paper", "--quick", "--poses", "120", "--episodes", "1", "--spacing", "0.1", "--geometry",
-               "twisted_wide", "--tension-mode", "nominal", "--out", str(out), "--json", str(js)])
+    rc = main(["paper", "--quick", "--poses", "120", "--episodes", "1", "--spacing", "0.1",
+               "--out", str(out), "--json", str(js)])  # the passive preset in the nominal mode by default
     assert rc == 0
     s = json.loads(js.read_text())
     for c in ("uncalibrated", "calibrated"):

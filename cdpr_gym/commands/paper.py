@@ -29,12 +29,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pick_place episodes per link latency (default 20, --quick 4)")
     parser.add_argument("--spacing", type=float, default=None,
                         help="workspace grid spacing, m (default 0.02, --quick 0.03)")
-    parser.add_argument("--geometry", default=None, metavar="NAME",
-                        help="a shipped geometry variant cdpr_<side>_NAME.yaml (e.g. twisted_wide, the passive "
-                             "preset) instead of the default")
+    parser.add_argument("--geometry", default="twisted_wide", metavar="NAME",
+                        help="a shipped geometry variant cdpr_<side>_NAME.yaml, or 'default' for the crossed default "
+                             "(default: twisted_wide, the passive preset: the seed's device relies on passive "
+                             "orientation)")
     parser.add_argument("--tension-mode", choices=["nominal", "measured"], default=None,
                         help="the core's tension mode for the haptic and latency runs (nominal: the seed's mode, no "
-                             "orientation hold, for the passive preset; default: the controller's defaults)")
+                             "orientation hold; default: nominal on the passive preset, else the controller's "
+                             "defaults)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the device draw, poses and episodes")
 
 
@@ -139,15 +141,16 @@ def run(args: argparse.Namespace) -> int:
     if not (np.isfinite(spacing) and spacing > 0):
         raise ValidationError(f"--spacing must be a positive number of metres, got {spacing}")
     geometries = None
-    if args.geometry:
+    if args.geometry != "default":
         from policies.master_experts import shipped_geometries
 
         geometries = shipped_geometries(args.geometry)
     g = geometries[0] if geometries else CdprGeometry.default("left")
     controller = None
-    if args.tension_mode is not None:
-        controller = {"tension_mode": args.tension_mode}
-        if args.tension_mode == "nominal":
+    mode = args.tension_mode or ("nominal" if args.geometry == "twisted_wide" else None)
+    if mode is not None:
+        controller = {"tension_mode": mode}
+        if mode == "nominal":
             controller["orientation_hold"] = None
     args.out.mkdir(parents=True, exist_ok=True)
     timings = {}
