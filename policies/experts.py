@@ -2,8 +2,10 @@
 
 Each expert outputs the desired 16-D follower target (left 8 ‖ right 8: [x, y, z, roll, pitch, yaw, gripper,
 rail], m / rad / 0..1 / m) at every control step. The target moves between waypoints at bounded speed
-(translation ≤ 0.25 m/s, angles ≤ 1 rad/s, gripper ≤ 2 /s, rail ≤ 0.15 m/s) so a human-like operator hand
-driving the master could follow it.
+(translation ≤ 0.35 m/s, angles ≤ 1 rad/s, gripper ≤ 3 /s, rail ≤ 0.15 m/s) so a human-like operator hand
+driving the master could follow it, and a demonstration through the master leaves a learned policy slack
+within the task's step limit (at 0.25 m/s and 2 /s, pick_place through the master took 82 % of its 400 steps on
+average, 96 % at worst, and a policy a little slower than its teacher timed out).
 
     expert = make_expert("pick_place"); expert.reset(seed)
     obs, _ = env.reset(seed=seed)
@@ -70,14 +72,14 @@ class ScriptedExpert:
 
     task = ""
     independent_arms = False
-    extra_hold = 4  # up to this many extra steps per hold, drawn per arm and episode
+    extra_hold = 3  # up to this many extra steps per hold, drawn per arm and episode
 
     def __init__(
         self,
         control_dt: float = 0.02,
-        max_speed: float = 0.25,
+        max_speed: float = 0.35,
         max_angular_speed: float = 1.0,
-        max_gripper_speed: float = 2.0,
+        max_gripper_speed: float = 3.0,
         max_rail_speed: float = 0.15,
     ):
         self.control_dt = control_dt
@@ -93,7 +95,7 @@ class ScriptedExpert:
         self.speed_factor = float(self.rng.uniform(0.85, 1.0))
         self.carry_lift = float(self.rng.uniform(-0.01, 0.01))
         if self.independent_arms:  # each arm its own pace: speed factor and extra hold steps
-            self.arm_speed = self.rng.uniform(0.8, 1.0, len(SIDES))
+            self.arm_speed = self.rng.uniform(0.85, 1.0, len(SIDES))
             self.arm_extra_hold = self.rng.integers(0, self.extra_hold + 1, len(SIDES))
         else:
             self.arm_speed = np.full(len(SIDES), self.speed_factor)
