@@ -129,6 +129,7 @@ def test_spool_radius_error_grows_the_displacement_error_and_self_calibration_re
     assert np.abs(cal.spool_scale - truth / CdprGeometry.default("left").spool_radius).max() < 0.006
 
 
+@pytest.mark.slow  # a study (~1 min quiet, 3 min loaded): `cdpr paper` measures the same goal on 9000 poses
 def test_paper_error_model_self_calibrated_under_2mm_on_95_percent():
     geometries = tuple(CdprGeometry.from_yaml(p) for p in _twisted())
     r = paper.displacement(SimMaster(geometries, errors=ErrorModel.paper(), seed=0), 200, seed=0)
