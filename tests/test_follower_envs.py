@@ -1,15 +1,13 @@
 """Follower envs: Gymnasium API compliance, seeded determinism, exact state replay, bad input, experts."""
 
 import json
-import sys
-import types
-from argparse import Namespace
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from cdpr_gym.cli import main
 from cdpr_gym.envs import ENV_IDS, resolve_task
 from cdpr_gym.errors import UnknownNameError
 from policies.experts import make_expert
@@ -171,39 +169,19 @@ def test_expert_direct_succeeds(task, seeds):
 
 
 def test_cli_experts_direct_writes_json(tmp_path):
-    from cdpr_gym.commands import experts
-
     out = tmp_path / "r.json"
-    args = Namespace(task="pick_place", episodes=1, seed=0, direct=True, json=out)
-    assert experts.run(args) == 0
+    assert main(["experts", "--task", "pick_place", "--episodes", "1", "--direct", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
     assert report == {"task": "pick_place", "episodes": 1, "successes": 1, "success_rate": 1.0}
     with pytest.raises(UnknownNameError, match="nope"):  # the CLI prints it as one line, exit 2
-        experts.run(Namespace(task="nope", episodes=1, seed=0, direct=True, json=None))
+        main(["experts", "--task", "nope", "--episodes", "1", "--direct", "--debug"])
 
 
-def test_cli_experts_without_master_exits_2(capsys, monkeypatch):
-    from cdpr_gym.commands import experts
-
-    monkeypatch.setitem(sys.modules, "policies.master_experts", None)  # import fails as if not written yet
-    assert experts.run(Namespace(task="pick_place", episodes=1, seed=0, direct=False, json=None)) == 2
-    assert "use --direct" in capsys.readouterr().err
-
-
-def test_cli_experts_through_master_counts_its_per_episode_results(tmp_path, monkeypatch):
-    from cdpr_gym.commands import experts
-
-    fake = types.ModuleType("policies.master_experts")
-
-    def run_through_master(task, episodes, seed, progress=None):
-        per_episode = [True, False, True][:episodes]
-        for ep, ok in enumerate(per_episode):
-            progress(ep, ok)
-        return {"task": task, "episodes": episodes, "per_episode": per_episode, "clutches": 4}
-
-    fake.run_through_master = run_through_master
-    monkeypatch.setitem(sys.modules, "policies.master_experts", fake)
+def test_cli_experts_through_master_reports_success_and_platform_tilt(tmp_path):
     out = tmp_path / "m.json"
-    assert experts.run(Namespace(task="handover", episodes=3, seed=0, direct=False, json=out)) == 0
+    assert main(["experts", "--task", "pick_place", "--episodes", "1", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
-    assert report == {"task": "handover", "episodes": 3, "successes": 2, "success_rate": 2 / 3}
+    assert report["successes"] == 1 and report["episodes"] == 1
+    assert report["tension_mode"] == "measured" and report["orientation_hold"] == "on"  # the crossed default's
+    assert 0.0 <= report["platform_tilt_deg"]["p50"] <= report["platform_tilt_deg"]["p98"] < 15.0
+    assert report["tilt_below_15_fraction"] >= 0.985

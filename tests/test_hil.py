@@ -89,6 +89,7 @@ def test_commanded_tensions_arrive_in_the_sim_within_the_current_limit():
             for _ in range(15):  # the teleop loop (MasterAgent over DynamixelMaster) holds both handles
                 agent.act()
             assert rig.physics.running and sim.time > 0
+            agent.loop.stop()  # the agent's own loop thread would overwrite the commands written below
             wild = np.array([np.nan, -1.0, 0.0, 5.0, 30.0, 1e3, 2.0, 3.0])
             commands = [(agent.output.left.tensions, agent.output.right.tensions), (wild, wild[::-1])]
             for left, right in commands:

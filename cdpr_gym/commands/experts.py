@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from cdpr_gym.commands import positive_int
@@ -63,11 +62,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValidationError("--loop-rate, --loop-latency, --orientation-hold, --tension-mode and --geometry are "
                               "master options: drop --direct")
     if not args.direct:
-        try:
-            from policies.master_experts import loop_options, run_through_master, shipped_geometries
-        except ImportError:
-            print("cdpr experts: through-master experts need the simulated master; use --direct", file=sys.stderr)
-            return 2
+        from policies.master_experts import loop_options, run_through_master, shipped_geometries
+
         rig = loop_options(args.loop_rate, args.loop_latency)
         if args.geometry:
             rig["geometries"] = shipped_geometries(args.geometry)
