@@ -73,7 +73,7 @@ def plot_report(
     ax_sr.set_xticks([])
     ax_sr.set_ylim(0, 1)
     ax_sr.set_ylabel("success rate")
-    ax_sr.set_title(f"{success_rate:.0%} (95% CI {lo:.0%}..{hi:.0%})")
+    ax_sr.set_title(f"{success_rate:.0%}\n(95% CI {lo:.0%}..{hi:.0%})")
     for r, (kind, frames) in enumerate(sorted(strips.items(), reverse=True), start=1):
         for c, frame in enumerate(frames):
             ax = fig.add_subplot(grid[r, c])
