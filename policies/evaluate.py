@@ -104,7 +104,9 @@ def evaluate(
     finally:
         probe.close()
     n = min(envs, len(seeds))
+    # async workers fork from a clean forkserver: a fork of this (threaded) process can deadlock on a held lock
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="async" if n > 1 else "sync",
+                       vector_kwargs={"context": "forkserver"} if n > 1 else None,
                        wrappers=[FrameTap] if videos else None, **kwargs)
     result = EvalResult(task, seeds, [False] * len(seeds), [0] * len(seeds))
     bar = tqdm(total=len(seeds), desc="Eval", unit="ep", disable=not progress)

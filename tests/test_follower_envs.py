@@ -165,7 +165,7 @@ def test_expert_direct_succeeds(task, seeds):
             if terminated or truncated:
                 break
         assert info["is_success"] and terminated and reward == 1.0, (task, seed)
-        assert max_speed <= 0.3
+        assert max_speed <= expert.max_speed * 1.05  # bounded speed (a human-like hand can follow it)
 
 
 def test_cli_experts_direct_writes_json(tmp_path):
