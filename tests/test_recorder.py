@@ -268,13 +268,15 @@ def test_success_only_start_gate_and_state_only(tmp_path):
 
 
 def test_dynamixel_master_against_emulators(tmp_path):
-    """Best effort on a loaded CPU: the shipped driver YAML with a 5 ms latency timer, two emulated buses."""
+    """Best effort on a loaded CPU: the shipped driver YAML with a 5 ms latency timer and a loop that tolerates
+    stalls (the real-time fault rule has its own tests in test_master_loop.py), two emulated buses."""
     import cdpr_gym
     from cdpr_gym.master.emulator import EmulatorProcess
 
     shipped = Path(cdpr_gym.__file__).parent / "config" / "dynamixel.yaml"
     config = tmp_path / "dxl.yaml"
-    config.write_text(shipped.read_text().replace("latency_timer_ms: 1 ", "latency_timer_ms: 5 "))
+    text = shipped.read_text().replace("latency_timer_ms: 1 ", "latency_timer_ms: 5 ")
+    config.write_text(text.replace("loop_max_misses: 25 ", "loop_max_misses: 1000 "))
     with EmulatorProcess() as left, EmulatorProcess() as right:
         s = record(RecordConfig(task="pick_place", root=tmp_path / "ds", episodes=1, master="dynamixel",
                                 operator="keyboard", cameras=(), max_steps=5, dynamixel_config=config,
