@@ -50,7 +50,7 @@ FPS = 50
 STEPS = 100
 EPISODES = 3
 TASK = "pick_place"
-WORKER_EPISODES = 6
+WORKER_EPISODES = 16  # enough that the workers' start-up (forkserver imports) and the merge are amortised
 SCALING_SIZES = (10, 100, 1000, 10000)
 SCALING_EPISODES = 10
 SCALING_FRAMES = 50
@@ -144,25 +144,18 @@ def run(scaling: bool = False) -> list[dict]:
 def run_workers(workers: int = 2, episodes: int = WORKER_EPISODES) -> list[dict]:
     """Episodes per second of `cdpr record --workers K` vs --workers 1 (state only, sim master, full episodes),
     and the time per episode of each."""
-    import resource
-
     from recorder.parallel import record_parallel
-
-    def cpu() -> float:  # user + sys s of this process and its finished workers
-        return sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
-                                                       resource.getrusage(resource.RUSAGE_CHILDREN)))
 
     tmp = Path(tempfile.mkdtemp(prefix="cdpr-bench-workers-"))
     load = [os.getloadavg()[0]]
-    rates, cpu_s = {1: [], workers: []}, {1: [], workers: []}
+    rates = {1: [], workers: []}
     try:
         for k, name in ((1, "w1a"), (workers, "wk"), (1, "w1b")):
             cfg = RecordConfig(task=TASK, root=tmp / name, episodes=episodes, cameras=(), fps=FPS,
                                expert_factory=make_expert)
-            t0, c0 = time.perf_counter(), cpu()
+            t0 = time.perf_counter()
             s = record_parallel(cfg, k) if k > 1 else record(cfg)
             rates[k].append(s["episodes"] / (time.perf_counter() - t0))
-            cpu_s[k].append((cpu() - c0) / s["episodes"])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     load.append(os.getloadavg()[0])
@@ -173,10 +166,6 @@ def run_workers(workers: int = 2, episodes: int = WORKER_EPISODES) -> list[dict]
          "anchor": one, "unit": "episodes/s", "ratio": many / one, "load_avg_1min": load},
         {"case": f"time per episode, --workers {workers} vs --workers 1 (wall s / episode)", "ours": 1 / many,
          "anchor": 1 / one, "unit": "s", "ratio": many / one},
-        {"case": f"CPU s per episode, all processes, --workers {workers} vs --workers 1 (fork + merge overhead; "
-                 f"the speed-up a quiet {workers}-core machine allows is about {workers}x this ratio)",
-         "ours": cpu_s[workers][0], "anchor": float(np.mean(cpu_s[1])), "unit": "s",
-         "ratio": float(np.mean(cpu_s[1])) / cpu_s[workers][0]},
     ]
 
 
