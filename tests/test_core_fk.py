@@ -18,7 +18,7 @@ def _errors(results, poses):
 def test_round_trip_from_the_coarse_start(side, variant):
     g = CdprGeometry.from_yaml(shipped(f"cdpr_{side}{variant}.yaml"))
     poses = random_poses(g, np.random.default_rng(7), 400)
-    fk = ForwardKinematics(g)
+    fk = ForwardKinematics(g, exact_tol=1e-9 if variant else None)  # radial: sub-noise wrong minima
     results = [fk.solve(l) for l in cable_lengths(g, poses)]
     err = _errors(results, poses)
     assert np.mean(err < 1e-8) >= 0.99
@@ -66,7 +66,7 @@ def test_a_wrong_minimum_below_the_noise_level_is_not_accepted_from_the_coarse_s
     sometimes ends in a wrong minimum (cm off) whose residual is below the noise level (residual_tol). The solver
     does not take it: short of an exact fit it restarts from orientation seeds and keeps the lowest residual."""
     g = CdprGeometry.from_yaml(shipped("cdpr_left_twisted_wide.yaml"))
-    fk = ForwardKinematics(g)
+    fk = ForwardKinematics(g, exact_tol=1e-9)
     poses = random_poses(g, np.random.default_rng(7), 200)
     lengths = cable_lengths(g, poses)
     traps = []

@@ -63,8 +63,10 @@ class ForwardKinematics:
     """Bounded LM forward kinematics for one CDPR.
 
     tol: stop when the step is below tol (m / rad). residual_tol: largest RMS length residual (m) that
-    counts as converged (default: 3 encoder counts, the expected noise level). exact_tol: RMS residual (m) of an
-    exact fit, below any wrong minimum's: a coarse-start solve above it tries the restart seeds. translation_only: solve
+    counts as converged (default: 3 encoder counts, the expected noise level). exact_tol: RMS residual (m) above
+    which a coarse-start solve tries the restart seeds (default residual_tol; layouts with wrong minima below the
+    noise level, the radial presets, need ~1e-9 m on noise-free lengths — with noisy lengths every seed then
+    runs, too slow for a control loop's coarse restarts). translation_only: solve
     x, y, z with the orientation held at `orientation` (rad, default zero).
     """
 
@@ -77,13 +79,13 @@ class ForwardKinematics:
         translation_only: bool = False,
         orientation: np.ndarray | None = None,
         restart_step: float = 0.35,
-        exact_tol: float = 1e-9,
+        exact_tol: float | None = None,
     ) -> None:
         self.geometry = geometry
         self.tol = float(tol)
         self.max_iterations = int(max_iterations)
         self.residual_tol = float(3.0 * geometry.encoder_resolution if residual_tol is None else residual_tol)
-        self.exact_tol = min(float(exact_tol), self.residual_tol)
+        self.exact_tol = self.residual_tol if exact_tol is None else min(float(exact_tol), self.residual_tol)
         self.translation_only = bool(translation_only)
         self.orientation = np.zeros(3) if orientation is None else np.asarray(orientation, dtype=float).copy()
         self.lower = geometry.pose_lower.copy()
