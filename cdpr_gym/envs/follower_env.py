@@ -20,7 +20,7 @@ from gymnasium import spaces
 from cdpr_gym.config import SIDES
 from cdpr_gym.core.kinematics import euler_from_rotation
 from cdpr_gym.envs.tasks import TASKS, Task
-from cdpr_gym.errors import UnknownNameError
+from cdpr_gym.errors import UnknownNameError, ValidationError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.controller import ARM_JOINTS, FINGER_OPEN, command_arms
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
@@ -43,6 +43,22 @@ def _has_display() -> bool:
     """Whether an interactive viewer window can open (macOS, or an X11 / Wayland display)."""
     return sys.platform == "darwin" or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
+
+
+def check_action(action, names: Sequence[str], low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """An action as float64, validated (shape (len(names),), finite; errors name the dimension) and clipped to
+    [low, high]."""
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"action: not a numeric array ({exc})") from None
+    if a.shape != (len(names),):
+        raise ValidationError(f"action: expected shape ({len(names)},) = {names[0]} .. {names[-1]}, got {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        i = int(bad[0])
+        raise ValidationError(f"action[{i}] ({names[i]}): must be finite, got {a[i]}")
+    return np.clip(a, low, high)
 
 class FollowerEnv(gym.Env):
     """Bimanual follower env for one task (`pick_place`, `tube_sorting` or `handover`).
@@ -293,21 +309,8 @@ class FollowerEnv(gym.Env):
             self.render()
         return self._observation(), self._info(False)
 
-    def _check_action(self, action) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action: not a numeric array ({exc})") from None
-        if a.shape != (16,):
-            raise ValueError(f"action: expected shape (16,) = left 8 ‖ right 8, got {a.shape}")
-        bad = np.flatnonzero(~np.isfinite(a))
-        if bad.size:
-            i = int(bad[0])
-            raise ValueError(f"action[{i}] ({self.action_names[i]}): must be finite, got {a[i]}")
-        return np.clip(a, self._action_low, self._action_high)
-
     def step(self, action):
-        a = self._check_action(action)
+        a = check_action(action, self.action_names, self._action_low, self._action_high)
         m, d = self.model, self.data
         self._ik_error[:] = command_arms(self.arms, d, self._scratch, a)
         if self.head_tracking:  # aim at the midpoint of the commanded gripper positions

@@ -47,6 +47,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cdpr_gym.config import SIDES
+from cdpr_gym.envs.follower_env import check_action
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.inputs import AnyButtons, AnyKeys, HandKeys, KeyboardButtons, KeyReader, find_gamepad
@@ -171,19 +172,6 @@ class Teleop(gym.Wrapper):
         a = np.concatenate([np.r_[hand_target_at(self.device, s), 0.0] for s in SIDES])
         return np.clip(a, self._low, self._high).astype(np.float32)
 
-    def _check_hands(self, action) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValidationError(f"action: not a numeric array ({exc})") from None
-        if a.shape != (18,):
-            raise ValidationError(f"action: expected shape (18,) = left 9 ‖ right 9 hand targets, got {a.shape}")
-        bad = np.flatnonzero(~np.isfinite(a))
-        if bad.size:
-            i = int(bad[0])
-            raise ValidationError(f"action[{i}] ({self.hand_names[i]}): must be finite, got {a[i]}")
-        return np.clip(a, self._low, self._high)
-
     # ----------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -214,7 +202,7 @@ class Teleop(gym.Wrapper):
         """The master side of step(action): the operator and the master loop for one env step (control_dt s);
         the follower action (16,) float32 it produced. The follower is not stepped."""
         if self.operator == "agent":
-            a = self._check_hands(action)
+            a = check_action(action, self.hand_names, self._low, self._high)
             for k, (src, btn) in enumerate(zip(self.sources, self.rig.buttons, strict=True)):
                 src.set_goal(a[9 * k : 9 * k + 8])
                 btn.set("clutch", a[9 * k + 8] >= 0.5)
