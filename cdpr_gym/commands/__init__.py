@@ -1,16 +1,26 @@
 """Every `cdpr` subcommand: `<verb>.py` with `add_arguments(parser)` and `run(args)` (parse, call one library
 function, print). argparse lives only here and in cdpr_gym/cli.py; modules import heavy libraries inside `run`,
-so `cdpr X --help` stays light. The helpers below are shared argument types and error bridging."""
+so `cdpr X --help` stays light. The helpers below are shared argument types, error bridging and the `--json`
+writer."""
 
 from __future__ import annotations
 
 import argparse
+import json
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 from cdpr_gym.errors import CdprError
 
-__all__ = ["count", "image_size", "positive_int", "reraise"]
+__all__ = ["count", "image_size", "positive_int", "reraise", "write_json"]
+
+
+def write_json(path: Path | None, data) -> None:
+    """Write a command's `--json` result (indented, trailing newline), creating its folder; None writes nothing."""
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(data, indent=2) + "\n")
 
 
 def _bounded_int(low: int):

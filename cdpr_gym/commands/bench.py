@@ -4,10 +4,10 @@ better). The registry is cdpr_gym.benchmarks.BENCHMARKS."""
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from cdpr_gym.benchmarks import BENCHMARKS
+from cdpr_gym.commands import write_json
 from cdpr_gym.errors import ValidationError
 
 
@@ -37,7 +37,5 @@ def run(args: argparse.Namespace) -> int:
         raise ValidationError(f"--scaling: only the record benchmark has it, not {args.name}")
     result = run_benchmark(args.name, **({"scaling": True} if args.scaling else {}))
     print_cases(result["cases"] if isinstance(result, dict) else result)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2))
+    write_json(args.json, result)
     return 0

@@ -11,7 +11,7 @@ import json
 import time
 from pathlib import Path
 
-from cdpr_gym.commands import image_size, positive_int
+from cdpr_gym.commands import image_size, positive_int, write_json
 
 
 def add_arguments(parser) -> None:
@@ -77,8 +77,6 @@ def run(args) -> int:
         summary["video"] = str(path)
     text = json.dumps(summary, indent=2)
     (args.out / "summary.json").write_text(text)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text)
+    write_json(args.json, summary)
     print(text)
     return 0 if summary["success"] else 1

@@ -4,11 +4,10 @@ with a Wilson 95 % interval, optional videos and JSON."""
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 
-from cdpr_gym.commands import count, positive_int, reraise
+from cdpr_gym.commands import count, positive_int, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
 
@@ -53,7 +52,5 @@ def run(args: argparse.Namespace) -> int:
     summary = {"policy": str(args.policy), **result.to_dict()}
     lo, hi = result.ci95
     print(f"{task}: {sum(result.successes)}/{result.episodes} = {result.success_rate:.1%} (95% CI {lo:.1%}..{hi:.1%})")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2))
+    write_json(args.json, summary)
     return 0

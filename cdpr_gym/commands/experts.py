@@ -8,7 +8,7 @@ import argparse
 import json
 from pathlib import Path
 
-from cdpr_gym.commands import positive_int
+from cdpr_gym.commands import positive_int, write_json
 from cdpr_gym.errors import ValidationError
 
 #: the core's orientation hold when --orientation-hold on: (k N·m/rad, d N·m·s/rad)
@@ -104,7 +104,5 @@ def run(args: argparse.Namespace) -> int:
         **master,
     }
     print(json.dumps(report))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    write_json(args.json, report)
     return 0

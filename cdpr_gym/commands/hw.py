@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from cdpr_gym.commands import write_json
+
 
 def add_arguments(parser) -> None:
     sub = parser.add_subparsers(dest="action", required=True)
@@ -68,12 +70,6 @@ def scan(port: str, baud: int) -> list[dict]:
              "firmware": fw} for i, (model, fw) in sorted(found.items())]
 
 
-def _write_json(path: Path | None, data) -> None:
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(data, indent=2))
-
-
 def _hil(args) -> int:
     """Serve the HIL rig until interrupted, or run its benchmark."""
     from cdpr_gym.config import SIDES
@@ -84,7 +80,7 @@ def _hil(args) -> int:
         if args.seconds is not None:
             result = {"motion_m": args.motion, **hil_bench(rig, args.seconds)}
             print(json.dumps(result, indent=1))
-            _write_json(args.json, result)
+            write_json(args.json, result)
             return 0
         if args.write_config:
             write_config(rig.config, args.config, args.write_config)
@@ -106,7 +102,7 @@ def run(args) -> int:
                 print(f"id {m['id']:3d}  model {m['model_number']:5d}  {m['model_name']:<12} firmware {m['firmware']}")
             if not motors:
                 print(f"no motor answered on {args.port} at {args.baud} baud", file=sys.stderr)
-            _write_json(args.json, motors)
+            write_json(args.json, motors)
             return 0 if motors else 1
         if args.action == "emulate":
             from cdpr_gym.master.emulator import EmulatorConfig, serve_process
@@ -128,7 +124,7 @@ def run(args) -> int:
         print(f"wire budget at {w['baudrate']} baud, {w['motors']} motors: {w['cycle_ms_fast_sync_read']:.3f} ms "
               f"(fast sync read + sync write), {w['cycle_ms_sync_read']:.3f} ms (sync read + sync write), "
               "plus turnarounds and USB latency on hardware")
-        _write_json(args.json, report)
+        write_json(args.json, report)
         return 0
     except OSError as exc:  # a port or pty that cannot be opened; the project's errors go to the CLI
         print(f"cdpr hw {args.action}: {exc}", file=sys.stderr)

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-from cdpr_gym.commands import reraise
+from cdpr_gym.commands import reraise, write_json
 from cdpr_gym.errors import ValidationError
 
 
@@ -23,7 +22,5 @@ def run(args: argparse.Namespace) -> int:
         summary = merge(args.out, args.shards)
     print(f"merged {summary['shards']} shards into {args.out}: {summary['episodes']} episodes, "
           f"{summary['frames']} frames in {summary['merge_s']:.1f} s")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(args.json, summary)
     return 0

@@ -11,7 +11,7 @@ import json
 import time
 from pathlib import Path
 
-from cdpr_gym.commands import positive_int
+from cdpr_gym.commands import positive_int, write_json
 from cdpr_gym.errors import ValidationError
 
 #: the seed's wireless link delays and a direct link, s
@@ -224,9 +224,7 @@ def run(args: argparse.Namespace) -> int:
     table = _table(summary)
     (args.out / "table.md").write_text(table)
     print(table)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(args.json, summary)
     print(json.dumps({k: summary[k] for k in ("passive_rotation", "displacement", "workspace", "latency", "timing")}))
     return 0
 

@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from cdpr_gym.commands import count, positive_int, reraise
+from cdpr_gym.commands import count, positive_int, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
 KEYS = ("demos", "train_steps", "train_minutes", "eval_episodes", "success_rate")
@@ -80,9 +80,7 @@ def run(args: argparse.Namespace) -> int:
         f"episodes after {summary['train_steps']} steps ({summary['train_minutes']:.1f} min); "
         f"report {args.out / 'report.md'}"
     )
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({k: summary[k] for k in KEYS}, indent=2))
+    write_json(args.json, {k: summary[k] for k in KEYS})
     return 0
 
 

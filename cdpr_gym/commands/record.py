@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-from cdpr_gym.commands import image_size, positive_int, reraise
+from cdpr_gym.commands import image_size, positive_int, reraise, write_json
 from cdpr_gym.commands.teleop import add_view_arguments, view_kind, view_summary
 from cdpr_gym.errors import CdprError, UnknownNameError, ValidationError
 
@@ -146,9 +145,7 @@ def run(args: argparse.Namespace) -> int:
           + (" (interrupted)" if summary["interrupted"] else ""))
     if open_view is not None:
         summary.update(view_summary(open_view.view, summary["record_s"], args.screenshot))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(args.json, summary)
     if args.push_to_hub and not summary["interrupted"]:
         from recorder.dataset import push_to_hub
 

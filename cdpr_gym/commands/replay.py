@@ -4,10 +4,9 @@ re-render a whole dataset with other cameras / resolution into a new one (`--out
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-from cdpr_gym.commands import image_size, reraise
+from cdpr_gym.commands import image_size, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
 
@@ -55,7 +54,5 @@ def run(args: argparse.Namespace) -> int:
               f"at {report['image_size'][0]}x{report['image_size'][1]}")
     if args.video:
         print(f"video: {args.video}")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    write_json(args.json, report)
     return 0

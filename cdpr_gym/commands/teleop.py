@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
 from pathlib import Path
 
-from cdpr_gym.commands import reraise
+from cdpr_gym.commands import reraise, write_json
 from cdpr_gym.errors import CdprError, ValidationError
 
 STOP_KEYS = {"q": "stop", "\x1b": "stop"}
@@ -78,9 +77,7 @@ def run(args: argparse.Namespace) -> int:
     summary.update(view_summary(view, summary["wall_s"], args.screenshot))
     print(f"teleop {summary['steps']} steps, {summary['scenes']} scenes, {summary['fps']:.1f} fps "
           f"(target {args.fps}), view {kind}")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(args.json, summary)
     return 0
 
 

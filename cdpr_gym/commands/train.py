@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from cdpr_gym.commands import positive_int, reraise
+from cdpr_gym.commands import positive_int, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
 
@@ -54,7 +54,5 @@ def run(args: argparse.Namespace) -> int:
         "final_loss": result.curve[-1][1] if result.curve else None,
     }
     print(json.dumps(summary, indent=2))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2))
+    write_json(args.json, summary)
     return 0

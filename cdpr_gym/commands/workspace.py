@@ -4,9 +4,9 @@ the fraction of the fixture under 15° of passive rotation and the force margin 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from cdpr_gym.commands import write_json
 from cdpr_gym.errors import ValidationError
 
 
@@ -63,7 +63,5 @@ def run(args) -> int:
         print(f"{g.name} nominal tension mode: passive rotation < 15° on {p['passive_below_15_fraction_fixture']:.1%} "
               f"of the fixture, min rotational stiffness {p['min_rotational_stiffness_fixture']} N·m/rad, force "
               f"margin at the passive orientation {p['force_margin_fixture_min_N']} N, plot {stiff_png}")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2))
+    write_json(args.json, summary)
     return 0
