@@ -46,18 +46,20 @@ def task_name(env_id: str) -> str:
     return next(k for k, v in ENV_IDS.items() if v == env_id)
 
 
-def _register() -> None:
-    for short, env_id in ENV_IDS.items():
+def register_tasks(ids, entry_point: str) -> None:
+    """Register one gym id per task (short name → id) with a string entry point (nothing is imported) and the
+    task's step limit; ids already registered are left alone."""
+    for short, env_id in ids.items():
         if env_id not in gym.registry:
             gym.register(
                 id=env_id,
-                entry_point="cdpr_gym.envs.follower_env:FollowerEnv",
+                entry_point=entry_point,
                 max_episode_steps=TASKS[short].max_episode_steps,
                 kwargs={"task": short},
             )
 
 
-_register()
+register_tasks(ENV_IDS, "cdpr_gym.envs.follower_env:FollowerEnv")
 
 
 def __getattr__(name: str):
@@ -76,6 +78,7 @@ __all__ = [
     "PickPlace",
     "Task",
     "TubeSorting",
+    "register_tasks",
     "resolve_task",
     "task_name",
 ]

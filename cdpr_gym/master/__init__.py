@@ -7,26 +7,12 @@ a follower task: cdpr_gym/PickPlaceTeleop-v0, cdpr_gym/TubeSortingTeleop-v0, cdp
 
 from types import MappingProxyType
 
-import gymnasium as gym
-
-from cdpr_gym.envs import ENV_IDS
-from cdpr_gym.envs.tasks import TASKS
+from cdpr_gym.envs import ENV_IDS, register_tasks
 
 TELEOP_IDS = MappingProxyType({short: env_id.replace("-v0", "Teleop-v0") for short, env_id in ENV_IDS.items()})
 
 
-def _register() -> None:
-    for short, env_id in TELEOP_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(
-                id=env_id,
-                entry_point="cdpr_gym.master.teleop_env:make_teleop",
-                max_episode_steps=TASKS[short].max_episode_steps,
-                kwargs={"task": short},
-            )
-
-
-_register()
+register_tasks(TELEOP_IDS, "cdpr_gym.master.teleop_env:make_teleop")
 
 
 def __getattr__(name: str):
