@@ -11,9 +11,6 @@ from pathlib import Path
 from cdpr_gym.commands import positive_int, write_json
 from cdpr_gym.errors import ValidationError
 
-#: the core's orientation hold when --orientation-hold on: (k N·m/rad, d N·m·s/rad)
-ORIENTATION_HOLD = (1.0, 0.03)
-
 
 def _seconds(text: str) -> float:
     """argparse type: a finite number of seconds ≥ 0."""
@@ -37,15 +34,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="master delay from encoder reading to applied tension, s (default 0)")
     parser.add_argument("--orientation-hold", choices=["on", "off"], default=None,
                         help="the core's active platform orientation hold (tension mode measured; it needs a fast "
-                             "loop); off: the cables' passive stiffness holds the platform (default: on unless "
-                             "--tension-mode nominal)")
+                             "loop); off: the cables' passive stiffness holds the platform (default: the geometry's, "
+                             "on for --geometry crossed, else off)")
     parser.add_argument("--tension-mode", choices=["nominal", "measured"], default=None,
-                        help="nominal: translational force at the nominal orientation (the seed's mode, for the "
-                             "twisted geometries); measured: the full wrench at the measured pose (default: measured "
-                             "unless --orientation-hold off)")
+                        help="nominal: translational force at the nominal orientation (the seed's mode, the default "
+                             "layout's); measured: the full wrench at the measured pose (default: the geometry's, "
+                             "measured for --geometry crossed; measured with --orientation-hold on)")
     parser.add_argument("--geometry", default=None, metavar="NAME",
                         help="a shipped geometry variant cdpr_<side>_NAME.yaml instead of the default (e.g. "
-                             "twisted_wide, the passive preset)")
+                             "crossed, the seed's layout that needs the orientation hold; twisted_wide)")
     parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate, ...} here")
 
 
@@ -53,20 +50,27 @@ def run(args: argparse.Namespace) -> int:
     from cdpr_gym.envs import resolve_task, task_name
 
     task = task_name(resolve_task(args.task))
-    mode = args.tension_mode or ("nominal" if args.orientation_hold == "off" else "measured")
-    hold = args.orientation_hold == "on" or (args.orientation_hold is None and mode == "measured")
-    if hold and mode != "measured":
+    if args.orientation_hold == "on" and args.tension_mode == "nominal":
         raise ValidationError("--orientation-hold on needs --tension-mode measured")
     master_options = (args.loop_rate, args.orientation_hold, args.tension_mode, args.geometry)
     if args.direct and (args.loop_latency or any(o is not None for o in master_options)):
         raise ValidationError("--loop-rate, --loop-latency, --orientation-hold, --tension-mode and --geometry are "
                               "master options: drop --direct")
     if not args.direct:
+        from cdpr_gym.core import CdprGeometry
+        from cdpr_gym.core.controller import ORIENTATION_HOLD
         from policies.master_experts import loop_options, run_through_master, shipped_geometries
 
         rig = loop_options(args.loop_rate, args.loop_latency)
         if args.geometry:
             rig["geometries"] = shipped_geometries(args.geometry)
+        geometry = rig["geometries"][0] if args.geometry else CdprGeometry.default("left")
+        # the geometry's mode and hold unless told otherwise; a hold asks for the measured mode, no hold for the
+        # nominal one
+        mode = args.tension_mode or {"on": "measured", "off": "nominal"}.get(args.orientation_hold,
+                                                                             geometry.tension_mode)
+        hold = (geometry.orientation_hold or ORIENTATION_HOLD) if (
+            mode == "measured" and args.orientation_hold != "off") else None
     from tqdm import tqdm
 
     how = "direct" if args.direct else "through master"
@@ -84,10 +88,11 @@ def run(args: argparse.Namespace) -> int:
             results = run_direct(task, args.episodes, args.seed, progress)
             master = {}
         else:
-            controller = {"tension_mode": mode, "orientation_hold": ORIENTATION_HOLD if hold else None}
+            controller = {"tension_mode": mode, "orientation_hold": hold}
             out = run_through_master(task, args.episodes, args.seed, progress=progress, controller=controller, **rig)
             results = out["per_episode"]
             master = {
+                "geometry": args.geometry or "default",
                 "loop_rate_hz": args.loop_rate or 500.0,
                 "loop_latency_s": args.loop_latency,
                 "tension_mode": mode,

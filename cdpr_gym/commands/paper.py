@@ -30,13 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spacing", type=float, default=None,
                         help="workspace grid spacing, m (default 0.02, --quick 0.03)")
     parser.add_argument("--geometry", default="twisted_wide", metavar="NAME",
-                        help="a shipped geometry variant cdpr_<side>_NAME.yaml, or 'default' for the crossed default "
-                             "(default: twisted_wide, the passive preset: the seed's device relies on passive "
-                             "orientation)")
+                        help="a shipped geometry variant cdpr_<side>_NAME.yaml (e.g. crossed), or 'default' for "
+                             "the default layout cdpr_<side>.yaml (default: twisted_wide, the passive preset the "
+                             "README's table was measured on)")
     parser.add_argument("--tension-mode", choices=["nominal", "measured"], default=None,
                         help="the core's tension mode for the haptic and latency runs (nominal: the seed's mode, no "
-                             "orientation hold; default: nominal on the passive preset, else the controller's "
-                             "defaults)")
+                             "orientation hold; default: the geometry's own, nominal but for crossed)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the device draw, poses and episodes")
 
 
@@ -146,15 +145,11 @@ def run(args: argparse.Namespace) -> int:
 
         geometries = shipped_geometries(args.geometry)
     g = geometries[0] if geometries else CdprGeometry.default("left")
-    controller = None
-    mode = args.tension_mode or ("nominal" if args.geometry == "twisted_wide" else None)
-    if mode is not None:
-        controller = {"tension_mode": mode}
-        if mode == "nominal":
-            controller["orientation_hold"] = None
+    controller = {"tension_mode": args.tension_mode} if args.tension_mode else None
+    own = {"tension_mode": g.tension_mode, "orientation_hold": g.orientation_hold}
     args.out.mkdir(parents=True, exist_ok=True)
     timings = {}
-    summary: dict = {"geometry": g.name, "controller": controller or "defaults",
+    summary: dict = {"geometry": g.name, "controller": controller or own,
                      "errors": dataclasses.asdict(ErrorModel.paper()), "dof": 3 + len(GIMBAL_JOINTS)}
 
     # Fig. 5a and Table I's workspace: the seed's mode on a grid and on ≥ 9000 points of the fixture ellipsoid

@@ -32,3 +32,5 @@ mass: 0.38
 com: [0.0, 0.0, -0.01]
 fixture_radii: [0.175, 0.175, 0.233]
 encoder_counts: 4096
+tension_mode: measured
+orientation_hold: [1.0, 0.03]

@@ -10,16 +10,19 @@ import numpy as np
 
 from cdpr_gym.core.calibration import l0_from_home
 from cdpr_gym.core.fk import ForwardKinematics
-from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.geometry import TENSION_MODES, CdprGeometry
 from cdpr_gym.core.haptics import EllipsoidFixture, VirtualFixture, gravity_wrench
 from cdpr_gym.core.kinematics import structure_matrix
 from cdpr_gym.core.mapping import HandMapping
 from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
 
-__all__ = ["HandOutput", "HandController", "DualOutput", "DualController", "TENSION_MODES"]
+__all__ = ["HandOutput", "HandController", "DualOutput", "DualController", "TENSION_MODES", "FROM_GEOMETRY",
+           "ORIENTATION_HOLD"]
 
-#: How the core solves the tensions (HandController.tension_mode).
-TENSION_MODES = ("measured", "nominal")
+#: HandController's orientation_hold default: the geometry's own (CdprGeometry.orientation_hold).
+FROM_GEOMETRY = "geometry"
+#: The orientation hold (k N·m/rad, d N·m·s/rad) of 'measured' mode on a layout whose YAML names none.
+ORIENTATION_HOLD = (1.0, 0.03)
 
 
 @dataclasses.dataclass(slots=True)
@@ -50,15 +53,18 @@ class HandController:
     """One hand: geometry, l0 (m,) (default: Δl = 0 at the home pose), fixture (default: the geometry's
     ellipsoid at home), mapping, FK. `external_force` (3,) N (e.g. follower contact) is added to the haptics.
 
-    tension_mode (default 'measured'): how the tensions are solved (cdpr_gym.core.stiffness explains the physics):
+    tension_mode (default: the geometry's, CdprGeometry.tension_mode): how the tensions are solved
+    (cdpr_gym.core.stiffness explains the physics):
+      'nominal' — the seed's mode and the default layout's: only the translational force, with the structure matrix
+      of the nominal (zero) orientation at the FK position, so the tension pattern does not follow the platform's
+      tilt and the cables' passive (geometric) stiffness holds it upright, however late the tensions arrive;
       'measured' — the full wrench (forces and moments) with the structure matrix of the FK pose: every moment is
-      cancelled at the measured pose, so the platform's orientation is neutral and needs the orientation hold;
-      'nominal' — the seed's mode: only the translational force, with the structure matrix of the nominal (zero)
-      orientation at the FK position, so the tension pattern does not follow the platform's tilt and the
-      cables' passive (geometric) stiffness holds it upright, however late the tensions arrive.
+      cancelled at the measured pose, so the platform's orientation is neutral and needs the orientation hold (the
+      crossed layout, cdpr_<side>_crossed.yaml).
     orientation_hold: (k N·m/rad, d N·m·s/rad) adds τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles) to the cable wrench
-    in 'measured' mode (it needs a fast loop: ≤ ~3 ms; 'nominal' mode ignores it); None leaves the orientation to
-    the cables.
+    in 'measured' mode (it needs a fast loop: ≤ ~3 ms; 'nominal' mode ignores it); None: no hold; default
+    FROM_GEOMETRY: in 'measured' mode the geometry's (CdprGeometry.orientation_hold, the crossed layout's) or, for
+    a layout made for the nominal mode, ORIENTATION_HOLD.
     pretension: the preferred tension (N, scalar or (m,)) whose null-space part (internal force) the tensions
     keep; None = mid-range of [f_min, f_max]. The geometric stiffness grows with it.
     """
@@ -71,12 +77,20 @@ class HandController:
         fixture: VirtualFixture | None = None,
         fk: ForwardKinematics | None = None,
         gravity_compensation: bool = True,
-        orientation_hold: tuple[float, float] | None = (1.0, 0.03),
-        tension_mode: str = "measured",
+        orientation_hold: tuple[float, float] | None | str = FROM_GEOMETRY,
+        tension_mode: str | None = None,
         pretension: float | np.ndarray | None = None,
     ) -> None:
+        if tension_mode is None:
+            tension_mode = geometry.tension_mode
         if tension_mode not in TENSION_MODES:
             raise ValueError(f"tension_mode: expected one of {TENSION_MODES}, got {tension_mode!r}")
+        if isinstance(orientation_hold, str):
+            if orientation_hold != FROM_GEOMETRY:
+                raise ValueError(f"orientation_hold: expected (k, d), None or {FROM_GEOMETRY!r}, got "
+                                 f"{orientation_hold!r}")
+            own = geometry.tension_mode == "measured"
+            orientation_hold = geometry.orientation_hold if own else ORIENTATION_HOLD
         self.geometry = geometry
         self.mapping = mapping
         self.l0 = l0_from_home(geometry) if l0 is None else np.asarray(l0, dtype=float).copy()

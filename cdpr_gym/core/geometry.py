@@ -13,9 +13,12 @@ import yaml
 from cdpr_gym.config import SIDES, load_yaml, shipped
 from cdpr_gym.errors import ConfigError
 
-__all__ = ["CdprGeometry", "ConfigError", "GRAVITY"]
+__all__ = ["CdprGeometry", "ConfigError", "GRAVITY", "TENSION_MODES"]
 
 GRAVITY = 9.81  # m/s²
+#: How the core solves the tensions (cdpr_gym.core.controller.HandController; the geometry says which its layout
+#: needs): 'nominal' the translational force at the nominal orientation, 'measured' the full wrench at the FK pose.
+TENSION_MODES = ("nominal", "measured")
 
 
 def _array(data: dict, field: str, shape: tuple, prefix: str) -> np.ndarray:
@@ -59,6 +62,19 @@ def _integer(data: dict, field: str, prefix: str, default: int) -> int:
     return int(value)
 
 
+def _tension_mode(data: dict, prefix: str) -> str:
+    value = data.get("tension_mode", "nominal")
+    if value not in TENSION_MODES:
+        raise ConfigError(f"{prefix}.tension_mode: expected one of {', '.join(TENSION_MODES)}, got {value!r}")
+    return value
+
+
+def _orientation_hold(data: dict, prefix: str) -> tuple[float, float] | None:
+    if data.get("orientation_hold") is None:
+        return None
+    return tuple(_array(data, "orientation_hold", (2,), prefix).tolist())
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class CdprGeometry:
     """One hand's CDPR. Lengths m, angles rad, forces N, mass kg, current A.
@@ -70,6 +86,10 @@ class CdprGeometry:
     f_min/f_max: cable tension limits. spool_radius, torque_constant (N·m/A), current_limit: the spool motor.
     mass: platform + gimbal; com (3,): its centre of mass in {1}. fixture_radii (3,): ellipsoid a, b, c.
     encoder_counts: spool encoder counts per revolution.
+    tension_mode, orientation_hold: how the core drives this layout unless told otherwise (HandController):
+    'nominal' (default) for a layout whose cables hold the platform's orientation passively (positive
+    tension-induced rotational stiffness, cdpr_gym.core.stiffness); 'measured' with an orientation hold
+    (k N·m/rad, d N·m·s/rad) for one that needs the active hold (the crossed layout). orientation_hold None: none.
     """
 
     name: str
@@ -87,6 +107,8 @@ class CdprGeometry:
     com: np.ndarray
     fixture_radii: np.ndarray
     encoder_counts: int = 4096
+    tension_mode: str = "nominal"
+    orientation_hold: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         self._freeze()
@@ -98,6 +120,8 @@ class CdprGeometry:
             arr = np.array(getattr(self, field), dtype=float)
             arr.setflags(write=False)
             object.__setattr__(self, field, arr)
+        if self.orientation_hold is not None:
+            object.__setattr__(self, "orientation_hold", tuple(float(v) for v in np.ravel(self.orientation_hold)))
 
     # ----------------------------------------------------------------- derived
     @property
@@ -178,6 +202,17 @@ class CdprGeometry:
             raise ConfigError(f"{p}.fixture_radii: all radii must be > 0")
         if int(self.encoder_counts) != self.encoder_counts or self.encoder_counts <= 0:
             raise ConfigError(f"{p}.encoder_counts: must be a positive integer, got {self.encoder_counts}")
+        if self.tension_mode not in TENSION_MODES:
+            raise ConfigError(f"{p}.tension_mode: expected one of {', '.join(TENSION_MODES)}, got "
+                              f"{self.tension_mode!r}")
+        hold = self.orientation_hold
+        if hold is not None:
+            if len(hold) != 2 or not all(np.isfinite(v) and v >= 0 for v in hold):
+                raise ConfigError(f"{p}.orientation_hold: expected [k N·m/rad, d N·m·s/rad], both finite and >= 0, "
+                                  f"got {list(hold)}")
+            if self.tension_mode != "measured":
+                raise ConfigError(f"{p}.orientation_hold: needs tension_mode measured (the nominal mode leaves the "
+                                  f"orientation to the cables)")
         # local imports: kinematics, haptics and tension import this module
         from cdpr_gym.core.haptics import gravity_wrench
         from cdpr_gym.core.kinematics import structure_matrix
@@ -225,6 +260,8 @@ class CdprGeometry:
             com=_array(data, "com", (3,), p),
             fixture_radii=_array(data, "fixture_radii", (3,), p),
             encoder_counts=_integer(data, "encoder_counts", p, default=4096),
+            tension_mode=_tension_mode(data, p),
+            orientation_hold=_orientation_hold(data, p),
         )
 
     def to_dict(self) -> dict:
@@ -232,7 +269,7 @@ class CdprGeometry:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else list(v) if isinstance(v, tuple) else v
         return out
 
     @classmethod

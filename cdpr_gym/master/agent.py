@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from cdpr_gym.core.controller import DualController, DualOutput, HandController
+from cdpr_gym.core.controller import FROM_GEOMETRY, DualController, DualOutput, HandController
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.mapping import HandMapping
 from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
@@ -36,8 +36,8 @@ def make_controller(
     scale: float = 1.0,
     frame: np.ndarray | None = None,
     l0: tuple[np.ndarray, np.ndarray] | None = None,
-    orientation_hold: tuple[float, float] | None = (1.0, 0.03),
-    tension_mode: str = "measured",
+    orientation_hold: tuple[float, float] | None | str = FROM_GEOMETRY,
+    tension_mode: str | None = None,
     pretension: float | None = None,
     **mapping_kwargs,
 ) -> DualController:
@@ -45,8 +45,9 @@ def make_controller(
     master m; frame: R_mf, the master→follower frame rotation (default R_MASTER_TO_FOLLOWER); l0: per-hand
     cable lengths at calibration (default: the home pose); orientation_hold: (k N·m/rad, d N·m·s/rad) of the core's
     platform orientation hold, None for a passive orientation; tension_mode, pretension: HandController's (how
-    the tensions are solved, the preferred tension N); mapping_kwargs go to both HandMappings (trigger angles,
-    rail gain / offset / range)."""
+    the tensions are solved, the preferred tension N); by default the mode and hold each geometry names
+    (CdprGeometry.tension_mode / orientation_hold); mapping_kwargs go to both HandMappings (trigger angles, rail
+    gain / offset / range)."""
     home = np.asarray(follower_home, dtype=float)
     if home.shape != (16,):
         raise ValueError(f"follower_home: expected shape (16,), got {home.shape}")
