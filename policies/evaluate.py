@@ -13,6 +13,7 @@ env's head camera; `EvalResult.strips` keeps a few frames of the first rendered 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -40,12 +41,15 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 
 @dataclass
 class EvalResult:
-    """Per-episode seeds, successes and lengths (steps); success rate and its Wilson 95 % interval."""
+    """Per-episode seeds, successes, lengths (steps) and each task unit's highest stage (`Task.units`: an arm, an
+    object); the phase each failure ended in; success rate and its Wilson 95 % interval."""
 
     task: str
     seeds: list[int]
     successes: list[bool]
     lengths: list[int]
+    best_stages: list[list[int]] = field(default_factory=list)
+    failed_phases: list[str | None] = field(default_factory=list)
     videos: list[str] = field(default_factory=list)
     strips: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)  # "success"/"fail" → frames
 
@@ -61,6 +65,11 @@ class EvalResult:
     def ci95(self) -> tuple[float, float]:
         return wilson_interval(sum(self.successes), self.episodes)
 
+    @property
+    def failures(self) -> dict[str, int]:
+        """Failed episodes counted by the phase they ended in (reach, grasp, lift, place, ...)."""
+        return dict(Counter(p for p, ok in zip(self.failed_phases, self.successes, strict=True) if not ok and p))
+
     def to_dict(self) -> dict:
         """JSON-ready summary."""
         lo, hi = self.ci95
@@ -69,6 +78,7 @@ class EvalResult:
             "episodes": self.episodes,
             "success_rate": self.success_rate,
             "ci95": [lo, hi],
+            "failures": self.failures,
         }
 
 
@@ -101,6 +111,7 @@ def evaluate(
     try:
         agent.check_env(probe)
         fps = probe.metadata["render_fps"]
+        task_def = probe.unwrapped.task_def
     finally:
         probe.close()
     n = min(envs, len(seeds))
@@ -108,7 +119,8 @@ def evaluate(
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="async" if n > 1 else "sync",
                        vector_kwargs={"context": "forkserver"} if n > 1 else None,
                        wrappers=[FrameTap] if videos else None, **kwargs)
-    result = EvalResult(task, seeds, [False] * len(seeds), [0] * len(seeds))
+    result = EvalResult(task, seeds, [False] * len(seeds), [0] * len(seeds),
+                        [[0] * len(task_def.units) for _ in seeds], [None] * len(seeds))
     bar = tqdm(total=len(seeds), desc="Eval", unit="ep", disable=not progress)
     try:
         for start in range(0, len(seeds), n):
@@ -129,8 +141,11 @@ def evaluate(
                 done = active & (terminated | truncated)
                 for i in np.flatnonzero(active):
                     result.lengths[start + i] += 1
+                    best = result.best_stages[start + i]
+                    best[:] = np.maximum(best, info["stages"][i]).tolist()
                 for i in np.flatnonzero(done):
                     result.successes[start + i] = bool(info["is_success"][i])
+                    result.failed_phases[start + i] = task_def.failed_phase(result.best_stages[start + i])
                     bar.update()
                     bar.set_postfix(success=f"{sum(result.successes)}/{bar.n}")
                 active &= ~done

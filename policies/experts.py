@@ -174,7 +174,7 @@ class ScriptedExpert:
         else:
             raise ValueError("obs_or_env: pass the env or an observation with 'environment_state' (obs_type='state')")
         task = TASKS[self.task]
-        n = 7 * len(task.objects) + 2 * len(task.zones)
+        n = len(task.environment_state_names())
         if vec.shape != (n,):
             raise ValueError(f"environment_state: expected {n} values for {self.task!r}, got shape {vec.shape}")
         scene = {o: vec[7 * i : 7 * i + 7] for i, o in enumerate(task.objects)}

@@ -48,10 +48,13 @@ PRESETS: dict[str, dict] = {
     "cpu": {
         "inputs": "state",
         "device": "cpu",
-        "steps": 9000,
+        # one torch thread: on a shared 2-core box two threads spin on each other (50x slower under any other
+        # load) while one thread is about as fast when the box is quiet
+        "threads": 1,
+        "steps": 30_000,
         "batch_size": 32,
         "num_workers": 0,
-        "save_freq": 3000,
+        "save_freq": 5000,
         "log_freq": 50,
         "act": {
             "chunk_size": 20,
@@ -336,13 +339,15 @@ def train(
 ) -> TrainResult:
     """Train (or with `resume`, continue the run in `out` up to `steps` total) and return the result.
 
-    threads: torch CPU threads (None = torch's default); workers: dataloader processes (None = the preset's).
+    threads: torch CPU threads (None = the preset's, else torch's default); workers: dataloader processes (None =
+    the preset's).
     """
     import torch
     from accelerate import PartialState
     from lerobot.configs.train import TrainPipelineConfig
     from lerobot.scripts.lerobot_train import train as lerobot_train
 
+    threads = threads if threads is not None else PRESETS.get(preset, {}).get("threads")
     if threads is not None:
         torch.set_num_threads(int(threads))
     argv = [sys.argv[0]]

@@ -96,13 +96,6 @@ def make_env(task: str, cameras: tuple[str, ...], image_size: tuple[int, int], f
                     disable_env_checker=True, max_episode_steps=None, **kwargs).unwrapped
 
 
-def environment_state(env) -> np.ndarray:
-    """Object poses [x, y, z, qw, qx, qy, qz] and zone centres [x, y] (m) in env.environment_state_names order."""
-    parts = [np.concatenate([env.object_pos(o), env.object_quat(o)]) for o in env.task_def.objects]
-    parts += [env.zone_pos(z) for z in env.task_def.zones]
-    return np.concatenate(parts)
-
-
 def build_features(env, cameras, image_size, master_features: dict) -> dict:
     """LeRobot features: action, observation.state, observation.environment_state, images, master fields and the
     per-frame replay columns (seed, initial MuJoCo state, model hash)."""
@@ -215,7 +208,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None, vi
             event, steps = None, 0
             t_prev = time.perf_counter()
             while steps < max_steps:
-                env_state = environment_state(env).astype(np.float32)
+                env_state = env.environment_state().astype(np.float32)
                 obs_next, _, terminated, _, info = stepper.step(None)
                 if view is not None:
                     view.update(stepper, info, {"episode": stats["kept"], "state": "recording"}, obs_next)

@@ -32,8 +32,19 @@ def test_check_env_state_obs():
     check_env(env.unwrapped)
     obs, _ = env.reset(seed=0)
     u = env.unwrapped
-    assert obs["agent_pos"].shape == (len(u.state_names),) == (18,)
+    assert obs["agent_pos"].shape == (len(u.state_names),) == (30,)
+    # the gripper sites' poses, named and framed as the action: at home they equal the home target's
+    ee = [u.state_names.index(n) for n in u.action_names if n.split("_", 1)[1] not in ("gripper", "rail")]
+    np.testing.assert_allclose(obs["agent_pos"][ee], u.home_target()[[0, 1, 2, 3, 4, 5, 8, 9, 10, 11, 12, 13]],
+                               atol=2e-3)
     assert obs["environment_state"].shape == (len(u.environment_state_names),)
+    env_state = dict(zip(u.environment_state_names, obs["environment_state"], strict=True))
+    for side, k in (("left", 0), ("right", 8)):  # the cube and zone seen from each gripper site
+        cube = np.array([env_state[f"cube_right_{c}"] for c in "xyz"])
+        np.testing.assert_allclose([env_state[f"cube_right_rel_{side}_{c}"] for c in "xyz"],
+                                   cube - u.home_target()[k : k + 3], atol=2e-3)
+        np.testing.assert_allclose([env_state[f"zone_left_rel_{side}_{c}"] for c in "xy"],
+                                   u.zone_pos("zone_left") - u.home_target()[k : k + 2], atol=2e-3)
     assert u.state_names[:8] == ["left_rail", "left_j1", "left_j2", "left_j3", "left_j4", "left_j5", "left_j6",
                                  "left_gripper"]
     assert u.action_names[8] == "right_x" and env.action_space.shape == (16,)
@@ -165,6 +176,9 @@ def test_expert_direct_succeeds(task, seeds):
             if terminated or truncated:
                 break
         assert info["is_success"] and terminated and reward == 1.0, (task, seed)
+        task_def = env.unwrapped.task_def
+        assert info["stages"].tolist() == [len(task_def.phases)] * len(task_def.units)
+        assert task_def.failed_phase(info["stages"]) is None
         assert max_speed <= expert.max_speed * 1.05  # bounded speed (a human-like hand can follow it)
 
 

@@ -52,7 +52,7 @@ def test_env_config_defaults_are_cdpr_records():
         "action": "action", "agent_pos": "observation.state",
         "environment_state": "observation.environment_state", "pixels/head": "observation.images.head",
     }
-    assert cfg.features["environment_state"].shape == (18,) and cfg.features["pixels/head"].shape == (240, 320, 3)
+    assert cfg.features["environment_state"].shape == (38,) and cfg.features["pixels/head"].shape == (240, 320, 3)
     assert EnvConfig.get_choice_class("cdpr")(task="handover").gym_id == "cdpr_gym/Handover-v0"
 
 

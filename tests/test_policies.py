@@ -206,3 +206,29 @@ def test_pipeline_records_trains_evaluates_and_reports(tmp_path):
     assert (result["demos"], result["train_steps"], result["eval_episodes"]) == (1, 2, 1)
     assert (out / "report.md").is_file() and (out / "report.png").stat().st_size > 0
     assert json.loads((out / "eval.json").read_text())["seeds"] == [1000]
+
+
+class _HoldLeftExpertRight:
+    """Holds the left arm at home, the right arm runs the expert: left fails in reach, right finishes."""
+
+    def __init__(self, task):
+        from policies.agents import ExpertAgent
+
+        self.expert = ExpertAgent(task)
+        self.env_kwargs, self.check_env, self.reset = self.expert.env_kwargs, self.expert.check_env, self.expert.reset
+
+    def act(self, obs):
+        a = self.expert.act(obs)
+        a[..., :8] = [0.0, 0.30, 0.22, 0.0, 0.0, 0.0, 1.0, 0.0]
+        return a
+
+
+def test_eval_classifies_failures_by_the_phase_they_end_in():
+    from policies.agents import ExpertAgent
+
+    ok = evaluate(ExpertAgent(TASK), TASK, seeds=[3], progress=False, envs=1)
+    assert ok.successes == [True] and ok.best_stages == [[4, 4]] and ok.failures == {}
+    half = evaluate(_HoldLeftExpertRight(TASK), TASK, seeds=[3, 4], progress=False, envs=2)
+    assert half.successes == [False, False] and half.lengths == [400, 400]
+    assert [b[1] for b in half.best_stages] == [4, 4] and [b[0] for b in half.best_stages] == [0, 0]
+    assert half.failures == {"reach": 2} and half.to_dict()["failures"] == {"reach": 2}

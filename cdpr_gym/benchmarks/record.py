@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from policies.experts import make_expert
-from recorder.session import RecordConfig, build_features, environment_state, make_env, record
+from recorder.session import RecordConfig, build_features, make_env, record
 
 CAMERAS = ("head", "left_wrist")
 SIZE = (240, 320)
@@ -73,7 +73,7 @@ def _loop(dataset=None) -> dict:
             if dataset is not None:
                 t0 = time.perf_counter()
                 frame = {"action": action, "observation.state": obs["agent_pos"].astype(np.float32),
-                         "observation.environment_state": environment_state(env).astype(np.float32),
+                         "observation.environment_state": env.environment_state().astype(np.float32),
                          "task": "bench"}
                 for cam in CAMERAS:
                     frame[f"observation.images.{cam}"] = obs["pixels"][cam]

@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     parser.add_argument("--envs", type=positive_int, default=8,
                         help="episodes run at once, one process each (vector env; 1 = one env in this process)")
-    parser.add_argument("--json", type=Path, help="write the summary (seeds, successes, success_rate, ci95) here")
+    parser.add_argument("--json", type=Path, help="write the summary (seeds, successes, success_rate, ci95, failures by phase) here")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,5 +52,7 @@ def run(args: argparse.Namespace) -> int:
     summary = {"policy": str(args.policy), **result.to_dict()}
     lo, hi = result.ci95
     print(f"{task}: {sum(result.successes)}/{result.episodes} = {result.success_rate:.1%} (95% CI {lo:.1%}..{hi:.1%})")
+    if result.failures:
+        print("failed in: " + ", ".join(f"{phase} {n}" for phase, n in result.failures.items()))
     write_json(args.json, summary)
     return 0

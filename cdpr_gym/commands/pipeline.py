@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--comparisons", type=Path,
                         help="JSON list of {setting, successes, episodes, train_minutes, load_avg} rows for the "
                              "report's comparison table (read when the report is written)")
-    parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: the preset's; cpu: 1)")
     parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
     parser.add_argument("--out", type=Path, required=True, help="output dir (data, train, videos, report)")
     parser.add_argument(

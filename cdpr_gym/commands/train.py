@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=int, help="batch size (default: the preset's)")
     parser.add_argument("--out", type=Path, help="run directory (default outputs/train/<dataset>_<policy>_<preset>)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: the preset's; cpu: 1)")
     parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
     parser.add_argument("--seed", type=int, default=1000, help="training seed (init, data order)")
     parser.add_argument("--json", type=Path, help="write {out, checkpoint, train_steps, train_minutes, final_loss}")

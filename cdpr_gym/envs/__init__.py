@@ -5,11 +5,13 @@ cdpr_gym/TubeSorting-v0 (700 steps), cdpr_gym/Handover-v0 (650 steps), at 50 Hz 
                    image_size=(480, 640), control_dt=0.02, head_tracking=True, render_mode="rgb_array")
 
 Action Box(16, float32) = left ‖ right [x, y, z, roll, pitch, yaw, gripper, rail] (world m, XYZ Euler rad,
-0 closed .. 1 open, carriage m). Observation dict: `agent_pos` (18: per arm rail, j1..j6, gripper; then head
-pan, tilt; names in `env.unwrapped.state_names`), `environment_state` (object poses x, y, z, qw, qx, qy, qz and
+0 closed .. 1 open, carriage m). Observation dict: `agent_pos` (30: per arm rail, j1..j6, gripper; then head
+pan, tilt; then per arm the gripper site's x, y, z, roll, pitch, yaw in the action's frame; names in
+`env.unwrapped.state_names`), `environment_state` (object poses x, y, z, qw, qx, qy, qz and
 zone x, y; `env.unwrapped.environment_state_names`), `pixels` (camera → uint8 H×W×3). `info`: `is_success`,
 `contact_force` (2, N: finger-pad normal force per gripper), `ik_error` (2, m), `follower_halted` (2, bool: the
-IK stopped more than 1 cm short of the target).
+IK stopped more than 1 cm short of the target), `stages` (the task's stage of each of its `units`: an arm, an
+object; stage k = its first k `phases` done).
 """
 
 from __future__ import annotations

@@ -131,13 +131,13 @@ class FollowerEnv(gym.Env):
         self._obj_dofadr = {o: self.model.jnt_dofadr[self.model.joint(o).id] for o in self.task_def.objects}
         self._zone_mocap = {z: self.model.body_mocapid[self.model.body(z).id] for z in self.task_def.zones}
 
+        # agent state: joint readings, then each gripper site's pose in the action's frame and names (a policy
+        # compares it with the object poses directly, instead of learning the arm's forward kinematics)
         self.state_names = [f"{s}_{j}" for s in SIDES for j in ("rail", *ARM_JOINTS, "gripper")] + [
             "head_pan",
             "head_tilt",
-        ]
-        self.environment_state_names = [
-            f"{o}_{c}" for o in self.task_def.objects for c in ("x", "y", "z", "qw", "qx", "qy", "qz")
-        ] + [f"{z}_{c}" for z in self.task_def.zones for c in ("x", "y")]
+        ] + [f"{s}_{f}" for s in SIDES for f in ACTION_FIELDS[:6]]
+        self.environment_state_names = self.task_def.environment_state_names()
         self.action_names = [f"{s}_{f}" for s in SIDES for f in ACTION_FIELDS]
         self._action_low = np.concatenate([ARM_ACTION_LOW, ARM_ACTION_LOW])
         self._action_high = np.concatenate([ARM_ACTION_HIGH, ARM_ACTION_HIGH])
@@ -151,6 +151,7 @@ class FollowerEnv(gym.Env):
         self._contacts: dict[str, dict[str, set[int]]] = {}
         self._contact_force = np.zeros(2)
         self._ik_error = np.zeros(2)
+        self._stages = np.zeros(len(self.task_def.units), dtype=np.int64)  # task stage per unit, last step
 
     # ----------------------------------------------------------------- setup helpers
     def _index_geoms(self) -> None:
@@ -176,7 +177,9 @@ class FollowerEnv(gym.Env):
             hi += [rail_hi, *arm.upper, 1.0]
         lo += [self.head.pan_range[0], self.head.tilt_range[0]]
         hi += [self.head.pan_range[1], self.head.tilt_range[1]]
-        margin = np.array([0.02, *[0.1] * 6, 0.0] * 2 + [0.1, 0.1])
+        lo += [*ARM_ACTION_LOW[:6]] * 2
+        hi += [*ARM_ACTION_HIGH[:6]] * 2
+        margin = np.array([0.02, *[0.1] * 6, 0.0] * 2 + [0.1, 0.1] + [0.1] * 12)
         self._state_low = np.array(lo) - margin
         self._state_high = np.array(hi) + margin
         agent = spaces.Box(self._state_low, self._state_high, dtype=np.float64)
@@ -250,7 +253,7 @@ class FollowerEnv(gym.Env):
         return any(self.touching(s, obj) for s in SIDES)
 
     def gripper_pose(self, side: str) -> np.ndarray:
-        """Gripper-site pose [x, y, z, roll, pitch, yaw] (m, rad; XYZ Euler) of one arm, from the last physics step."""
+        """Gripper-site pose [x, y, z, roll, pitch, yaw] (m, rad; XYZ Euler) of one arm, as of the last observation."""
         site = self.arms[SIDES.index(side)].site
         return np.concatenate([self.data.site_xpos[site], euler_from_rotation(self.data.site_xmat[site].reshape(3, 3))])
 
@@ -305,6 +308,7 @@ class FollowerEnv(gym.Env):
         mujoco.mj_step(m, d, SETTLE_STEPS)
         self._read_contacts()
         self._ik_error[:] = 0.0
+        self._stages[:] = 0
         if self.render_mode == "human":
             self.render()
         return self._observation(), self._info(False)
@@ -319,7 +323,8 @@ class FollowerEnv(gym.Env):
             self.head.command(d, *self._head_command)
         mujoco.mj_step(m, d, self.n_substeps)
         self._read_contacts()
-        reward, success = self.task_def.evaluate(self)
+        reward, success, stages = self.task_def.evaluate(self)
+        self._stages[:] = stages
         if self.render_mode == "human":
             self.render()
         return self._observation(), float(reward), bool(success), False, self._info(success)
@@ -350,25 +355,27 @@ class FollowerEnv(gym.Env):
 
     def _observation(self) -> dict:
         obs = {}
+        self._sync_kinematics()  # gripper sites (state, environment state) and cameras at the current qpos
         if self.obs_type != "pixels":
             qpos = self.data.qpos
-            state = qpos[self._state_qadr]
+            state = np.concatenate([qpos[self._state_qadr], *(self.gripper_pose(s) for s in SIDES)])
             state[self._gripper_idx] = qpos[self._finger_qadr].mean(axis=1) / FINGER_OPEN
             obs["agent_pos"] = np.minimum(np.maximum(state, self._state_low), self._state_high)
         if self.obs_type == "state":
             obs["environment_state"] = self.environment_state()
         else:
-            self._sync_kinematics()
             obs["pixels"] = {c: self._render_camera(c) for c in self.cameras}
         return obs
 
     def environment_state(self) -> np.ndarray:
-        """Object poses (x, y, z m; qw, qx, qy, qz) then zone centres (x, y m), as in `environment_state_names`."""
-        parts = [self.data.qpos[a : a + 7] for a in self._obj_qadr.values()]
-        parts += [self.data.mocap_pos[i, :2] for i in self._zone_mocap.values()]
-        return np.concatenate(parts)
+        """Object poses (x, y, z m; qw, qx, qy, qz), zone centres (x, y m), then each object's position and each
+        zone's xy minus each gripper site's (m), as in `environment_state_names`."""
+        objects = [self.data.qpos[a : a + 7] for a in self._obj_qadr.values()]
+        zones = [self.data.mocap_pos[i, :2] for i in self._zone_mocap.values()]
+        grippers = [self.data.site_xpos[arm.site] for arm in self.arms]
+        rel = [o[:3] - g for o in objects for g in grippers] + [z - g[:2] for z in zones for g in grippers]
+        return np.concatenate(objects + zones + rel)
 
-    _environment_state = environment_state  # earlier private name, still used by policies/demos.py
 
     def _info(self, success: bool) -> dict:
         return {
@@ -376,6 +383,7 @@ class FollowerEnv(gym.Env):
             "contact_force": self._contact_force.copy(),
             "ik_error": self._ik_error.copy(),
             "follower_halted": self._ik_error > HALT_ERROR,
+            "stages": self._stages.copy(),
         }
 
     # ----------------------------------------------------------------- rendering

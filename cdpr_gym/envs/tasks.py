@@ -8,7 +8,7 @@ to language-conditioned policies.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 from typing import TYPE_CHECKING
 
@@ -31,14 +31,40 @@ class Task:
     max_episode_steps = 0
     objects: tuple[str, ...] = ()
     zones: tuple[str, ...] = ()
+    # progress is scored per unit (an arm, an object): stage k of a unit means it has done phases[:k]
+    units: tuple[str, ...] = ()
+    phases: tuple[str, ...] = ("reach", "grasp", "lift", "place")
+
+    @classmethod
+    def environment_state_names(cls) -> list[str]:
+        """Names of the env's environment state: object poses and zone centres, then each seen from each gripper
+        site (object minus gripper position, zone minus gripper xy: what reach, grasp and place depend on)."""
+        return (
+            [f"{o}_{c}" for o in cls.objects for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
+            + [f"{z}_{c}" for z in cls.zones for c in ("x", "y")]
+            + [f"{o}_rel_{s}_{c}" for o in cls.objects for s in SIDES for c in ("x", "y", "z")]
+            + [f"{z}_rel_{s}_{c}" for z in cls.zones for s in SIDES for c in ("x", "y")]
+        )
 
     def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
         """Place objects and zones for a new episode."""
         raise NotImplementedError
 
-    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
-        """Staged reward in [0, 1] and strict success for the current simulation state."""
+    def stages(self, env: FollowerEnv) -> list[int]:
+        """Stage (0 .. len(phases)) of each unit in `units` for the current simulation state."""
         raise NotImplementedError
+
+    def evaluate(self, env: FollowerEnv) -> tuple[float, bool, list[int]]:
+        """Staged reward in [0, 1], strict success and the units' stages for the current simulation state."""
+        stages = self.stages(env)
+        top = len(self.phases)
+        return sum(stages) / (top * len(stages)), all(s == top for s in stages), stages
+
+    def failed_phase(self, best: Sequence[int]) -> str | None:
+        """The phase an episode failed in, from each unit's highest stage: the lowest unit's next phase (None if
+        every unit finished)."""
+        low = min(best)
+        return None if low >= len(self.phases) else self.phases[low]
 
 
 class PickPlace(Task):
@@ -53,6 +79,7 @@ class PickPlace(Task):
     max_episode_steps = 400
     objects = ("cube_left", "cube_right")
     zones = ("zone_left", "zone_right")
+    units = SIDES  # each arm with its own cube
     half = 0.02  # cube half size (m)
     tolerance = 0.03  # cube centre to zone centre, xy (m)
 
@@ -74,7 +101,7 @@ class PickPlace(Task):
             and not env.touched_by_any(cube)
         )
 
-    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
+    def stages(self, env: FollowerEnv) -> list[int]:
         stages = []
         for side in SIDES:
             cube = f"cube_{side}"
@@ -84,7 +111,7 @@ class PickPlace(Task):
                 stages.append(3 if env.object_pos(cube)[2] > self.half + 0.015 else 2)
             else:
                 stages.append(1 if env.touching(side, cube) else 0)
-        return sum(stages) / 8.0, all(s == 4 for s in stages)
+        return stages
 
 
 class TubeSorting(Task):
@@ -97,6 +124,7 @@ class TubeSorting(Task):
     )
     max_episode_steps = 700
     objects = ("tube_red_0", "tube_red_1", "tube_blue_0", "tube_blue_1")
+    units = objects
     half_height = 0.06  # tube half length (m)
     rack_x = 0.15  # rack centre x (m)
     rows = MappingProxyType({"red": 0.115, "blue": 0.185})  # slot row centre x (m) by colour
@@ -132,7 +160,7 @@ class TubeSorting(Task):
             and not env.touched_by_any(tube)
         )
 
-    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
+    def stages(self, env: FollowerEnv) -> list[int]:
         stages = []
         for tube in self.objects:
             if self.in_slot(env, tube):
@@ -142,7 +170,7 @@ class TubeSorting(Task):
                 stages.append(3 if lifted else 2)
             else:
                 stages.append(1 if env.touched_by_any(tube) else 0)
-        return sum(stages) / (4.0 * len(stages)), all(s == 4 for s in stages)
+        return stages
 
 
 class Handover(Task):
@@ -160,6 +188,8 @@ class Handover(Task):
     max_episode_steps = 650
     objects = ("bar",)
     zones = ("zone_bar",)
+    units = ("bar",)
+    phases = ("reach", "lift", "handover", "release", "place")
     half_height = 0.015  # bar half thickness (m)
     tolerance = (0.03, 0.05)  # bar centre to zone centre, x and y (m)
 
@@ -180,7 +210,7 @@ class Handover(Task):
             and not env.touched_by_any("bar")
         )
 
-    def evaluate(self, env: FollowerEnv) -> tuple[float, bool]:
+    def evaluate(self, env: FollowerEnv) -> tuple[float, bool, list[int]]:
         best = int(env.data.userdata[0])
         in_air = env.object_pos("bar")[2] > self.half_height + 0.03
         right, left = env.grasping("right", "bar"), env.grasping("left", "bar")
@@ -197,7 +227,7 @@ class Handover(Task):
             stage = 1
         best = max(best, stage)
         env.data.userdata[0] = best
-        return best / 5.0, stage == 5
+        return best / 5.0, stage == 5, [best]
 
 
 TASKS: Mapping[str, type[Task]] = MappingProxyType({t.name: t for t in (PickPlace, TubeSorting, Handover)})

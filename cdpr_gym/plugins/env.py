@@ -21,7 +21,7 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from cdpr_gym.envs import ENV_IDS, TASKS, resolve_task, task_name
 
-STATE_DIM = 18  # per arm rail, j1..j6, gripper; head pan, tilt (FollowerEnv.state_names)
+STATE_DIM = 30  # per arm rail, j1..j6, gripper; head pan, tilt; per arm gripper x..yaw (FollowerEnv.state_names)
 ACTION_DIM = 16  # left 8 ‖ right 8
 
 
@@ -72,7 +72,7 @@ class CdprEnv(EnvConfig):
         spec = TASKS[task_name(self.gym_id)]
         if self.episode_length <= 0:
             self.episode_length = round(spec.max_episode_steps * 0.02 * self.fps)
-        n_env = 7 * len(spec.objects) + 2 * len(spec.zones)
+        n_env = len(spec.environment_state_names())
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
