@@ -165,18 +165,34 @@ def test_hw_hil_serves_both_buses_and_writes_their_config(tmp_path):
         proc.wait(timeout=10)
 
 
-def test_hw_hil_runs_the_master_loop_and_writes_the_measurement(capsys, tmp_path):
+@pytest.mark.parametrize(("loop", "rig"), [("thread", "process"), ("process", "process"), ("thread", "inline")])
+def test_hw_hil_runs_the_master_loop_and_writes_the_measurement(capsys, tmp_path, loop, rig):
     out = tmp_path / "hil.json"
     assert main(["hw", "hil", "--seconds", "0.02", "--time-scale", str(TIME_SCALE), "--loop-rate", "100",
-                 "--json", str(out)]) == 0
+                 "--loop", loop, "--rig", rig, "--json", str(out)]) == 0
     result = json.loads(capsys.readouterr().out)
     assert json.loads(out.read_text()) == result
     assert result["time_scale"] == TIME_SCALE and result["motion_m"] == 0.0
+    assert result["loop_mode"] == loop and result["rig"] == rig and result["unmatched"] == 0
     assert result["cycles"] > 0 and result["sim_s"] >= 0.02
     assert set(result["left"]) == {"rate_hz", "error_max_m", "error_p99_m", "lag_error_max_m", "tilt_max_deg",
                                    "travel_m"}
     assert result["loop"]["period_s"] == 0.01 and result["loop"]["cycles"] == result["cycles"]
     assert len(result["load_avg"]) == 3
+
+
+def test_hw_hil_runs_a_passive_geometry_in_its_mode(capsys):
+    assert main(["hw", "hil", "--seconds", "0.02", "--time-scale", str(TIME_SCALE), "--loop-rate", "100",
+                 "--geometry", "twisted_wide", "--tension-mode", "nominal"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["geometry"] == "twisted_wide" and result["tension_mode"] == "nominal" and result["cycles"] > 0
+    assert result["left"]["tilt_max_deg"] < 15
+
+
+def test_hw_hil_unknown_geometry_is_one_line(capsys):
+    assert main(["hw", "hil", "--seconds", "1", "--geometry", "nope"]) == 2
+    assert capsys.readouterr().err.strip() == ("cdpr hw: geometry: no shipped variant 'nope' "
+                                               "(cdpr_<side>_nope.yaml)")
 
 
 def test_hw_hil_bad_time_scale_is_one_line(capsys):

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from cdpr_gym.commands import write_json
+from cdpr_gym.errors import ValidationError
 
 
 def add_arguments(parser) -> None:
@@ -21,7 +22,8 @@ def add_arguments(parser) -> None:
     emulate.add_argument("--config", type=Path, help="emulator YAML (default: one hand, ids 1-8 XL330, 9-13 XC330)")
     hil = sub.add_parser("hil", help="serve both hands' emulated buses bound to the simulated master (--serve, the "
                          "default: pty paths on stdout, 'left PTY', 'right PTY'), or with --seconds run the real "
-                         "driver and the master loop thread against them and print the measurement as JSON")
+                         "driver and the master loop against them (the rig in a process of its own) and print the "
+                         "measurement as JSON")
     hil.add_argument("--config", type=Path, help="driver YAML the buses follow (default: the shipped dynamixel.yaml)")
     hil.add_argument("--write-config", type=Path, help="write the driver YAML on the rig's ptys here")
     hil.add_argument("--motion", type=float, default=0.0, metavar="M",
@@ -38,6 +40,18 @@ def add_arguments(parser) -> None:
                            "deadline statistics, the load average) as JSON")
     hil.add_argument("--loop-rate", type=float, metavar="HZ",
                      help="the master loop's rate (default: the driver config's loop_rate_hz)")
+    hil.add_argument("--loop", choices=("thread", "process"), default=None,
+                     help="--seconds: the master loop on a thread of the measuring process or in a loop process of "
+                          "its own with shared memory (default: the driver config's loop_mode)")
+    hil.add_argument("--rig", choices=("process", "inline"), default="process",
+                     help="--seconds: the buses and physics in a process of their own (default, as real hardware "
+                          "shares no interpreter with the driver) or on threads of the measuring process")
+    hil.add_argument("--geometry", metavar="NAME",
+                     help="a shipped geometry variant cdpr_<side>_NAME.yaml for the sim master and the driver (e.g. "
+                          "twisted_wide, the passive preset; default: the driver config's)")
+    hil.add_argument("--tension-mode", choices=("measured", "nominal"), default=None,
+                     help="--seconds: the core's tension mode (default: the geometry's; nominal: the passive "
+                          "layouts', no orientation hold)")
     hil.add_argument("--json", type=Path, help="--seconds: also write the measurement here")
     bench = sub.add_parser("bench", help="driver cycle rate and software cost (default: against an emulator)")
     bench.add_argument("--port", help="bus to measure (default: start an emulator process)")
@@ -73,12 +87,20 @@ def scan(port: str, baud: int) -> list[dict]:
 def _hil(args) -> int:
     """Serve the HIL rig until interrupted, or run its benchmark."""
     from cdpr_gym.config import SIDES
-    from cdpr_gym.master.hil import hil_bench, hil_rig, write_config
+    from cdpr_gym.master.hil import RigProcess, hil_bench, hil_rig, write_config
 
-    rig = hil_rig(args.config, args.motion, args.time_scale, args.latency_ms, args.loop_rate)
+    rig_kwargs = {"config": args.config, "motion": args.motion, "time_scale": args.time_scale,
+                  "latency_ms": args.latency_ms, "loop_rate": args.loop_rate, "geometry": args.geometry}
+    if args.seconds is not None and not args.seconds > 0:  # before a rig starts
+        raise ValidationError(f"seconds: simulated seconds must be > 0, got {args.seconds}")
+    if not args.time_scale > 0:
+        raise ValidationError(f"time_scale: must be > 0, got {args.time_scale}")
+    rig = RigProcess(**rig_kwargs) if args.seconds is not None and args.rig == "process" else hil_rig(**rig_kwargs)
     try:
         if args.seconds is not None:
-            result = {"motion_m": args.motion, **hil_bench(rig, args.seconds)}
+            loop = args.loop or rig.config.loop_mode
+            result = {"motion_m": args.motion, "geometry": args.geometry or "config",
+                      **hil_bench(rig, args.seconds, loop=loop, tension_mode=args.tension_mode)}
             print(json.dumps(result, indent=1))
             write_json(args.json, result)
             return 0

@@ -3,10 +3,12 @@
 Between two env steps the MasterAgent runs the master loop: for the simulated master, `env_dt / timestep`
 physics substeps at 1 kHz with the shared core loop (DualController: FK → clutch/mapping → fixture →
 tensions) every `control_every` substeps, in exact lockstep; for a device that is not a SimulatedDevice (the
-real master), the same loop runs on its own thread at a fixed period (cdpr_gym.master.loop.MasterLoop) and act()
-takes the latest action at the env's rate, raising the loop's fault (safe state applied) if it stopped. It
-yields the 16-D follower action (left 8 ‖ right 8), optionally through a master→follower link delay (fixed +
-uniform jitter, s), and feeds follower events back to the master for haptics.
+real master), the same loop runs at a fixed period on its own thread (loop="thread":
+cdpr_gym.master.loop.MasterLoop) or in its own process with shared memory (loop="process":
+cdpr_gym.master.loop_process.ProcessLoop, which opens the device there), and act() takes the latest action at the
+env's rate, raising the loop's fault (safe state applied) if it stopped. It yields the 16-D follower action
+(left 8 ‖ right 8), optionally through a master→follower link delay (fixed + uniform jitter, s), and feeds
+follower events back to the master for haptics.
 """
 
 from __future__ import annotations
@@ -20,10 +22,14 @@ import numpy as np
 from cdpr_gym.core.controller import FROM_GEOMETRY, DualController, DualOutput, HandController
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.mapping import HandMapping
-from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
-from cdpr_gym.master.loop import MasterLoop
+from cdpr_gym.errors import ValidationError
+from cdpr_gym.master.device import PEDAL_BUTTONS, HandCommand, MasterDevice, SimulatedDevice
+from cdpr_gym.master.loop import CycleTrace, MasterLoop
 
-__all__ = ["MasterAgent", "make_controller", "R_MASTER_TO_FOLLOWER"]
+__all__ = ["MasterAgent", "make_controller", "R_MASTER_TO_FOLLOWER", "LOOP_MODES"]
+
+#: where a real device's master loop runs (MasterAgent's `loop`)
+LOOP_MODES = ("thread", "process")
 
 #: Master → follower frame rotation: the operator faces the master's +y; master −x (left) → follower +y (left),
 #: master +y (away from the operator) → follower +x (forward), z up in both.
@@ -69,6 +75,11 @@ class MasterAgent:
     contact_feedback: render follower contact forces (2, 3) N given to `feedback` on the handles.
     loop_period, max_misses: a real device's loop period s and missed deadlines in a row before its fault
     (default: the device's `loop_period` / `loop_max_misses`, else control_every ms and 10).
+    loop: a real device's loop on a thread of this process ("thread", `master` the open device) or in a process
+    of its own ("process", `master` a picklable opener such as DynamixelOpener: the device opens there).
+    buttons: extra pedal buttons (poll(t) -> {name: pressed}, e.g. KeyboardButtons) OR-ed into the readings;
+    polled by the loop (thread) or at each act() and sent to the loop process (process).
+    trace: keep a CycleTrace of a real device's cycles in `trace` (process loop: filled at close()).
     """
 
     def __init__(
@@ -84,6 +95,9 @@ class MasterAgent:
         seed: int | None = None,
         loop_period: float | None = None,
         max_misses: int | None = None,
+        loop: str = "thread",
+        buttons=None,
+        trace: bool = False,
     ) -> None:
         if control_every < 1:
             raise ValueError(f"control_every: must be >= 1, got {control_every}")
@@ -95,8 +109,15 @@ class MasterAgent:
         self.delay, self.jitter = float(delay), float(jitter)
         self.grip_feedback = float(grip_feedback)
         self.contact_feedback = bool(contact_feedback)
-        self.seed(seed)
+        if loop not in LOOP_MODES:
+            raise ValidationError(f"loop: expected one of {', '.join(LOOP_MODES)}, got {loop!r}")
+        self.buttons = buttons
+        self._mask = None  # the buttons last sent to a loop process
+        self.loop: MasterLoop | None = None
         self.simulated = isinstance(master, SimulatedDevice)
+        self.loop_mode = None if self.simulated else loop
+        self.seed(seed)
+        self.trace = CycleTrace() if trace and not self.simulated and loop == "thread" else None
         dt = master.timestep if self.simulated else 1e-3
         self.physics_dt = float(dt)
         self.substeps = max(1, round(self.env_dt / dt))
@@ -104,17 +125,33 @@ class MasterAgent:
         self.readings: tuple | None = None  # the (left, right) HandReading of the last core cycle
         self.halted = np.zeros(2, dtype=bool)
         self._gimbal_current = (np.zeros(5), np.zeros(5))
-        self.loop: MasterLoop | None = None
         if not self.simulated:
             period = loop_period or getattr(master, "loop_period", self.physics_dt * self.control_every)
-            self.loop = MasterLoop(self._cycle, master, period,
-                                   max_misses or getattr(master, "loop_max_misses", 10))
+            misses = max_misses or getattr(master, "loop_max_misses", 10)
+            if loop == "process":
+                from cdpr_gym.master.loop_process import ProcessLoop
+
+                if not callable(master):
+                    raise ValidationError("master: loop='process' takes an opener (e.g. DynamixelOpener(config)) "
+                                          "that opens the device in the loop process, not an open device")
+                self.loop = ProcessLoop(master, controller, period, misses, delay=self.delay, jitter=self.jitter,
+                                        seed=self._seed, trace=trace)
+            else:
+                self.loop = MasterLoop(self._cycle, master, period, misses)
         self._lock = self.loop.lock if self.loop is not None else contextlib.nullcontext()  # held by each cycle
-        self.reset()
+        try:
+            self.reset()
+        except BaseException:
+            if self.loop_mode == "process":
+                self.loop.close()
+            raise
 
     def seed(self, seed: int | None) -> None:
         """Restart the link-jitter draws from `seed`."""
+        self._seed = seed
         self._rng = np.random.default_rng(seed)
+        if self.loop_mode == "process" and self.loop is not None:
+            self.loop.send("seed", seed)
 
     def reset(self, follower_action: np.ndarray | None = None) -> None:
         """Disengage, forget the link queue; align the mappings with the follower's current target (16,)."""
@@ -122,6 +159,11 @@ class MasterAgent:
             self._reset(follower_action)
 
     def _reset(self, follower_action: np.ndarray | None) -> None:
+        if self.loop_mode == "process":
+            self._held = self.loop.reset(follower_action)
+            self.output = self.readings = None
+            self._next = self.loop.now()
+            return
         self.controller.reset()
         if follower_action is not None:
             self.controller.set_follower_targets(follower_action)
@@ -135,6 +177,10 @@ class MasterAgent:
 
     def _cycle(self, t: float) -> None:
         self.readings = self.master.read()
+        if self.buttons is not None:
+            for r in self.readings:
+                pressed = self.buttons.poll(r.timestamp)
+                r.buttons = {k: r.buttons.get(k, False) or v for k, v in pressed.items()}
         out = self.controller.cycle(self.readings, t)
         self.output = out
         self.master.write(
@@ -144,6 +190,8 @@ class MasterAgent:
         arrival = t + self.delay + (self._rng.uniform(0.0, self.jitter) if self.jitter > 0 else 0.0)
         self._last_arrival = max(arrival, self._last_arrival)  # the link keeps the order
         self._queue.append((self._last_arrival, out.action))
+        if self.trace is not None:
+            self.trace.add(time.perf_counter(), self.readings, out)
 
     def act(self) -> np.ndarray:
         """Run the master for one env step (env_dt s) and return the follower action (16,) float32 that has
@@ -153,6 +201,8 @@ class MasterAgent:
                 self._cycle(self.master.time)
                 self.master.step(min(self.control_every, self.substeps - i))
             t_end = self.master.time
+        elif self.loop_mode == "process":
+            return self._act_process()
         else:
             return self._act_real()
         while self._queue and self._queue[0][0] <= t_end + 1e-12:
@@ -180,8 +230,51 @@ class MasterAgent:
                 self._held = self._queue.popleft()[1]
         return np.asarray(self._held, dtype=np.float32)
 
+    def _act_process(self) -> np.ndarray:
+        """_act_real's env side for the loop process: the latest readings, output and arrived action from its
+        shared memory; the buttons polled here go to it."""
+        loop = self.loop
+        loop.check()
+        self._send_buttons()
+        if not loop.running:
+            loop.start()
+        self._next += self.env_dt
+        while True:
+            wait = self._next - loop.now()
+            if wait <= 0:
+                latest = loop.take()
+                if latest is not None:
+                    break
+            time.sleep(max(wait, 0.0) or loop.period)
+            loop.check()
+        self._next = max(self._next, loop.now() - self.env_dt)
+        self.readings, self.output, action = latest
+        if self._mask is not None and self._mask.any():
+            for r, m in zip(self.readings, self._mask, strict=True):
+                r.buttons = {b: r.buttons.get(b, False) or bool(x) for b, x in zip(PEDAL_BUTTONS, m, strict=True)}
+        if action is not None:
+            self._held = action
+        return np.asarray(self._held, dtype=np.float32)
+
+    def _send_buttons(self) -> None:
+        if self.buttons is None:
+            return
+        pressed = self.buttons.poll(time.time())
+        mask = np.array([[pressed.get(b, False) for b in PEDAL_BUTTONS]] * 2, dtype=bool)
+        if self._mask is None or not np.array_equal(mask, self._mask):
+            self.loop.send("buttons", mask)
+            self._mask = mask
+
     def close(self) -> None:
-        """Stop the master loop (a real device), then close the device (safe state, torque off)."""
+        """Stop the master loop (a real device), then close the device (safe state, torque off); a loop process
+        closes it there and exits."""
+        if self.loop_mode == "process":
+            try:
+                self.loop.close()
+            finally:
+                if self.loop.trace is not None:
+                    self.trace = CycleTrace.from_arrays(self.loop.trace)
+            return
         if self.loop is not None:
             self.loop.stop()
         self.master.close()
@@ -197,6 +290,11 @@ class MasterAgent:
         f = np.asarray(f, dtype=float)
         if f.shape == (2,):  # pad normal force: resist the trigger (grip force feedback)
             self._gimbal_current = tuple(np.array([0, 0, 0, -self.grip_feedback * fk, 0]) for fk in f)
+            if self.loop_mode == "process":
+                self.loop.send("gimbal", np.array(self._gimbal_current))
         elif f.shape == (2, 3) and self.contact_feedback:
+            if self.loop_mode == "process":
+                self.loop.send("contact", f)
+                return
             with self._lock:
                 self.controller.notify_follower(contact_force=f)

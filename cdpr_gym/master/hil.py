@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import math
 import os
 import threading
 import time
@@ -31,18 +32,18 @@ import numpy as np
 import yaml
 
 from cdpr_gym.config import SIDES, load_yaml, shipped
-from cdpr_gym.errors import ConfigError, ValidationError
+from cdpr_gym.errors import ConfigError, DeviceError, ValidationError
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.device import HandCommand
-from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster, HandConfig
+from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster, DynamixelOpener, HandConfig
 from cdpr_gym.master.emulator import Emulator, EmulatorConfig
-from cdpr_gym.master.loop import MasterLoop
+from cdpr_gym.master.loop import CycleTrace
 from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
 from cdpr_gym.master.protocol import GIMBAL_MODEL, POSITION_MODES, PULSE_RAD, SPOOL_MODEL
 from cdpr_gym.master.sim import SimMaster
 
-__all__ = ["HilPhysics", "SimPlant", "HilRig", "hil_agent", "hil_rig", "hil_bench", "track", "square_motion",
-           "write_config"]
+__all__ = ["HilPhysics", "SimPlant", "HilRig", "RigProcess", "hil_agent", "hil_rig", "hil_bench", "track",
+           "square_motion", "write_config", "geometry_variant"]
 
 
 class HilPhysics:
@@ -54,9 +55,11 @@ class HilPhysics:
     driver's period and latency scaled by time_scale.
     max_steps: physics steps one call may run (bounds a bus's reply delay); time the CPU cannot keep up with is
     skipped and counted in `skipped_steps`. Held until every registered plant is `ready`.
+    After each advance it keeps the platforms' largest tilt (`tilt_max`, rad per side) and, for the last `history`
+    advances, (perf_counter s, both handle positions) for `handle_at`.
     """
 
-    def __init__(self, sim: SimMaster, time_scale: float = 1.0, max_steps: int = 5):
+    def __init__(self, sim: SimMaster, time_scale: float = 1.0, max_steps: int = 5, history: int = 1 << 18):
         if not time_scale > 0:
             raise ValidationError(f"time_scale: must be > 0, got {time_scale}")
         self.sim = sim
@@ -67,6 +70,8 @@ class HilPhysics:
         self.steps = 0  # physics steps run since the release
         self.skipped_steps = 0
         self.started_at: float | None = None  # perf_counter s at the release
+        self.tilt_max = dict.fromkeys(SIDES, 0.0)
+        self._history: collections.deque = collections.deque(maxlen=history)
 
     @property
     def running(self) -> bool:
@@ -85,8 +90,28 @@ class HilPhysics:
             self.skipped_steps += due - self.max_steps
             due = self.max_steps
         if due > 0:
-            self.sim.step(due)
+            sim = self.sim
+            sim.step(due)
             self.steps += due
+            for side in SIDES:
+                self.tilt_max[side] = max(self.tilt_max[side], sim.tilt(side))
+            self._history.append((time.perf_counter(), sim.handle_pose("left")[0], sim.handle_pose("right")[0]))
+
+    def handle_at(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """Per side the true handle positions (N, 3) m after the last advance at or before each perf_counter
+        time t (N,) (NaN where the history does not reach back)."""
+        with self.lock:
+            hist = list(self._history)
+        t = np.asarray(t, dtype=float)
+        if not hist:
+            return {s: np.full((len(t), 3), np.nan) for s in SIDES}
+        times = np.array([h[0] for h in hist])
+        k = np.searchsorted(times, t, side="right") - 1
+        out = {}
+        for j, side in enumerate(SIDES):
+            pos = np.array([h[1 + j] for h in hist])
+            out[side] = np.where((k >= 0)[:, None], pos[np.maximum(k, 0)], np.nan)
+        return out
 
     def real_time_factor(self) -> float:
         """Simulated time per wall-clock time since the release (time_scale when the CPU keeps up)."""
@@ -104,10 +129,12 @@ class SimPlant:
     current A; MuJoCo saturates it at geometry.f_max), else 0. Present current = goal current (ideal current loop).
     Gimbal joint j: motor angle sign_j·(q_j + offset_j) rad; current mode applies the joint current sign_j·I_j A;
     position modes a current-based PD with the sim's GimbalSpec gains, bounded by the current bound; else 0.
-    `bus` (the Emulator, set after it exists) lets the plant see sync writes for `ready`.
+    `bus` (the Emulator, set after it exists) lets the plant see sync writes for `ready`. memory: distinct spool
+    counts whose true handle position `truth` remembers.
     """
 
-    def __init__(self, physics: HilPhysics, side: str, hand: HandConfig, theta0: np.ndarray | None = None):
+    def __init__(self, physics: HilPhysics, side: str, hand: HandConfig, theta0: np.ndarray | None = None,
+                 memory: int = 1 << 18):
         sim = physics.sim
         g = sim.geometry[side]
         if len(hand.spool_ids) != g.m:
@@ -128,6 +155,7 @@ class SimPlant:
         self.ready = False  # commissioned: all motors torque on, then a sync write
         self._mark: int | None = None
         self._truth: collections.OrderedDict = collections.OrderedDict()
+        self.memory = int(memory)
         physics.plants.append(self)
 
     def step(self, dt, goal_current, mode, goal_position, torque_on):
@@ -175,7 +203,7 @@ class SimPlant:
         key = counts.tobytes()
         self._truth[key] = self.sim.handle_pose(self.side)[0]
         self._truth.move_to_end(key)
-        if len(self._truth) > 4096:
+        if len(self._truth) > self.memory:
             self._truth.popitem(last=False)
 
     def truth(self, spool_counts: np.ndarray) -> np.ndarray | None:
@@ -191,8 +219,9 @@ class HilRig:
     config: the driver config whose motor ids, directions, spool and gimbal values the buses use (default: the
     shipped one); sources: {side: hand target source} for the operators (default: hold the handle still);
     seed: the spool encoders' random power-on angles (within ±3 turns); time_scale: see HilPhysics.
-    Attributes: `ports` {side: pty path}, `config` (the driver config on them), `physics`, `plants`, `emulators`,
-    `operators`. close() stops the buses.
+    Attributes: `ports` {side: pty path}, `config` (the driver config on them), `geometry` {side: CdprGeometry},
+    `time_scale`, `physics`, `plants`, `emulators`, `operators`. The measurement (`sim_time`, `evaluate`,
+    `summary`) is RigProcess's too. close() stops the buses.
     """
 
     def __init__(self, sim: SimMaster | None = None, config: DynamixelConfig | None = None,
@@ -218,6 +247,42 @@ class HilRig:
             self.close()
             raise
         self.config = base.with_ports(**self.ports)
+        self.geometry = dict(self.sim.geometry)
+        self.time_scale = self.physics.time_scale
+
+    def sim_time(self) -> float:
+        """The physics' time, s."""
+        return self.sim.time
+
+    def evaluate(self, trace: dict) -> dict:
+        """A driver loop's CycleTrace arrays against the truth: unmatched (readings whose sample instant left the
+        plants' memory) and per side: errors (N,) m (FK position vs the true handle position at the reading's
+        sample instant, max over x, y, z), lag (N,) m (vs the true position when the cycle ended: adds the loop's
+        latency), travel (farthest true distance from home, m)."""
+        lag = self.physics.handle_at(trace["t"])
+        out = {"unmatched": 0}
+        for side in SIDES:
+            plant, home = self.plants[side], self.sim.geometry[side].home_pose[:3]
+            counts, pos = np.asarray(trace[side]["counts"], dtype=np.int64), np.asarray(trace[side]["pos"], float)
+            with self.physics.lock:
+                truths = [plant._truth.get(np.ascontiguousarray(c).tobytes()) for c in counts]
+            found = np.array([t is not None for t in truths], dtype=bool)
+            out["unmatched"] += int((~found).sum())
+            true = np.array([t for t in truths if t is not None]).reshape(-1, 3)
+            errors = np.abs(pos[found] - true).max(axis=1) if len(true) else np.zeros(0)
+            travel = float(np.linalg.norm(true - home, axis=1).max()) if len(true) else 0.0
+            lag_err = np.abs(pos - lag[side]).max(axis=1) if len(pos) else np.zeros(0)
+            out[side] = {"errors": errors, "lag": lag_err[np.isfinite(lag_err)], "travel": travel}
+        return out
+
+    def summary(self) -> dict:
+        """sim_s, real_time_factor, skipped_steps, and per side tilt_max_deg (the platform's largest true rotation
+        since the release) and gimbal (the true joint angles (5,) rad now)."""
+        with self.physics.lock:
+            return {"sim_s": self.sim.time, "real_time_factor": self.physics.real_time_factor(),
+                    "skipped_steps": self.physics.skipped_steps,
+                    **{s: {"tilt_max_deg": float(np.degrees(self.physics.tilt_max[s])),
+                           "gimbal": self.sim.true_gimbal(s)} for s in SIDES}}
 
     def close(self) -> None:
         """Stop both buses and close their ptys."""
@@ -231,73 +296,161 @@ class HilRig:
         self.close()
 
 
+
+
+class RigProcess:
+    """`hil_rig(**rig_kwargs)` served by a process of its own (multiprocessing, forkserver), so the emulated buses
+    and the MuJoCo physics share no GIL with the driver and the core loop of the caller, as the real master's
+    buses and motors do not. Its attributes and measurement are HilRig's: `ports`, `config`, `geometry`,
+    `time_scale`, `sim_time()`, `evaluate(trace)`, `summary()`; `proc` is the process (kill it to pull both
+    buses). close() stops it."""
+
+    def __init__(self, start_timeout: float = 120.0, **rig_kwargs):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("forkserver")
+        self._conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_serve_rig, args=(child, rig_kwargs), name="hil-rig", daemon=True)
+        self.proc.start()
+        child.close()
+        try:
+            status, value = self._recv(start_timeout)
+            if status == "error":
+                raise value
+        except BaseException:
+            self.close()
+            raise
+        self.ports, self.config, self.geometry, self.time_scale = (
+            value["ports"], value["config"], value["geometry"], value["time_scale"])
+
+    def _recv(self, timeout: float):
+        from cdpr_gym.master.loop_process import _restore
+
+        if not self._conn.poll(timeout):
+            raise DeviceError(f"HIL rig process: no answer within {timeout:.0f} s")
+        try:
+            status, value = self._conn.recv()
+        except EOFError:
+            raise DeviceError(f"HIL rig process exited (code {self.proc.exitcode})") from None
+        return status, _restore(value) if status == "error" else value
+
+    def _call(self, kind: str, *args, timeout: float = 60.0):
+        self._conn.send((kind, *args))
+        status, value = self._recv(timeout)
+        if status == "error":
+            raise value
+        return value
+
+    def sim_time(self) -> float:
+        return self._call("sim_time")
+
+    def evaluate(self, trace: dict) -> dict:
+        return self._call("evaluate", trace, timeout=300.0)
+
+    def summary(self) -> dict:
+        return self._call("summary")
+
+    def close(self) -> None:
+        """Stop the buses and end the process."""
+        if self.proc.is_alive():
+            try:
+                self._conn.send(("stop",))
+            except (OSError, ValueError):
+                pass
+            self.proc.join(timeout=10.0)
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(timeout=5.0)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(timeout=5.0)
+        self._conn.close()
+
+    def __enter__(self) -> RigProcess:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _serve_rig(conn, rig_kwargs: dict) -> None:
+    """The rig process: build the rig, answer the measurement calls until stop (or the caller is gone)."""
+    import signal
+
+    from cdpr_gym.master.loop_process import _portable
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller ends the rig
+    try:
+        rig = hil_rig(**rig_kwargs)
+    except BaseException as exc:
+        conn.send(("error", _portable(exc)))
+        return
+    try:
+        conn.send(("ready", {"ports": rig.ports, "config": rig.config, "geometry": rig.geometry,
+                             "time_scale": rig.time_scale}))
+        calls = {"sim_time": rig.sim_time, "evaluate": rig.evaluate, "summary": rig.summary}
+        while True:
+            try:
+                kind, *args = conn.recv()
+            except (EOFError, OSError):
+                break
+            if kind == "stop":
+                break
+            try:
+                conn.send(("ok", calls[kind](*args)))
+            except Exception as exc:
+                conn.send(("error", _portable(exc)))
+    finally:
+        rig.close()
+
+
 def hil_agent(rig: HilRig, follower_home: np.ndarray | None = None, **agent_kwargs) -> MasterAgent:
-    """A MasterAgent whose core loop reads the rig through the real driver (DynamixelMaster on its ptys);
-    follower_home (16,) defaults to zeros; agent_kwargs go to MasterAgent. Close its `.master` when done."""
+    """A MasterAgent whose core loop reads the rig through the real driver (DynamixelMaster on its ptys; with
+    loop="process" a DynamixelOpener: the driver opens in the loop process); follower_home (16,) defaults to
+    zeros; agent_kwargs go to MasterAgent. close() it when done."""
     home = np.zeros(16) if follower_home is None else follower_home
-    controller = make_controller((rig.sim.geometry["left"], rig.sim.geometry["right"]), home)
-    return MasterAgent(DynamixelMaster(rig.config), controller, **agent_kwargs)
+    controller = make_controller((rig.geometry["left"], rig.geometry["right"]), home)
+    opener = DynamixelOpener(rig.config)
+    return MasterAgent(opener if agent_kwargs.get("loop") == "process" else opener(), controller, **agent_kwargs)
 
 
-class _Tracking:
-    """One core cycle over the driver (read → DualController.cycle → write) with its measurement against the
-    rig's truth; `track` runs it in the caller's thread, `hil_bench` on the master loop's."""
-
-    def __init__(self, rig: HilRig, master: DynamixelMaster, controller) -> None:
-        self.rig, self.master, self.controller = rig, master, controller
-        self.errors, self.lag = {s: [] for s in SIDES}, {s: [] for s in SIDES}
-        self.travel = dict.fromkeys(SIDES, 0.0)
-        self.tilt = dict.fromkeys(SIDES, 0.0)
-        self.cycles = self.unmatched = 0
-
-    def cycle(self, t: float | None = None) -> None:
-        rig, sim = self.rig, self.rig.sim
-        readings = self.master.read()
-        out = self.controller.cycle(readings)
-        self.master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
-        self.cycles += 1
-        for side, reading, hand_out in zip(SIDES, readings, (out.left, out.right), strict=True):
-            truth = rig.plants[side].truth(reading.spool_counts)
-            with rig.physics.lock:
-                self.lag[side].append(np.abs(hand_out.pose[:3] - sim.handle_pose(side)[0]).max())
-                self.tilt[side] = max(self.tilt[side], sim.tilt(side))
-            if truth is None:
-                self.unmatched += 1
-                continue
-            self.errors[side].append(np.abs(hand_out.pose[:3] - truth).max())
-            self.travel[side] = max(self.travel[side], float(np.linalg.norm(truth - sim.geometry[side].home_pose[:3])))
-
-    def result(self, wall: float) -> dict:
-        """The measurement over `wall` s (see track)."""
-        rig = self.rig
-        readings = self.master.read()
-        with rig.physics.lock:
-            gimbal = {s: rig.sim.true_gimbal(s) for s in SIDES}
-        result = {"cycles": self.cycles, "wall_s": wall, "rate_hz": self.cycles / wall, "sim_s": rig.sim.time,
-                  "real_time_factor": rig.physics.real_time_factor(), "unmatched": self.unmatched}
-        for side, reading in zip(SIDES, readings, strict=True):
-            e = np.array(self.errors[side] or [np.inf])
-            result[side] = {"rate_hz": self.cycles / wall, "error_max_m": float(e.max()),
-                            "error_p99_m": float(np.percentile(e, 99)),
-                            "lag_error_max_m": float(max(self.lag[side], default=np.inf)),
-                            "tilt_max_deg": float(np.degrees(self.tilt[side])), "travel_m": self.travel[side],
-                            "last": reading, "gimbal": gimbal[side]}
-        return result
+def _measurement(rig, trace: dict, wall: float) -> dict:
+    """track's / hil_bench's figures from a CycleTrace's arrays over `wall` s."""
+    ev, sm = rig.evaluate(trace), rig.summary()
+    cycles = len(trace["t"])
+    result = {"cycles": cycles, "wall_s": wall, "rate_hz": cycles / wall, "sim_s": sm["sim_s"],
+              "real_time_factor": sm["real_time_factor"], "skipped_steps": sm["skipped_steps"],
+              "unmatched": ev["unmatched"]}
+    for side in SIDES:
+        e, lag = ev[side]["errors"], ev[side]["lag"]
+        result[side] = {"rate_hz": cycles / wall,
+                        "error_max_m": float(e.max()) if len(e) else math.inf,
+                        "error_p99_m": float(np.percentile(e, 99)) if len(e) else math.inf,
+                        "lag_error_max_m": float(lag.max()) if len(lag) else math.inf,
+                        "tilt_max_deg": sm[side]["tilt_max_deg"], "travel_m": ev[side]["travel"],
+                        "gimbal": sm[side]["gimbal"]}
+    return result
 
 
 def track(rig: HilRig, master: DynamixelMaster, controller, until: float, timeout: float = 60.0) -> dict:
-    """Run the core loop (controller: a DualController) over the driver until the sim time reaches `until` s (or
-    `timeout` wall s) and measure it: cycles, wall_s, rate_hz (cycles per wall s), sim_s, real_time_factor,
-    unmatched (readings whose sample instant left the plants' memory) and per side: rate_hz, error_max_m,
-    error_p99_m (FK position vs the true handle position at the reading's sample instant), lag_error_max_m (vs the
-    true position once the cycle is done: adds the loop's latency), tilt_max_deg (the platform's largest true
-    rotation), travel_m (farthest true distance from home), last (the last HandReading), gimbal (true joint angles
-    at the end)."""
-    tracking = _Tracking(rig, master, controller)
+    """Run the core loop (controller: a DualController) over the driver in the caller's thread until the sim time
+    reaches `until` s (or `timeout` wall s) and measure it: cycles, wall_s, rate_hz (cycles per wall s), sim_s,
+    real_time_factor, skipped_steps, unmatched (readings whose sample instant left the plants' memory) and per
+    side: rate_hz, error_max_m, error_p99_m (FK position vs the true handle position at the reading's sample
+    instant), lag_error_max_m (vs the true position once the cycle is done: adds the loop's latency),
+    tilt_max_deg (the platform's largest true rotation), travel_m (farthest true distance from home), last (the
+    last HandReading), gimbal (true joint angles at the end)."""
+    trace = CycleTrace()
     t0 = time.perf_counter()
-    while rig.sim.time < until and time.perf_counter() - t0 < timeout:
-        tracking.cycle()
-    return tracking.result(time.perf_counter() - t0)
+    while rig.sim_time() < until and time.perf_counter() - t0 < timeout:
+        readings = master.read()
+        out = controller.cycle(readings)
+        master.write(HandCommand(out.left.tensions), HandCommand(out.right.tensions))
+        trace.add(time.perf_counter(), readings, out)
+    result = _measurement(rig, trace.arrays(), time.perf_counter() - t0)
+    for side, reading in zip(SIDES, master.read(), strict=True):
+        result[side]["last"] = reading
+    return result
 
 
 def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: float = 0.1, repeats: int = 1,
@@ -313,58 +466,87 @@ def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: flo
 
 
 def write_config(config: DynamixelConfig, base_yaml: str | Path | None, path: str | Path) -> None:
-    """Write the driver YAML `base_yaml` (default: the shipped one) with the hands' ports, latency_timer_ms and
-    loop_rate_hz replaced by `config`'s."""
+    """Write the driver YAML `base_yaml` (default: the shipped one) with the hands' ports and geometries,
+    latency_timer_ms, loop_rate_hz and loop_mode replaced by `config`'s."""
     data = load_yaml(shipped("dynamixel.yaml") if base_yaml is None else base_yaml)
     data["latency_timer_ms"] = config.latency_timer_ms
     data["loop_rate_hz"] = config.loop_rate_hz
+    data["loop_mode"] = config.loop_mode
     for side, hand in config.hands.items():
         data["hands"][side]["port"] = hand.port
+        data["hands"][side]["geometry"] = hand.geometry
     Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
 
 
+def geometry_variant(name: str) -> tuple[Path, Path]:
+    """The (left, right) YAML paths of a shipped geometry variant cdpr_<side>_NAME.yaml ('default': the
+    shipped cdpr_<side>.yaml)."""
+    paths = tuple(shipped(f"cdpr_{s}.yaml" if name == "default" else f"cdpr_{s}_{name}.yaml") for s in SIDES)
+    if not all(p.exists() for p in paths):
+        raise ConfigError(f"geometry: no shipped variant {name!r} (cdpr_<side>_{name}.yaml)")
+    return paths
+
+
 def hil_rig(config: str | Path | None = None, motion: float = 0.0, time_scale: float = 1.0,
-            latency_ms: float = 3.0, loop_rate: float | None = None) -> HilRig:
+            latency_ms: float = 3.0, loop_rate: float | None = None, geometry: str | None = None) -> HilRig:
     """A HilRig on a fresh SimMaster for the driver YAML `config` (default: the shipped one) with its
     latency_timer_ms set to `latency_ms` (packet-timeout slack: the emulated buses answer from Python threads,
     late on a loaded CPU); motion > 0: the operators move both handles around a square of that half-side (m),
-    repeatedly; time_scale: see HilPhysics; loop_rate: the master loop's Hz (default: the config's loop_rate_hz)."""
+    repeatedly; time_scale: see HilPhysics; loop_rate: the master loop's Hz (default: the config's loop_rate_hz);
+    geometry: a shipped geometry variant (e.g. twisted_wide, the passive preset) for the sim master and the
+    driver's hands (default: the config's)."""
     base = DynamixelConfig.from_yaml(config) if config is not None else DynamixelConfig.default()
     if loop_rate is not None:
         if not loop_rate > 0:
             raise ValidationError(f"loop_rate: must be > 0 Hz, got {loop_rate}")
         base = dataclasses.replace(base, loop_rate_hz=float(loop_rate))
-    sim = SimMaster()
+    geometries = None
+    if geometry is not None:
+        paths = dict(zip(SIDES, geometry_variant(geometry), strict=True))
+        base = dataclasses.replace(base, hands={s: dataclasses.replace(h, geometry=str(paths[s]))
+                                                for s, h in base.hands.items()})
+        geometries = tuple(base.hands[s].load_geometry() for s in SIDES)
+    sim = SimMaster(geometries)
     sources = {s: square_motion(sim, s, motion, repeats=100) for s in SIDES} if motion > 0 else None
     return HilRig(sim, dataclasses.replace(base, latency_timer_ms=latency_ms), sources, time_scale=time_scale)
 
 
-def hil_bench(rig: HilRig, seconds: float, timeout: float | None = None) -> dict:
-    """The core loop over the real driver on the master loop's thread (cdpr_gym.master.loop, at the config's
-    loop_rate_hz) against the rig for `seconds` of simulated time (or `timeout` wall s, default 3 × seconds /
-    time_scale + 10): `track`'s measurement (JSON-safe: without the last readings and gimbal angles) with the rig's
-    time_scale, the loop's deadline statistics (`loop`), its fault if it stopped on one, and the load average."""
+def hil_bench(rig: HilRig | RigProcess, seconds: float, timeout: float | None = None, loop: str = "thread",
+              tension_mode: str | None = None) -> dict:
+    """The master loop (MasterAgent's, on a thread of this process or in a loop process: `loop`) over the real
+    driver at the config's loop_rate_hz against the rig (a HilRig in this process, or a RigProcess) for
+    `seconds` of simulated time (or `timeout` wall s, default 3 × seconds / time_scale + 10); tension_mode: the
+    core's (default: the geometry's; 'nominal': the passive mode, no orientation hold). `track`'s measurement
+    (JSON-safe: without the gimbal angles) with the rig's time_scale, where the rig and the loop ran, the loop's
+    deadline statistics (`loop`), its fault if it stopped on one, and the load average (os.getloadavg) before and
+    after."""
     if not seconds > 0:
         raise ValidationError(f"seconds: simulated seconds must be > 0, got {seconds}")
-    timeout = 3 * seconds / rig.physics.time_scale + 10 if timeout is None else timeout
-    master = DynamixelMaster(rig.config)
+    load_before = list(os.getloadavg())
+    timeout = 3 * seconds / rig.time_scale + 10 if timeout is None else timeout
+    controller = make_controller((rig.geometry["left"], rig.geometry["right"]), np.zeros(16),
+                                 tension_mode=tension_mode)
+    tension_mode = controller.left.tension_mode
+    opener = DynamixelOpener(rig.config)
+    agent = MasterAgent(opener if loop == "process" else opener(), controller, loop=loop, trace=True)
+    fault = None
     try:
-        controller = make_controller((rig.sim.geometry["left"], rig.sim.geometry["right"]), np.zeros(16))
-        tracking = _Tracking(rig, master, controller)
-        loop = MasterLoop(tracking.cycle, master, master.loop_period, master.loop_max_misses)
-        until = rig.sim.time + seconds
+        until = rig.sim_time() + seconds
         t0 = time.perf_counter()
-        loop.start()
-        try:
-            while rig.sim.time < until and time.perf_counter() - t0 < timeout and loop.running:
-                time.sleep(0.01)
-        finally:
-            loop.stop()
+        agent.loop.start()
+        while rig.sim_time() < until and time.perf_counter() - t0 < timeout and agent.loop.running:
+            time.sleep(0.01)
         wall = time.perf_counter() - t0
-        result = tracking.result(wall)
+        try:
+            agent.loop.check()
+        except Exception as exc:  # the loop's fault is the measurement
+            fault = exc
     finally:
-        master.close()
+        agent.close()
+    result = _measurement(rig, agent.trace.arrays(), wall)
     for side in SIDES:
-        del result[side]["last"], result[side]["gimbal"]
-    return {"time_scale": rig.physics.time_scale, **result, "loop": loop.stats(),
-            "fault": None if loop.fault is None else str(loop.fault), "load_avg": list(os.getloadavg())}
+        del result[side]["gimbal"]
+    return {"time_scale": rig.time_scale, "rig": "process" if isinstance(rig, RigProcess) else "inline",
+            "loop_mode": loop, "tension_mode": tension_mode, **result, "loop": agent.loop.stats(),
+            "fault": None if fault is None else str(fault), "load_avg": list(os.getloadavg()),
+            "load_avg_before": load_before}

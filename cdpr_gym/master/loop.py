@@ -22,7 +22,7 @@ import numpy as np
 
 from cdpr_gym.errors import DeviceError, ValidationError
 
-__all__ = ["MasterLoop", "MasterLoopFault"]
+__all__ = ["MasterLoop", "MasterLoopFault", "CycleTrace", "loop_stats"]
 
 
 class MasterLoopFault(DeviceError):
@@ -38,11 +38,12 @@ class MasterLoop:
 
     device: what the cycle drives; its `safe()` (or, without one, `close()`) is called on a fault.
     max_misses: whole periods in a row without a write that fault the loop. warmup: first cycles not held to the
-    deadline (the core's cold FK start). history: periods kept for the statistics.
+    deadline (the core's cold FK start). history: periods kept for the statistics. t0: the perf_counter s its `t`
+    counts from (default: now; perf_counter is one clock for every process on the machine).
     """
 
     def __init__(self, cycle: Callable[[float], None], device, period: float = 0.002, max_misses: int = 10,
-                 warmup: int = 5, history: int = 1 << 18, name: str = "master-loop"):
+                 warmup: int = 5, history: int = 1 << 18, name: str = "master-loop", t0: float | None = None):
         if not period > 0:
             raise ValidationError(f"period: must be > 0 s, got {period}")
         if max_misses < 1:
@@ -57,7 +58,7 @@ class MasterLoop:
         self.cycles = self.overruns = self.misses_in_row = self.max_misses_in_row = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.t0 = time.perf_counter()
+        self.t0 = time.perf_counter() if t0 is None else float(t0)
 
     @property
     def running(self) -> bool:
@@ -75,6 +76,11 @@ class MasterLoop:
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
         self._thread.start()
+
+    def run(self) -> None:
+        """Run the loop in the calling thread (a loop process's main thread) until stop() or a fault."""
+        self._stop.clear()
+        self._run()
 
     def stop(self) -> None:
         """Stop the thread and wait for it (the device is left as the last cycle wrote it)."""
@@ -143,17 +149,60 @@ class MasterLoop:
             self.cycles = self.overruns = self.max_misses_in_row = 0
 
     def stats(self) -> dict:
-        """cycles, overruns, max_misses_in_row; period_ms and cycle_ms (work per cycle) p50/p99/max; rate_hz
-        p50 and p1 (the rate of the p50 and p99 periods)."""
-        periods = np.array(self._periods) if self._periods else np.array([np.nan])
-        work = np.array(self._work) if self._work else np.array([np.nan])
-        p50, p99 = np.percentile(periods, [50, 99])
-        return {
-            "period_s": self.period,
-            "cycles": self.cycles,
-            "overruns": self.overruns,
-            "max_misses_in_row": self.max_misses_in_row,
-            "period_ms": {"p50": p50 * 1e3, "p99": p99 * 1e3, "max": float(periods.max() * 1e3)},
-            "cycle_ms": {"p50": float(np.percentile(work, 50) * 1e3), "p99": float(np.percentile(work, 99) * 1e3)},
-            "rate_hz": {"p50": float(1.0 / p50), "p1": float(1.0 / p99)},
-        }
+        """See `loop_stats`."""
+        return loop_stats(self.period, self.cycles, self.overruns, self.max_misses_in_row, self._periods, self._work)
+
+
+def loop_stats(period: float, cycles: int, overruns: int, max_misses_in_row: int, periods, work) -> dict:
+    """A loop's deadline statistics: period_s, cycles, overruns, max_misses_in_row; period_ms and cycle_ms (work
+    per cycle) p50/p99/max; rate_hz p50 and p1 (the rate of the p50 and p99 periods). periods, work: s."""
+    periods = np.array(periods, dtype=float) if len(periods) else np.array([np.nan])
+    work = np.array(work, dtype=float) if len(work) else np.array([np.nan])
+    p50, p99 = np.percentile(periods, [50, 99])
+    return {
+        "period_s": float(period),
+        "cycles": int(cycles),
+        "overruns": int(overruns),
+        "max_misses_in_row": int(max_misses_in_row),
+        "period_ms": {"p50": float(p50 * 1e3), "p99": float(p99 * 1e3), "max": float(periods.max() * 1e3)},
+        "cycle_ms": {"p50": float(np.percentile(work, 50) * 1e3), "p99": float(np.percentile(work, 99) * 1e3)},
+        "rate_hz": {"p50": float(1.0 / p50), "p1": float(1.0 / p99)},
+    }
+
+
+class CycleTrace:
+    """What each real-device cycle read and made, for a measurement against the truth (the HIL rig): the cycle's
+    end (perf_counter s, a clock shared by every process on the machine), and per side the reading's spool counts
+    and the FK position (3,) m. `arrays()` gives them as numpy arrays: {"t": (N,), side: {"counts": (N, m),
+    "pos": (N, 3)}}."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.counts: tuple[list, list] = ([], [])
+        self.pos: tuple[list, list] = ([], [])
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def add(self, t: float, readings, out) -> None:
+        self.t.append(t)
+        for k, (r, o) in enumerate(zip(readings, (out.left, out.right), strict=True)):
+            self.counts[k].append(r.spool_counts)
+            self.pos[k].append(o.pose[:3])
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> CycleTrace:
+        """The trace `arrays()` gave (e.g. sent from a loop process)."""
+        trace = cls()
+        trace.t = list(arrays["t"])
+        for k, s in enumerate(("left", "right")):
+            trace.counts[k].extend(arrays[s]["counts"])
+            trace.pos[k].extend(arrays[s]["pos"])
+        return trace
+
+    def arrays(self) -> dict:
+        sides = ("left", "right")
+        return {"t": np.array(self.t, dtype=float),
+                **{s: {"counts": np.array(self.counts[k], dtype=np.int64).reshape(len(self.t), -1),
+                       "pos": np.array(self.pos[k], dtype=float).reshape(len(self.t), 3)}
+                   for k, s in enumerate(sides)}}

@@ -13,7 +13,7 @@ from cdpr_gym.master.dynamixel.config import (
     save_calibration,
 )
 from cdpr_gym.master.dynamixel.hand import DynamixelError, DynamixelFault, DynamixelHand
-from cdpr_gym.master.dynamixel.master import DynamixelMaster
+from cdpr_gym.master.dynamixel.master import DynamixelMaster, DynamixelOpener
 
 __all__ = [
     "DynamixelConfig",
@@ -24,6 +24,7 @@ __all__ = [
     "DynamixelFault",
     "DynamixelHand",
     "DynamixelMaster",
+    "DynamixelOpener",
     "load_calibration",
     "save_calibration",
 ]

@@ -99,6 +99,7 @@ class DynamixelConfig:
     hands: dict[str, HandConfig]
     loop_rate_hz: float = 500.0
     loop_max_misses: int = 25
+    loop_mode: str = "thread"  # where the master loop runs: 'thread' | 'process' (cdpr_gym.master.agent)
 
     @classmethod
     def from_dict(cls, data: dict, prefix: str = "dynamixel") -> DynamixelConfig:
@@ -131,6 +132,7 @@ class DynamixelConfig:
             hands=hands,
             loop_rate_hz=v.number("loop_rate_hz", 500.0, positive=True),
             loop_max_misses=v.number("loop_max_misses", 25, integer=True, low=1),
+            loop_mode=v.choice("loop_mode", ("thread", "process"), "thread"),
         )
         v.done()
         if cfg.baudrate not in (57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000):

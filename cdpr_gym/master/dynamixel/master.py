@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -14,7 +15,7 @@ from cdpr_gym.master.device import HandCommand, HandReading
 from cdpr_gym.master.dynamixel.config import DynamixelConfig, load_calibration
 from cdpr_gym.master.dynamixel.hand import BUS_ERRORS, DynamixelFault, DynamixelHand
 
-__all__ = ["DynamixelMaster"]
+__all__ = ["DynamixelMaster", "DynamixelOpener"]
 
 
 class DynamixelMaster:
@@ -102,3 +103,30 @@ class DynamixelMaster:
             except Exception as exc:  # close the other hand even if this bus is gone
                 warnings.warn(f"{hand.hand.side}: close failed: {exc}", stacklevel=2)
         self._pool.shutdown(wait=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class DynamixelOpener:
+    """Opens a DynamixelMaster where it is called: what a master loop process gets instead of an open device
+    (it is pickled there). loop_period, loop_max_misses: the config's, as the master's."""
+
+    config: DynamixelConfig
+    calibration: str | Path | None = None
+
+    @property
+    def loop_period(self) -> float:
+        return 1.0 / self.config.loop_rate_hz
+
+    @property
+    def loop_max_misses(self) -> int:
+        return self.config.loop_max_misses
+
+    @property
+    def l0(self) -> dict[str, np.ndarray | None]:
+        """Calibrated cable lengths at delta_l = 0 per side (None without a calibration), as DynamixelMaster.l0."""
+        path = self.calibration or self.config.calibration
+        cal = load_calibration(path) if path else {}
+        return {s: (c.l0 if (c := cal.get(s)) else None) for s in SIDES}
+
+    def __call__(self) -> DynamixelMaster:
+        return DynamixelMaster(self.config, self.calibration)
