@@ -152,8 +152,8 @@ def make_teleop_env(follower, master: str = "sim", operator: str = "scripted", d
     """The teleop env around a follower env for a recorder's --master sim|dynamixel and --operator: scripted
     (the expert moves the sim master's hands), keyboard (a person: the sim master's right hand from the keys,
     or the real master's handles with keys beside its pedals) or human (the real master); the recorder's
-    event keys (EVENT_KEYS) for a person. dynamixel_config: driver YAML (default the shipped one); ports:
-    (left, right) serial ports overriding it."""
+    event keys (EVENT_KEYS) for a person. dynamixel_config: driver YAML or DynamixelConfig (default the shipped
+    one; its loop_mode says where the master loop runs); ports: (left, right) serial ports overriding it."""
     if master not in ("sim", "dynamixel") or operator not in OPERATORS[master]:
         raise ValidationError(f"operator: {operator!r} does not record with --master {master} (choose from "
                               f"{', '.join(OPERATORS.get(master, ()))})")
@@ -162,7 +162,8 @@ def make_teleop_env(follower, master: str = "sim", operator: str = "scripted", d
                       events=EVENT_KEYS if operator == "keyboard" else None)
     from cdpr_gym.master.dynamixel import DynamixelConfig
 
-    config = DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default()
+    config = dynamixel_config if isinstance(dynamixel_config, DynamixelConfig) else (
+        DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default())
     config = config.with_ports(**dict(zip(SIDES, ports, strict=False)))
     return Teleop(follower, "dynamixel", "human", dynamixel_config=config, events=EVENT_KEYS)
 

@@ -267,16 +267,18 @@ def test_success_only_start_gate_and_state_only(tmp_path):
 
 
 
-def test_dynamixel_master_against_emulators(tmp_path):
+@pytest.mark.parametrize("loop", ["thread", "process"])
+def test_dynamixel_master_against_emulators(tmp_path, loop):
     """Best effort on a loaded CPU: the shipped driver YAML with a 5 ms latency timer and a loop that tolerates
-    stalls (the real-time fault rule has its own tests in test_master_loop.py), two emulated buses."""
+    stalls (the real-time fault rule has its own tests in test_master_loop.py), two emulated buses; the master
+    loop on a thread of the recorder or in its own process (`loop_mode`)."""
     import cdpr_gym
     from cdpr_gym.master.emulator import EmulatorProcess
 
     shipped = Path(cdpr_gym.__file__).parent / "config" / "dynamixel.yaml"
     config = tmp_path / "dxl.yaml"
     text = shipped.read_text().replace("latency_timer_ms: 1 ", "latency_timer_ms: 5 ")
-    config.write_text(text.replace("loop_max_misses: 25 ", "loop_max_misses: 1000 "))
+    config.write_text(text.replace("loop_max_misses: 25 ", "loop_max_misses: 1000 ") + f"loop_mode: {loop}\n")
     with EmulatorProcess() as left, EmulatorProcess() as right:
         s = record(RecordConfig(task="pick_place", root=tmp_path / "ds", episodes=1, master="dynamixel",
                                 operator="keyboard", cameras=(), max_steps=5, dynamixel_config=config,
@@ -285,3 +287,4 @@ def test_dynamixel_master_against_emulators(tmp_path):
     ds = LeRobotDataset("local/test", root=tmp_path / "ds")
     assert "master.cable_lengths" in ds.features and len(ds) == 5
     assert read_episode_metadata(tmp_path / "ds")[0]["master"] == "dynamixel"
+    assert s["master_rate_hz"]["p50"] > 0 and s["master_overruns"] >= 0

@@ -163,7 +163,8 @@ def test_bad_arguments_are_validation_errors():
     t.close()
 
 
-def test_human_operator_on_the_dynamixel_master_over_the_emulator():
+@pytest.mark.parametrize("loop", ["thread", "process"])
+def test_human_operator_on_the_dynamixel_master_over_the_emulator(loop):
     from cdpr_gym.master.emulator import EmulatorProcess
 
     motors = [{"id": i, "model": 1190} for i in range(1, 9)] + [{"id": i, "model": 1230} for i in range(9, 14)]
@@ -175,7 +176,7 @@ def test_human_operator_on_the_dynamixel_master_over_the_emulator():
         from cdpr_gym.master.dynamixel import DynamixelConfig
 
         env = gym.make("cdpr_gym/PickPlaceTeleop-v0", master="dynamixel", operator="human",
-                       dynamixel_config=DynamixelConfig.from_dict(data), obs_type="state")
+                       dynamixel_config=DynamixelConfig.from_dict(data), obs_type="state", loop=loop)
         try:
             env.reset(seed=0)
             for _ in range(3):
@@ -183,5 +184,6 @@ def test_human_operator_on_the_dynamixel_master_over_the_emulator():
             np.testing.assert_allclose(info["action"][[0, 1, 2, 8, 9, 10]],
                                        env.unwrapped.home_target()[[0, 1, 2, 8, 9, 10]], atol=5e-3)
             assert info["master"]["right"]["tensions"].shape == (8,)
+            assert env.get_wrapper_attr("agent").loop_mode == loop
         finally:
             env.close()

@@ -37,6 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--events", help="headless episode events: ATTEMPT:keep|rerecord|discard|stop@STEP,...")
     parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
     parser.add_argument("--port", help="--master dynamixel: LEFT[,RIGHT] serial ports (e.g. `cdpr hw emulate` ptys)")
+    parser.add_argument("--master-loop", choices=("thread", "process"),
+                        help="--master dynamixel: the master loop on a thread of the recorder or in a process of its "
+                             "own with shared memory, out of reach of the renderer's and encoder's GIL (default: the "
+                             "driver config's loop_mode)")
     parser.add_argument("--workers", type=positive_int, default=1,
                         help="recorder processes over disjoint scene seeds, merged into one dataset at the end "
                              "(lerobot's merge; shards kept in ROOT.shards/ until it succeeds)")
@@ -97,12 +101,23 @@ def run(args: argparse.Namespace) -> int:
     from recorder.session import RecordConfig, parse_events, record
 
     cameras = _cameras(args.cameras)
+    dynamixel_config = args.dynamixel_config
+    if args.master_loop is not None:
+        if args.master != "dynamixel":
+            raise ValidationError("master-loop: the real master's loop (--master dynamixel); the sim master runs in "
+                                  "lockstep")
+        import dataclasses
+
+        from cdpr_gym.master.dynamixel import DynamixelConfig
+
+        config = DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default()
+        dynamixel_config = dataclasses.replace(config, loop_mode=args.master_loop)
     with reraise(ValidationError, ValueError):
         cfg = RecordConfig(
             task=task_name(resolve_task(args.task)), root=args.root, episodes=args.episodes, master=args.master,
             operator=args.operator, fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
             success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
-            scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
+            scripted_events=parse_events(args.events), dynamixel_config=dynamixel_config,
             ports=tuple(p for p in (args.port or "").split(",") if p), cameras=cameras, image_size=args.image_size,
             expert_factory=make_expert, shard=parse_shard(args.shard) if args.shard else (0, 1))
         if args.workers > 1 and (cfg.operator == "keyboard" or cfg.master == "dynamixel"):

@@ -21,7 +21,9 @@ by the wall clock. Who moves the master's hands (`operator`):
   choose the hand they move, right at first; space = clutch) and, when one is present, a gamepad (EvdevGamepad:
   one stick per hand); `step(None)`.
 - "human" (dynamixel): the person at the real master's handles (pedal clutch); `step(None)`.
-  dynamixel_config: the driver YAML (path or DynamixelConfig; default the shipped one).
+  dynamixel_config: the driver YAML (path or DynamixelConfig; default the shipped one). loop: where the real
+  master's loop runs, "thread" or "process" (its own process with shared memory; default: the config's
+  loop_mode; see cdpr_gym.master.agent).
 
 `events` {key: button} maps keys of a person's keyboard to the episode-event buttons (keep, rerecord, discard,
 stop; a recorder's controls): the keyboard operator's keys, or with the real master a keyboard beside its pedals
@@ -49,7 +51,7 @@ from gymnasium import spaces
 from cdpr_gym.config import SIDES
 from cdpr_gym.envs.follower_env import check_action
 from cdpr_gym.errors import ValidationError
-from cdpr_gym.master.agent import MasterAgent, make_controller
+from cdpr_gym.master.agent import LOOP_MODES, MasterAgent, make_controller
 from cdpr_gym.master.inputs import AnyButtons, AnyKeys, HandKeys, KeyboardButtons, KeyReader, find_gamepad
 from cdpr_gym.master.operator import KeyboardTarget, Operator, RateLimitedTarget, hand_target_at
 from cdpr_gym.master.teleop import MasterRig
@@ -90,6 +92,7 @@ class Teleop(gym.Wrapper):
         keys=None,
         seed: int = 0,
         events: dict[str, str] | None = None,
+        loop: str | None = None,
         **sim_kwargs,
     ) -> None:
         super().__init__(env)
@@ -102,6 +105,10 @@ class Teleop(gym.Wrapper):
             raise ValidationError("expert_factory: the scripted operator needs one (e.g. policies.experts.make_expert)")
         if master != "sim" and sim_kwargs:
             raise ValidationError(f"{sorted(sim_kwargs)[0]}: a sim master option, not for master {master!r}")
+        if loop is not None and (master == "sim" or loop not in LOOP_MODES):
+            raise ValidationError(f"loop: {loop!r} is for the real master's loop ({', '.join(LOOP_MODES)}); the sim "
+                                  "master runs in lockstep" if master == "sim" else
+                                  f"loop: expected one of {', '.join(LOOP_MODES)}, got {loop!r}")
         self.master_kind, self.operator = master, operator
         follower = env.unwrapped
         self.follower = follower
@@ -122,22 +129,34 @@ class Teleop(gym.Wrapper):
             self._speeds = (float(hand_speed), float(hand_ang_speed))
             geometries = [self.device.geometry[s] for s in SIDES]
         else:
-            from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster
+            from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster, DynamixelOpener
 
             config = dynamixel_config
             if not isinstance(config, DynamixelConfig):
                 config = DynamixelConfig.from_yaml(config) if config else DynamixelConfig.default()
-            self.device = DynamixelMaster(config)
-            geometries = [config.hands[s].load_geometry() for s in SIDES]
-            l0 = self.device.l0
-            l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
-            controller = make_controller(tuple(geometries), home, scale=scale, l0=l0)
-            read = self.device
-            if events:
-                self._reader = KeyReader() if keys is None else None
-                read = _KeyboardPedals(self.device, KeyboardButtons(keys or self._reader, momentary=events))
-            self.agent = MasterAgent(read, controller, env_dt=follower.control_dt,
-                                     control_every=control_every, delay=delay, jitter=jitter)
+            self.loop_mode = loop or config.loop_mode
+            process = self.loop_mode == "process"
+            # the loop process opens the device itself; a thread loop drives it from here
+            self.device = DynamixelOpener(config) if process else DynamixelMaster(config)
+            try:
+                geometries = [config.hands[s].load_geometry() for s in SIDES]
+                l0 = self.device.l0
+                l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
+                controller = make_controller(tuple(geometries), home, scale=scale, l0=l0)
+                read, buttons = self.device, None
+                if events:
+                    self._reader = KeyReader() if keys is None else None
+                    buttons = KeyboardButtons(keys or self._reader, momentary=events)
+                    if not process:
+                        read, buttons = _KeyboardPedals(self.device, buttons), None
+                self.agent = MasterAgent(read, controller, env_dt=follower.control_dt, control_every=control_every,
+                                         delay=delay, jitter=jitter, loop=self.loop_mode, buttons=buttons)
+            except BaseException:
+                if not process:
+                    self.device.close()
+                if self._reader is not None:
+                    self._reader.close()
+                raise
         self.action_names = list(follower.action_names)
         if operator == "agent":
             self.hand_names = [f"{s}_{f}" for s in SIDES for f in HAND_FIELDS]
@@ -278,6 +297,7 @@ def make_teleop(
     seed: int = 0,
     events: dict[str, str] | None = None,
     sim_kwargs: dict | None = None,
+    loop: str | None = None,
     **follower_kwargs,
 ) -> Teleop:
     """Entry point of the registered teleop ids (cdpr_gym/PickPlaceTeleop-v0, ...): the task's FollowerEnv
@@ -296,4 +316,4 @@ def make_teleop(
     return Teleop(env, master=master, operator=operator, expert_factory=expert_factory,
                   dynamixel_config=dynamixel_config, scale=scale, control_every=control_every, delay=delay,
                   jitter=jitter, hand_speed=hand_speed, hand_ang_speed=hand_ang_speed, keys=keys, seed=seed,
-                  events=events, **(sim_kwargs or {}))
+                  events=events, loop=loop, **(sim_kwargs or {}))
