@@ -5,6 +5,7 @@ and close() leaves every motor torque-off and no process or thread behind. Timin
 
 import copy
 import multiprocessing as mp
+import os
 import threading
 import time
 from pathlib import Path
@@ -46,7 +47,7 @@ def no_loop_left_behind(agent) -> None:
 
 
 def test_the_loop_process_runs_the_core_and_publishes_actions_channels_and_stats():
-    with HilRig(config=config(), time_scale=0.1) as rig:
+    with HilRig(config=config(loop_nice=2), time_scale=0.1) as rig:
         agent = hil_agent(rig, env_dt=0.05, loop="process")
         try:
             assert agent.loop_mode == "process" and agent.loop.period == pytest.approx(1 / 200)
@@ -69,6 +70,7 @@ def test_the_loop_process_runs_the_core_and_publishes_actions_channels_and_stats
             stats = agent.loop.stats()
             assert stats["cycles"] >= before + 5 and stats["period_ms"]["p50"] > 0 and stats["rate_hz"]["p50"] > 0
             assert stats["period_s"] == pytest.approx(1 / 200)
+            assert stats["nice"] == min(19, os.getpriority(os.PRIO_PROCESS, 0) + 2)  # the config's loop_nice
             target = agent.act()
             agent.reset(target)  # synchronous: the loop process reset its controller and aligned it to target
             assert agent.output is None

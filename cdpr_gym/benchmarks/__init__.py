@@ -18,8 +18,9 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "master": ("cdpr_gym.benchmarks.master:run", "teleop loop with the sim master, real-time factor vs the 5x target"),
     "record": ("cdpr_gym.benchmarks.record:run", "recorder overhead, waits and fps vs lerobot's own recording path"),
     "hw": ("cdpr_gym.benchmarks.hw:run_bench", "Dynamixel driver cycle on an emulator (options: `cdpr hw bench`)"),
-    "hil": ("cdpr_gym.benchmarks.hw:run_hil", "master loop thread over the driver against the HIL buses at real time, "
-            "recording against them, bus-disconnect fault latency, vs the issue-11 targets"),
+    "hil": ("cdpr_gym.benchmarks.hw:run_hil", "master loop (thread and own process) over the driver against the HIL "
+            "rig in its own process at real time, recording against it, bus-disconnect fault latency, vs the "
+            "issue-11 targets"),
 }
 
 

@@ -180,11 +180,15 @@ def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConf
     }
 
 
-def _hil_record(seconds: float, fps: int = 40, loop_rate: float = TARGET_RATE_HZ) -> dict:
-    """`cdpr record --master dynamixel --operator keyboard --cameras head --fps 40` for `seconds` against the HIL
-    rig served at real time by another process (`cdpr hw hil --serve`, master loop at `loop_rate` Hz): the record
-    summary, or {"fault": message} when the master loop stopped on one. (The issue asks 30 fps; the recorder
-    takes fps dividing 1000, and 40 is the nearest above the 29 fps target.)"""
+def _hil_record(seconds: float, fps: int = 40, loop_rate: float = TARGET_RATE_HZ, loop: str | None = None,
+                geometry: str | None = None, rig_nice: int = 0, loop_nice: int | None = None) -> dict:
+    """`cdpr record --master dynamixel --operator keyboard --cameras head --fps 40 [--master-loop LOOP]` for
+    `seconds` against the HIL rig served at real time by another process (`cdpr hw hil --serve [--geometry G]`,
+    master loop at `loop_rate` Hz, on a thread of the recorder or in its own process: `loop`, default the driver
+    config's; loop_nice: the loop process's niceness change; rig_nice: the rig's): the record summary with
+    `load_avg` (after), or {"fault": message} when the master loop stopped on one. (The issue asks 30 fps; the
+    recorder takes fps dividing 1000, and 40 is the nearest above the 29 fps target.)"""
+    import os
     import subprocess
     import sys
     import tempfile
@@ -196,17 +200,24 @@ def _hil_record(seconds: float, fps: int = 40, loop_rate: float = TARGET_RATE_HZ
     with tempfile.TemporaryDirectory(prefix="cdpr-bench-hil-") as tmp:
         yaml_path = Path(tmp) / "hil.yaml"
         serve = subprocess.Popen([sys.executable, "-m", "cdpr_gym.cli", "hw", "hil", "--serve", "--write-config",
-                                  str(yaml_path), "--loop-rate", str(loop_rate)], stdout=subprocess.PIPE, text=True)
+                                  str(yaml_path), "--loop-rate", str(loop_rate),
+                                  "--rig-nice", str(rig_nice), *(("--geometry", geometry) if geometry else ())],
+                                 stdout=subprocess.PIPE, text=True)
         try:
             for _ in range(2):
                 serve.stdout.readline()  # 'left PTY', 'right PTY': the buses are up
+            config = DynamixelConfig.from_yaml(yaml_path)
+            if loop is not None:
+                config = dataclasses.replace(config, loop_mode=loop)
+            if loop_nice is not None:
+                config = dataclasses.replace(config, loop_nice=loop_nice)
             cfg = RecordConfig(task="pick_place", root=Path(tmp) / "ds", episodes=1, master="dynamixel",
-                               operator="keyboard", fps=fps, cameras=("head",), dynamixel_config=yaml_path,
+                               operator="keyboard", fps=fps, cameras=("head",), dynamixel_config=config,
                                max_steps=round(seconds * fps))
             try:
-                return record(cfg)
+                return {**record(cfg), "loop_mode": config.loop_mode, "load_avg": list(os.getloadavg())}
             except DeviceError as exc:  # the master loop missed its deadlines: that is the measurement
-                return {"fault": str(exc)}
+                return {"fault": str(exc), "loop_mode": config.loop_mode, "load_avg": list(os.getloadavg())}
         finally:
             serve.terminate()
             serve.wait(timeout=10)
@@ -234,45 +245,87 @@ def _disconnect_to_fault_ms() -> float:
             master.close()
 
 
-def run_hil(seconds: float = 5.0) -> dict:
-    """`cdpr bench hil`: the master loop thread over the real driver against the HIL buses at time scale 1.0
-    (rate, tracking p99, tilt per hand vs the issue-11 targets), the same while recording (fps, dropped frames,
-    loop p1 rate vs the targets) and the bus-disconnect fault latency (vs 50 ms). Anchors are the targets; the
-    load average is reported beside each figure (the rig shares the machine's cores)."""
+def _disconnect_to_fault_ms_process() -> float:
+    """ms from killing the HIL rig's process (both buses gone) to the loop process's DynamixelFault reaching the
+    env side (the loop at TARGET_RATE_HZ in its own process)."""
+    from cdpr_gym.master.hil import RigProcess, hil_agent
+
+    with RigProcess(time_scale=1.0, loop_rate=TARGET_RATE_HZ) as rig:
+        agent = hil_agent(rig, loop="process")
+        try:
+            agent.loop.start()
+            time.sleep(0.5)
+            t0 = time.perf_counter()
+            rig.proc.kill()
+            while agent.loop.running and time.perf_counter() - t0 < 5.0:
+                time.sleep(0.0005)
+            return (time.perf_counter() - t0) * 1e3
+        finally:
+            agent.close()
+
+
+def _record_without_master(seconds: float, fps: int = 40) -> dict:
+    """The same recording with no master (`--master none`, the scripted expert): the render- and encode-bound fps
+    of this machine, the ceiling of the recording cases."""
     import os
+    import tempfile
+    from pathlib import Path
 
-    from cdpr_gym.master.hil import hil_bench, hil_rig
+    from policies.experts import make_expert
+    from recorder.session import RecordConfig, record
 
-    rig = hil_rig(motion=0.05, time_scale=1.0, loop_rate=TARGET_RATE_HZ)
-    try:
-        hil = hil_bench(rig, seconds)
-    finally:
-        rig.close()
-    load_hil = hil["load_avg"][0]
-    rec = _hil_record(seconds)
-    load_rec = os.getloadavg()[0]
-    fault_ms = _disconnect_to_fault_ms()
-    cases = []
-    for side in ("left", "right"):
-        h = hil[side]
+    with tempfile.TemporaryDirectory(prefix="cdpr-bench-hil-") as tmp:
+        s = record(RecordConfig(task="pick_place", root=Path(tmp) / "ds", episodes=1, master="none",
+                                operator="scripted", fps=fps, cameras=("head",), max_steps=round(seconds * fps),
+                                expert_factory=make_expert))
+    return {**s, "load_avg": list(os.getloadavg())}
+
+
+def run_hil(seconds: float = 5.0, rig_nice: int = 0, loop_nice: int = 0) -> dict:
+    """`cdpr bench hil`: at time scale 1.0, with the HIL rig (buses + physics) in a process of its own, the master
+    loop over the real driver on a thread of the measuring process and in a process of its own (per hand: rate,
+    tracking p99, tilt vs the issue-11 targets); recording against the rig served by `cdpr hw hil --serve` with
+    the loop on a thread of the recorder and in its own process (fps, dropped frames, loop p1 rate vs the targets)
+    beside the same recording without a master (this machine's render-bound fps); the bus-disconnect fault
+    latency (vs 50 ms) in both modes. Anchors are the targets; the 1-min load average is reported beside each
+    figure (the rig, the recorder and anything else share the machine's cores). rig_nice, loop_nice: niceness
+    changes of the rig and of the loop process (negative needs root)."""
+    from cdpr_gym.master.hil import RigProcess, hil_bench
+
+    cases, hil, rec = [], {}, {}
+    for mode in ("thread", "process"):
+        with RigProcess(nice=rig_nice, motion=0.05, time_scale=1.0, loop_rate=TARGET_RATE_HZ,
+                        loop_nice=loop_nice) as rig:
+            hil[mode] = h = hil_bench(rig, seconds, loop=mode)
+        load = h["load_avg"][0]
+        for side in ("left", "right"):
+            hs = h[side]
+            cases += [
+                {"case": f"hil_{mode}_loop_rate_{side}", "ours": hs["rate_hz"], "anchor": TARGET_RATE_HZ,
+                 "unit": "Hz", "ratio": hs["rate_hz"] / TARGET_RATE_HZ, "load_avg": load},
+                {"case": f"hil_{mode}_error_p99_{side}", "ours": hs["error_p99_m"] * 1e3, "anchor": 1.0,
+                 "unit": "mm", "ratio": 1.0 / max(hs["error_p99_m"] * 1e3, 1e-9), "load_avg": load},
+                {"case": f"hil_{mode}_tilt_max_{side}", "ours": hs["tilt_max_deg"], "anchor": 15.0, "unit": "deg",
+                 "ratio": 15.0 / max(hs["tilt_max_deg"], 1e-9), "load_avg": load},
+            ]
+    none = _record_without_master(seconds)
+    cases.append({"case": "record_fps_without_master", "ours": none["loop_fps"], "anchor": 29.0, "unit": "fps",
+                  "ratio": none["loop_fps"] / 29.0, "load_avg": none["load_avg"][0]})
+    for mode in ("thread", "process"):
+        rec[mode] = r = _hil_record(seconds, loop=mode, rig_nice=rig_nice, loop_nice=loop_nice)
+        p1 = (r.get("master_rate_hz") or {}).get("p1", 0.0)
+        fps, dropped, load = r.get("fps", 0.0), r.get("dropped_frames", -1), r["load_avg"][0]
         cases += [
-            {"case": f"hil_loop_rate_{side}", "ours": h["rate_hz"], "anchor": TARGET_RATE_HZ, "unit": "Hz",
-             "ratio": h["rate_hz"] / TARGET_RATE_HZ, "load_avg": load_hil},
-            {"case": f"hil_error_p99_{side}", "ours": h["error_p99_m"] * 1e3, "anchor": 1.0, "unit": "mm",
-             "ratio": 1.0 / max(h["error_p99_m"] * 1e3, 1e-9), "load_avg": load_hil},
-            {"case": f"hil_tilt_max_{side}", "ours": h["tilt_max_deg"], "anchor": 15.0, "unit": "deg",
-             "ratio": 15.0 / max(h["tilt_max_deg"], 1e-9), "load_avg": load_hil},
+            {"case": f"record_{mode}_fps_achieved", "ours": fps, "anchor": 29.0, "unit": "fps", "ratio": fps / 29.0,
+             "load_avg": load},
+            {"case": f"record_{mode}_dropped_frames", "ours": dropped, "anchor": 0, "unit": "frames",
+             "ratio": 1.0 / (1 + dropped) if dropped >= 0 else 0.0, "load_avg": load},
+            {"case": f"record_{mode}_master_rate_p1", "ours": p1, "anchor": TARGET_RATE_HZ, "unit": "Hz",
+             "ratio": p1 / TARGET_RATE_HZ, "load_avg": load},
         ]
-    p1 = rec.get("master_rate_hz", {}).get("p1", 0.0)
-    fps, dropped = rec.get("fps", 0.0), rec.get("dropped_frames", -1)
-    cases += [
-        {"case": "record_fps_achieved", "ours": fps, "anchor": 29.0, "unit": "fps", "ratio": fps / 29.0,
-         "load_avg": load_rec},
-        {"case": "record_dropped_frames", "ours": dropped, "anchor": 0, "unit": "frames",
-         "ratio": 1.0 / (1 + dropped) if dropped >= 0 else 0.0, "load_avg": load_rec},
-        {"case": "record_master_rate_p1", "ours": p1, "anchor": TARGET_RATE_HZ, "unit": "Hz",
-         "ratio": p1 / TARGET_RATE_HZ, "load_avg": load_rec},
-        {"case": "disconnect_to_fault", "ours": fault_ms, "anchor": 50.0, "unit": "ms", "ratio": 50.0 / fault_ms},
-    ]
-    return {"device": "HIL rig (emulated buses + MuJoCo sim master) at time scale 1.0; anchors: the issue-11 targets",
-            "cases": cases, "hil": hil, "record": rec}
+    for mode, measure in (("thread", _disconnect_to_fault_ms), ("process", _disconnect_to_fault_ms_process)):
+        fault_ms = measure()
+        cases.append({"case": f"disconnect_to_fault_{mode}", "ours": fault_ms, "anchor": 50.0, "unit": "ms",
+                      "ratio": 50.0 / fault_ms})
+    return {"device": "HIL rig (emulated buses + MuJoCo sim master, its own process) at time scale 1.0; anchors: "
+            "the issue-11 targets", "cases": cases, "hil": hil, "record": rec, "record_without_master": none}

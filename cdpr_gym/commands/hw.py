@@ -46,6 +46,12 @@ def add_arguments(parser) -> None:
     hil.add_argument("--rig", choices=("process", "inline"), default="process",
                      help="--seconds: the buses and physics in a process of their own (default, as real hardware "
                           "shares no interpreter with the driver) or on threads of the measuring process")
+    hil.add_argument("--rig-nice", type=int, default=0, metavar="N",
+                     help="add N to the rig's niceness (e.g. -10: the emulated motors keep their share of a loaded "
+                          "CPU, as real ones have their own processors; needs root / CAP_SYS_NICE)")
+    hil.add_argument("--loop-nice", type=int, default=None, metavar="N",
+                     help="--seconds --loop process: the loop process's niceness change (default: the driver "
+                          "config's loop_nice)")
     hil.add_argument("--geometry", metavar="NAME",
                      help="a shipped geometry variant cdpr_<side>_NAME.yaml for the sim master and the driver (e.g. "
                           "twisted_wide, the passive preset; default: the driver config's)")
@@ -90,16 +96,22 @@ def _hil(args) -> int:
     from cdpr_gym.master.hil import RigProcess, hil_bench, hil_rig, write_config
 
     rig_kwargs = {"config": args.config, "motion": args.motion, "time_scale": args.time_scale,
-                  "latency_ms": args.latency_ms, "loop_rate": args.loop_rate, "geometry": args.geometry}
+                  "latency_ms": args.latency_ms, "loop_rate": args.loop_rate, "geometry": args.geometry,
+                  "loop_nice": args.loop_nice}
     if args.seconds is not None and not args.seconds > 0:  # before a rig starts
         raise ValidationError(f"seconds: simulated seconds must be > 0, got {args.seconds}")
     if not args.time_scale > 0:
         raise ValidationError(f"time_scale: must be > 0, got {args.time_scale}")
-    rig = RigProcess(**rig_kwargs) if args.seconds is not None and args.rig == "process" else hil_rig(**rig_kwargs)
+    in_process = args.seconds is not None and args.rig == "process"
+    if args.rig_nice and not in_process:
+        from cdpr_gym.master.loop_process import renice
+
+        renice(args.rig_nice)  # --serve: this process is the rig
+    rig = RigProcess(nice=args.rig_nice, **rig_kwargs) if in_process else hil_rig(**rig_kwargs)
     try:
         if args.seconds is not None:
             loop = args.loop or rig.config.loop_mode
-            result = {"motion_m": args.motion, "geometry": args.geometry or "config",
+            result = {"motion_m": args.motion, "geometry": args.geometry or "config", "rig_nice": args.rig_nice,
                       **hil_bench(rig, args.seconds, loop=loop, tension_mode=args.tension_mode)}
             print(json.dumps(result, indent=1))
             write_json(args.json, result)

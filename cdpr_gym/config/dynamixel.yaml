@@ -14,6 +14,9 @@ status_every: 100          # cycles between Hardware Error Status / Bus Watchdog
 calibration: null          # calibration YAML from `cdpr calibrate` (gimbal offsets, l0)
 loop_rate_hz: 500          # the master loop's fixed rate on its own thread (cdpr_gym.master.loop), Hz
 loop_max_misses: 25        # missed loop deadlines in a row -> safe state and a MasterLoopFault
+loop_mode: process         # process: the loop in its own process with shared memory (no GIL shared with the
+                           # renderer / encoder; measured faster in HIL and recording) | thread: on a thread
+loop_nice: 0               # added to the loop process's niceness (e.g. -10 with root / CAP_SYS_NICE)
 hands:
   left:
     port: /dev/serial/by-id/usb-FTDI_USB__-__Serial_Converter_CDPR_LEFT-if00-port0

@@ -76,7 +76,8 @@ class MasterAgent:
     loop_period, max_misses: a real device's loop period s and missed deadlines in a row before its fault
     (default: the device's `loop_period` / `loop_max_misses`, else control_every ms and 10).
     loop: a real device's loop on a thread of this process ("thread", `master` the open device) or in a process
-    of its own ("process", `master` a picklable opener such as DynamixelOpener: the device opens there).
+    of its own ("process", `master` a picklable opener such as DynamixelOpener: the device opens there; its
+    `loop_nice`, if any, changes the loop process's niceness).
     buttons: extra pedal buttons (poll(t) -> {name: pressed}, e.g. KeyboardButtons) OR-ed into the readings;
     polled by the loop (thread) or at each act() and sent to the loop process (process).
     trace: keep a CycleTrace of a real device's cycles in `trace` (process loop: filled at close()).
@@ -135,7 +136,7 @@ class MasterAgent:
                     raise ValidationError("master: loop='process' takes an opener (e.g. DynamixelOpener(config)) "
                                           "that opens the device in the loop process, not an open device")
                 self.loop = ProcessLoop(master, controller, period, misses, delay=self.delay, jitter=self.jitter,
-                                        seed=self._seed, trace=trace)
+                                        seed=self._seed, trace=trace, nice=getattr(master, "loop_nice", 0))
             else:
                 self.loop = MasterLoop(self._cycle, master, period, misses)
         self._lock = self.loop.lock if self.loop is not None else contextlib.nullcontext()  # held by each cycle

@@ -67,6 +67,11 @@ _FORMATS = {1: "b", 2: "h", 4: "i"}
 # name -> (address, reader struct (signed per the table), writer struct (unsigned), mask): the hot path's access
 _ACCESS = {n: (it.addr, struct.Struct("<" + (_FORMATS[it.size] if it.signed else _FORMATS[it.size].upper())),
                struct.Struct("<" + _FORMATS[it.size].upper()), (1 << (8 * it.size)) - 1) for n, it in ITEMS.items()}
+# the physics step's outputs in one pack each: realtime_tick + moving, present current + velocity + position
+_TICK = (ITEMS["realtime_tick"].addr, struct.Struct("<HB"))
+_PRESENT = (ITEMS["present_current"].addr, struct.Struct("<HII"))
+assert ITEMS["moving"].addr == _TICK[0] + 2
+assert ITEMS["present_velocity"].addr == _PRESENT[0] + 2 and ITEMS["present_position"].addr == _PRESENT[0] + 6
 
 
 # ------------------------------------------------------------------------------------------------- config
@@ -155,6 +160,7 @@ class EmulatedMotor:
     def __init__(self, dxl_id: int, model: int):
         self.model = MODELS[model]
         self.table = bytearray(TABLE_SIZE)
+        self.version = 0  # bumped by every change of the table but the physics step's outputs
         for name, value in self.model.defaults.items():
             self.set(name, value)
         self.set("id", dxl_id)
@@ -173,9 +179,11 @@ class EmulatedMotor:
     def set(self, name: str, value: int) -> None:
         addr, _, writer, mask = _ACCESS[name]
         writer.pack_into(self.table, addr, int(value) & mask)
+        self.version += 1
 
     def reset_ram(self) -> None:
         """Power-on RAM state (reboot): defaults, torque off, errors cleared, position within one turn."""
+        self.version += 1
         ram = ITEMS["torque_enable"].addr  # RAM area: torque_enable onwards
         self.table[ram:] = bytes(TABLE_SIZE - ram)
         for name, value in self.model.defaults.items():
@@ -214,6 +222,7 @@ class EmulatedMotor:
         mode_changed = val("operating_mode") != self.get("operating_mode")
         torque_on = val("torque_enable") and not self.get("torque_enable")
         self.table[:] = new
+        self.version += 1
         if self.get("hardware_error_status"):  # shutdown: torque stays off until reboot
             self.set("torque_enable", 0)
             torque_on = False
@@ -234,6 +243,7 @@ class EmulatedMotor:
     def one_turn_reset(self) -> None:
         """Bring Present Position within one turn (position mode entry, reboot)."""
         self.turn_offset -= (self.get("present_position") // PULSES_PER_REV) * PULSES_PER_REV
+        self.version += 1
 
 
 # ----------------------------------------------------------------------------------------------- emulator
@@ -266,48 +276,60 @@ class Emulator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._last = time.perf_counter()
+        self._inputs: list = []  # per plant motor: its goals as last read from its table (see _step_physics)
         self._step_physics()
 
     # ------------------------------------------------------------------ physics
     def _step_physics(self) -> None:
+        """Advance the plant by the wall time since the last step: the motors' goals in, present values out.
+
+        A motor's goals are read from its table only when it changed (`version`); the outputs are written in two
+        packs per motor (this runs at every wake-up of the bus, ~1 kHz)."""
         now = time.perf_counter()
         dt, self._last = min(now - self._last, 0.05), now
         ms = [self.motors.get(i) for i in self.ids]
-        goal_current, mode, goal_pos, torque = (np.zeros(len(ms)) for _ in range(4))
-        mode = mode.astype(int)
-        torque = torque.astype(bool)
+        n = len(ms)
+        cache = self._inputs
+        if len(cache) != n:
+            cache[:] = [None] * n
+        goal_current, goal_pos = np.zeros(n), np.zeros(n)
+        mode, torque = np.zeros(n, dtype=int), np.zeros(n, dtype=bool)
         for k, m in enumerate(ms):
             if m is None:
                 continue
-            mode[k] = mk = m.get("operating_mode")
-            torque[k] = bool(m.get("torque_enable"))
-            wd = m.get("bus_watchdog")
-            tripped = wd == -1
-            if mk == MODE_CURRENT:
-                goal_current[k] = 0.0 if tripped else m.get("goal_current") / UNITS_PER_AMP
-            else:
-                bound = abs(m.get("goal_current")) if mk == MODE_POSITION else m.get("current_limit")
-                goal_current[k] = bound / UNITS_PER_AMP
-            offset = m.get("homing_offset") + m.turn_offset
-            m.offset = offset
-            goal_pos[k] = (m.get("goal_position") - offset) * PULSE_RAD
-            if tripped and mk != MODE_CURRENT:
-                goal_pos[k] = (m.get("present_position") - offset) * PULSE_RAD
+            c = cache[k]
+            if c is None or c[0] is not m or c[1] != m.version:
+                mk = m.get("operating_mode")
+                tripped = m.get("bus_watchdog") == -1
+                if mk == MODE_CURRENT:
+                    gc = 0.0 if tripped else m.get("goal_current") / UNITS_PER_AMP
+                else:
+                    bound = abs(m.get("goal_current")) if mk == MODE_POSITION else m.get("current_limit")
+                    gc = bound / UNITS_PER_AMP
+                offset = m.get("homing_offset") + m.turn_offset
+                gp = ((m.get("present_position") if tripped and mk != MODE_CURRENT else m.get("goal_position"))
+                      - offset) * PULSE_RAD
+                c = cache[k] = (m, m.version, mk, bool(m.get("torque_enable")), gc, gp, offset,
+                                m.get("bus_watchdog"), tripped and mk != MODE_CURRENT)
+                if c[8]:  # holds the present position, which the step changes: read again next time
+                    cache[k] = None
+            _, _, mode[k], torque[k], goal_current[k], goal_pos[k], m.offset, wd, _ = c
             if wd > 0 and torque[k]:
                 m.watchdog_ms += dt * 1000.0
                 if m.watchdog_ms > wd * 20:
                     m.set("bus_watchdog", -1)
         pos, vel, cur = self.plant.step(dt, goal_current, mode, goal_pos, torque)
         tick = int(now * 1000) % 32768
-        for k, m in enumerate(ms):
+        offsets = np.array([0 if m is None else m.offset for m in ms], dtype=np.int64)
+        pulses = (np.rint(np.asarray(pos, float) / PULSE_RAD).astype(np.int64) + offsets) & 0xFFFFFFFF
+        velocity = np.rint(np.asarray(vel, float) / VEL_RAD_S).astype(np.int64)
+        current = np.clip(np.rint(np.asarray(cur, float) * UNITS_PER_AMP), -32768, 32767).astype(np.int64) & 0xFFFF
+        (tick_addr, tick_pack), (present_addr, present_pack) = _TICK, _PRESENT
+        for m, p, v, c in zip(ms, pulses.tolist(), velocity.tolist(), current.tolist(), strict=True):
             if m is None:
                 continue
-            m.set("present_position", round(pos[k] / PULSE_RAD) + m.offset)
-            velocity = round(vel[k] / VEL_RAD_S)
-            m.set("present_velocity", velocity)
-            m.set("present_current", max(-32768, min(32767, round(cur[k] * UNITS_PER_AMP))))
-            m.set("moving", int(abs(velocity) > m.get("moving_threshold")))
-            m.set("realtime_tick", tick)
+            tick_pack.pack_into(m.table, tick_addr, tick, int(abs(v) > m.get("moving_threshold")))
+            present_pack.pack_into(m.table, present_addr, c, v & 0xFFFFFFFF, p)
 
     def _hardware_error(self, dxl_id: int, bits: int) -> None:
         m = self.motors[dxl_id]

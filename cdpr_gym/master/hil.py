@@ -46,6 +46,9 @@ __all__ = ["HilPhysics", "SimPlant", "HilRig", "RigProcess", "hil_agent", "hil_r
            "square_motion", "write_config", "geometry_variant"]
 
 
+_POSITION_MODES = np.array(POSITION_MODES)
+
+
 class HilPhysics:
     """A SimMaster stepped to the wall clock under `lock`, shared by the hands' plants.
 
@@ -170,7 +173,8 @@ class SimPlant:
             spec = sim.gimbal_spec
             goal_q = self.signs * gp[n:] - self.offsets
             pd = (spec.kp * (goal_q - q) - spec.kv * qd) / spec.torque_constant
-            joint_i = np.where(np.isin(mode[n:], POSITION_MODES), np.clip(pd, -gc[n:], gc[n:]),
+            position_mode = (mode[n:, None] == _POSITION_MODES).any(axis=1)  # np.isin is ~20x slower here
+            joint_i = np.where(position_mode, np.clip(pd, -gc[n:], gc[n:]),
                                np.where(mode[n:] == 0, self.signs * gc[n:], 0.0))
             joint_i = np.where(on[n:], joint_i, 0.0)
             sim.data.ctrl[h.winches] = tensions
@@ -296,21 +300,20 @@ class HilRig:
         self.close()
 
 
-
-
 class RigProcess:
     """`hil_rig(**rig_kwargs)` served by a process of its own (multiprocessing, forkserver), so the emulated buses
     and the MuJoCo physics share no GIL with the driver and the core loop of the caller, as the real master's
     buses and motors do not. Its attributes and measurement are HilRig's: `ports`, `config`, `geometry`,
     `time_scale`, `sim_time()`, `evaluate(trace)`, `summary()`; `proc` is the process (kill it to pull both
-    buses). close() stops it."""
+    buses). nice: added to its niceness (negative: the emulated hardware keeps its share of a loaded CPU, as real
+    motors have their own processors; needs CAP_SYS_NICE, else ignored). close() stops it."""
 
-    def __init__(self, start_timeout: float = 120.0, **rig_kwargs):
+    def __init__(self, start_timeout: float = 120.0, nice: int = 0, **rig_kwargs):
         import multiprocessing as mp
 
         ctx = mp.get_context("forkserver")
         self._conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_serve_rig, args=(child, rig_kwargs), name="hil-rig", daemon=True)
+        self.proc = ctx.Process(target=_serve_rig, args=(child, rig_kwargs, nice), name="hil-rig", daemon=True)
         self.proc.start()
         child.close()
         try:
@@ -373,13 +376,14 @@ class RigProcess:
         self.close()
 
 
-def _serve_rig(conn, rig_kwargs: dict) -> None:
+def _serve_rig(conn, rig_kwargs: dict, nice: int = 0) -> None:
     """The rig process: build the rig, answer the measurement calls until stop (or the caller is gone)."""
     import signal
 
-    from cdpr_gym.master.loop_process import _portable
+    from cdpr_gym.master.loop_process import _portable, renice
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller ends the rig
+    renice(nice)
     try:
         rig = hil_rig(**rig_kwargs)
     except BaseException as exc:
@@ -467,11 +471,12 @@ def square_motion(sim: SimMaster, side: str, amplitude: float = 0.03, speed: flo
 
 def write_config(config: DynamixelConfig, base_yaml: str | Path | None, path: str | Path) -> None:
     """Write the driver YAML `base_yaml` (default: the shipped one) with the hands' ports and geometries,
-    latency_timer_ms, loop_rate_hz and loop_mode replaced by `config`'s."""
+    latency_timer_ms, loop_rate_hz, loop_mode and loop_nice replaced by `config`'s."""
     data = load_yaml(shipped("dynamixel.yaml") if base_yaml is None else base_yaml)
     data["latency_timer_ms"] = config.latency_timer_ms
     data["loop_rate_hz"] = config.loop_rate_hz
     data["loop_mode"] = config.loop_mode
+    data["loop_nice"] = config.loop_nice
     for side, hand in config.hands.items():
         data["hands"][side]["port"] = hand.port
         data["hands"][side]["geometry"] = hand.geometry
@@ -488,18 +493,21 @@ def geometry_variant(name: str) -> tuple[Path, Path]:
 
 
 def hil_rig(config: str | Path | None = None, motion: float = 0.0, time_scale: float = 1.0,
-            latency_ms: float = 3.0, loop_rate: float | None = None, geometry: str | None = None) -> HilRig:
+            latency_ms: float = 3.0, loop_rate: float | None = None, geometry: str | None = None,
+            loop_nice: int | None = None) -> HilRig:
     """A HilRig on a fresh SimMaster for the driver YAML `config` (default: the shipped one) with its
     latency_timer_ms set to `latency_ms` (packet-timeout slack: the emulated buses answer from Python threads,
     late on a loaded CPU); motion > 0: the operators move both handles around a square of that half-side (m),
     repeatedly; time_scale: see HilPhysics; loop_rate: the master loop's Hz (default: the config's loop_rate_hz);
     geometry: a shipped geometry variant (e.g. twisted_wide, the passive preset) for the sim master and the
-    driver's hands (default: the config's)."""
+    driver's hands (default: the config's); loop_nice: the driver config's loop_nice for a loop process."""
     base = DynamixelConfig.from_yaml(config) if config is not None else DynamixelConfig.default()
     if loop_rate is not None:
         if not loop_rate > 0:
             raise ValidationError(f"loop_rate: must be > 0 Hz, got {loop_rate}")
         base = dataclasses.replace(base, loop_rate_hz=float(loop_rate))
+    if loop_nice is not None:
+        base = dataclasses.replace(base, loop_nice=int(loop_nice))
     geometries = None
     if geometry is not None:
         paths = dict(zip(SIDES, geometry_variant(geometry), strict=True))

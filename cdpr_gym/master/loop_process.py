@@ -41,11 +41,11 @@ from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import PEDAL_BUTTONS, HandCommand, HandReading
 from cdpr_gym.master.loop import CycleTrace, MasterLoop, MasterLoopFault, loop_stats
 
-__all__ = ["ProcessLoop"]
+__all__ = ["ProcessLoop", "renice"]
 
 # header slots (float64)
 SEQ, STATE, CYCLES, OVERRUNS, MAX_MISSES, RESET_ACK, VALID, RING_COUNT, RING_START, N_PERIODS, N_WORK, LAST_T, \
-    INBOX = range(13)
+    INBOX, NICE = range(14)
 HEADER = 16
 WAITING, RUNNING, FAULTED, STOPPED = 1.0, 2.0, 3.0, 4.0
 _PARENT_CHECK_EVERY = 50  # cycles between looks for a caller that died
@@ -73,6 +73,19 @@ class _Layout:
         self.periods = slice(off, off + history)
         self.work = slice(off + history, off + 2 * history)
         self.size = off + 2 * history
+
+
+def renice(nice: int) -> int:
+    """Add `nice` to this process's niceness (negative: a larger share of the CPU, which needs CAP_SYS_NICE, e.g.
+    root); the niceness it has after (unchanged where not permitted)."""
+    import os
+
+    if nice:
+        try:
+            os.nice(int(nice))
+        except OSError:  # not permitted: keep the normal priority
+            pass
+    return os.getpriority(os.PRIO_PROCESS, 0)
 
 
 def _portable(exc: BaseException | None):
@@ -273,6 +286,7 @@ def _child_main(conn, shm_name: str, spec: dict) -> None:
     shm = SharedMemory(name=shm_name)
     layout = _Layout(spec["m"], spec["ring"], spec["history"])
     buf = np.ndarray((layout.size,), dtype=np.float64, buffer=shm.buf)
+    buf[NICE] = renice(spec["nice"])
     device = runner = None
     try:
         try:
@@ -324,12 +338,15 @@ class ProcessLoop:
     DualController (a copy runs there; this one keeps the geometry and l0 for the caller). period, max_misses,
     warmup: MasterLoop's. delay, jitter, seed: the link-delay model (s) and its draws. trace: keep a CycleTrace
     there, given here as `trace` (its arrays) after close(). history: periods kept for the statistics.
-    start_timeout: s to wait for the device to open.
+    start_timeout: s to wait for the device to open. nice: added to the loop process's niceness (e.g. -10: the
+    scheduler gives it the CPU ahead of the renderer and encoder; needs CAP_SYS_NICE, else ignored); stats()
+    reports the niceness it got.
     """
 
     def __init__(self, opener, controller, period: float, max_misses: int = 10, warmup: int = 5,
                  delay: float = 0.0, jitter: float = 0.0, seed: int | None = None, trace: bool = False,
-                 history: int = 1 << 18, start_timeout: float = 120.0, name: str = "master-loop-process"):
+                 history: int = 1 << 18, start_timeout: float = 120.0, name: str = "master-loop-process",
+                 nice: int = 0):
         if not period > 0:
             raise ValidationError(f"period: must be > 0 s, got {period}")
         if max_misses < 1:
@@ -353,7 +370,8 @@ class ProcessLoop:
         self._conn, child = ctx.Pipe()
         spec = {"opener": opener, "controller": controller, "period": self.period, "max_misses": self.max_misses,
                 "warmup": self.warmup, "delay": float(delay), "jitter": float(jitter), "seed": seed,
-                "trace": bool(trace), "t0": self.t0, "m": self.layout.m, "ring": ring, "history": int(history)}
+                "trace": bool(trace), "t0": self.t0, "m": self.layout.m, "ring": ring, "history": int(history),
+                "nice": int(nice)}
         self.proc = ctx.Process(target=_child_main, args=(child, self._shm.name, spec), name=name, daemon=True)
         try:
             self.proc.start()
@@ -405,13 +423,15 @@ class ProcessLoop:
         return self._final_stats["overruns"] if self._final_stats else int(self._buf[OVERRUNS])
 
     def stats(self) -> dict:
-        """MasterLoop.stats() of the loop process's loop (kept from its end after close())."""
+        """MasterLoop.stats() of the loop process's loop (kept from its end after close()), with the loop process's
+    niceness (`nice`)."""
         if self._final_stats is not None:
             return self._final_stats
         b, lay = self._buf, self.layout
         periods = b[lay.periods][: min(int(b[N_PERIODS]), lay.history)].copy()
         work = b[lay.work][: min(int(b[N_WORK]), lay.history)].copy()
-        return loop_stats(self.period, int(b[CYCLES]), int(b[OVERRUNS]), int(b[MAX_MISSES]), periods, work)
+        return {**loop_stats(self.period, int(b[CYCLES]), int(b[OVERRUNS]), int(b[MAX_MISSES]), periods, work),
+                "nice": int(b[NICE])}
 
     def reset_stats(self) -> None:
         """Forget the periods and counters measured so far."""

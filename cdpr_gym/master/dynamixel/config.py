@@ -99,7 +99,8 @@ class DynamixelConfig:
     hands: dict[str, HandConfig]
     loop_rate_hz: float = 500.0
     loop_max_misses: int = 25
-    loop_mode: str = "thread"  # where the master loop runs: 'thread' | 'process' (cdpr_gym.master.agent)
+    loop_mode: str = "process"  # where the master loop runs: 'process' | 'thread' (cdpr_gym.master.agent)
+    loop_nice: int = 0  # added to a loop process's niceness (negative needs CAP_SYS_NICE)
 
     @classmethod
     def from_dict(cls, data: dict, prefix: str = "dynamixel") -> DynamixelConfig:
@@ -132,7 +133,8 @@ class DynamixelConfig:
             hands=hands,
             loop_rate_hz=v.number("loop_rate_hz", 500.0, positive=True),
             loop_max_misses=v.number("loop_max_misses", 25, integer=True, low=1),
-            loop_mode=v.choice("loop_mode", ("thread", "process"), "thread"),
+            loop_mode=v.choice("loop_mode", ("thread", "process"), "process"),
+            loop_nice=v.number("loop_nice", 0, integer=True, low=-20, high=19),
         )
         v.done()
         if cfg.baudrate not in (57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000):

@@ -108,7 +108,8 @@ class DynamixelMaster:
 @dataclasses.dataclass(frozen=True)
 class DynamixelOpener:
     """Opens a DynamixelMaster where it is called: what a master loop process gets instead of an open device
-    (it is pickled there). loop_period, loop_max_misses: the config's, as the master's."""
+    (it is pickled there). loop_period, loop_max_misses, loop_nice: the config's (loop_nice: the loop process's
+    niceness change)."""
 
     config: DynamixelConfig
     calibration: str | Path | None = None
@@ -120,6 +121,10 @@ class DynamixelOpener:
     @property
     def loop_max_misses(self) -> int:
         return self.config.loop_max_misses
+
+    @property
+    def loop_nice(self) -> int:
+        return self.config.loop_nice
 
     @property
     def l0(self) -> dict[str, np.ndarray | None]:
