@@ -60,7 +60,10 @@ def test_workspace_command_writes_json_and_png(tmp_path):
               str(tmp_path / "ws.json"))
     assert r.returncode == 0, r.stderr
     summary = json.loads((tmp_path / "ws.json").read_text())["cdpr_left"]
-    assert summary["fixture_inside"] and summary["zero_orientation_litres"] > 30
+    # the default layout relies on passive orientation: its fixture is judged at the passive orientation
+    assert summary["tension_mode"] == "nominal" and summary["fixture_renderable"], summary
+    assert summary["nominal_mode"]["passive_below_15_fraction_fixture"] == 1.0
+    assert summary["zero_orientation_litres"] > 30
     assert (tmp_path / "cdpr_left_workspace.png").stat().st_size > 10_000
 
 

@@ -13,12 +13,12 @@ def _errors(results, poses):
     return np.array([np.abs(r.pose - q).max() for r, q in zip(results, poses)])
 
 
-@pytest.mark.parametrize("variant", ["", "_twisted_wide"])
+@pytest.mark.parametrize("variant", ["", "_crossed", "_twisted_wide"])
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_round_trip_from_the_coarse_start(side, variant):
     g = CdprGeometry.from_yaml(shipped(f"cdpr_{side}{variant}.yaml"))
     poses = random_poses(g, np.random.default_rng(7), 400)
-    fk = ForwardKinematics(g, exact_tol=1e-9 if variant else None)  # radial: sub-noise wrong minima
+    fk = ForwardKinematics(g, exact_tol=1e-9 if variant == "_twisted_wide" else None)  # sub-noise wrong minima
     results = [fk.solve(l) for l in cable_lengths(g, poses)]
     err = _errors(results, poses)
     assert np.mean(err < 1e-8) >= 0.99
@@ -45,8 +45,8 @@ def test_restarts_continue_until_the_residual_reaches_noise_level():
     """A first LM run from the coarse start that ends above the noise level (here: cut to 3 iterations) is
     not reported; the solver restarts from orientation seeds around the best position until the residual is at
     noise level. Warm-started solves never restart (they must stay cheap when lengths are inconsistent).
-    (The crossed default, whose LM from the coarse start finds every sampled pose; 3 iterations are too few for
-    the weakly observed orientation of the radial passive preset, see the next test.)"""
+    (The default layout, whose LM from the coarse start finds every sampled pose, as the crossed one's does; 3
+    iterations are too few for the weakly observed orientation of the twisted_wide preset, see the next test.)"""
     g = CdprGeometry.default("left")
     q = g.home_pose + np.array([0.15, -0.12, 0.2, 0.15, -0.13, 0.12])
     lengths = cable_lengths(g, q)
@@ -129,8 +129,12 @@ def test_inconsistent_lengths_are_not_converged():
     assert not r.converged and r.residual > 1e-4
 
 
-def test_noise_level_lengths_still_converge_close_to_truth():
-    g = CdprGeometry.default("left")
+@pytest.mark.parametrize("variant", ["", "_crossed"])
+def test_noise_level_lengths_still_converge_close_to_truth(variant):
+    """12-bit encoder quantisation, coarse start: the default layout observes its orientation as well as the crossed
+    one (twisted_wide: ~5 mm off here, its orientation is weakly observed), so the position stays within 2
+    encoder counts."""
+    g = CdprGeometry.from_yaml(shipped(f"cdpr_left{variant}.yaml"))
     rng = np.random.default_rng(5)
     fk = ForwardKinematics(g)
     res = g.encoder_resolution
@@ -139,7 +143,7 @@ def test_noise_level_lengths_still_converge_close_to_truth():
         l = np.round(l / res) * res  # encoder quantisation
         r = fk.solve(l)
         assert r.converged
-        assert np.abs(r.pose[:3] - q[:3]).max() < 5 * res
+        assert np.abs(r.pose[:3] - q[:3]).max() < 2 * res
 
 
 def test_translation_only_solve():

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
+from cdpr_gym.config import shipped
 from cdpr_gym.core import CdprGeometry
 from cdpr_gym.core.geometry import ConfigError
 
@@ -34,6 +35,10 @@ def test_yaml_round_trip(tmp_path):
     for field in ("anchors", "attachments", "home_pose", "pose_lower", "pose_upper", "com", "fixture_radii"):
         np.testing.assert_array_equal(getattr(g, field), getattr(h, field))
     assert (h.f_min, h.f_max, h.mass, h.spool_radius) == (g.f_min, g.f_max, g.mass, g.spool_radius)
+    assert (h.tension_mode, h.orientation_hold) == (g.tension_mode, g.orientation_hold) == ("nominal", None)
+    crossed = CdprGeometry.from_yaml(shipped("cdpr_left_crossed.yaml"))
+    crossed.to_yaml(path)
+    assert CdprGeometry.from_yaml(path).orientation_hold == crossed.orientation_hold == (1.0, 0.03)
 
 
 def _write(tmp_path, data):
@@ -57,6 +62,11 @@ def _write(tmp_path, data):
         (lambda d: d.update(anchors=[[0, 0, 0]] * 3), r"cdpr_left\.anchors: need at least 6 cables"),
         (lambda d: d.update(encoder_counts=4096.5), r"cdpr_left\.encoder_counts: expected an integer, got 4096\.5"),
         (lambda d: d.update(mass=30.0), r"cdpr_left\.mass: tensions in \[f_min, f_max\] .* cannot hold"),
+        (lambda d: d.update(tension_mode="active"), r"cdpr_left\.tension_mode: expected one of nominal, measured"),
+        (lambda d: d.update(orientation_hold=[1.0]), r"cdpr_left\.orientation_hold: expected shape \(2,\)"),
+        (lambda d: d.update(tension_mode="measured", orientation_hold=[-1.0, 0.03]),
+         r"cdpr_left\.orientation_hold: expected \[k N·m/rad, d N·m·s/rad\], both finite and >= 0"),
+        (lambda d: d.update(orientation_hold=[1.0, 0.03]), r"cdpr_left\.orientation_hold: needs tension_mode measured"),
     ],
 )
 def test_bad_yaml_names_the_field(tmp_path, change, message):

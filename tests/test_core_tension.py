@@ -2,7 +2,9 @@
 
 import numpy as np
 import pytest
+from scipy.optimize import lsq_linear
 
+from cdpr_gym.config import shipped
 from cdpr_gym.core import (
     CdprGeometry,
     currents_to_tensions,
@@ -42,14 +44,20 @@ def test_gravity_and_haptic_force_at_home():
     np.testing.assert_allclose(W @ res.tensions, w, atol=1e-8)
 
 
-def test_infeasible_wrench_returns_nearest_feasible_tensions():
-    g = CdprGeometry.default("left")
-    W = structure_matrix(g, g.home_pose)
-    w = np.array([500.0, 0, 0, 0, 0, 0])  # far beyond 8 × 25 N
+@pytest.mark.parametrize("yaml", ["cdpr_left.yaml", "cdpr_left_crossed.yaml"])
+def test_infeasible_wrench_returns_nearest_feasible_tensions(yaml):
+    """The rows each layout's tension mode solves (the default's nominal mode: the force rows; the crossed layout's
+    measured mode: all six): the answer within bounds is the nearest one (scipy's bounded least squares)."""
+    g = CdprGeometry.from_yaml(shipped(yaml))
+    rows = 3 if g.tension_mode == "nominal" else 6
+    W = structure_matrix(g, g.home_pose)[:rows]
+    w = np.array([500.0, 0, 0, 0, 0, 0])[:rows]  # far beyond 8 × 25 N
     res = distribute_tensions(W, w, g.f_min, g.f_max)
     assert not res.feasible
     assert np.all(res.tensions >= g.f_min) and np.all(res.tensions <= g.f_max)
     assert res.wrench_error > 100
+    best = lsq_linear(W, w, bounds=(g.f_min, g.f_max), method="bvls")
+    assert res.wrench_error <= np.linalg.norm(best.fun) * (1 + 1e-6), (res.wrench_error, np.linalg.norm(best.fun))
     # the best feasible answer pushes as hard as it can along +x
     assert (W @ res.tensions)[0] > 30
 

@@ -1,6 +1,7 @@
 """Workspace analysis: the capacity margin agrees with an LP (all six rows and the force rows), the fixture fits the
-workspace: the crossed default's at zero orientation, the radial passive preset's (twisted_wide) at its passive
-equilibrium orientation (its design relies on passive orientation: no moment authority at zero orientation)."""
+workspace: the default (radial, passive) layout's and the twisted_wide preset's at their passive equilibrium
+orientation (their design relies on passive orientation: too little moment authority at zero orientation), the
+crossed layout's at zero orientation."""
 
 import numpy as np
 import pytest
@@ -13,9 +14,9 @@ from cdpr_gym.core.stiffness import analyse_passive
 from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, wrench_set
 
 
-def _radial(side: str) -> CdprGeometry:
-    """The passive preset: the radial 'twisted_wide' layout."""
-    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_twisted_wide.yaml"))
+def _shipped(side: str, variant: str = "") -> CdprGeometry:
+    """A shipped layout: '' the default (radial, alternating), 'crossed' the seed's, 'twisted_wide' a radial preset."""
+    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}{'_' + variant if variant else ''}.yaml"))
 
 
 def _lp_feasible(g, pose, wrenches, rows=6):
@@ -27,9 +28,9 @@ def _lp_feasible(g, pose, wrenches, rows=6):
     return True
 
 
-@pytest.mark.parametrize(("geometry", "rows", "force"), [("crossed", 6, 5.0), ("radial", 3, 12.0)])
-def test_capacity_margin_agrees_with_linear_programming(geometry, rows, force):
-    g = CdprGeometry.default("left") if geometry == "crossed" else _radial("left")
+@pytest.mark.parametrize(("variant", "rows", "force"), [("crossed", 6, 5.0), ("", 3, 12.0), ("", 6, 3.0)])
+def test_capacity_margin_agrees_with_linear_programming(variant, rows, force):
+    g = _shipped("left", variant)
     rng = np.random.default_rng(0)
     pts = g.home_pose[:3] + rng.uniform(-1, 1, (60, 3)) * [0.3, 0.3, 0.4]
     poses = np.hstack([pts, rng.uniform(-0.2, 0.2, (60, 3)) if rows == 3 else np.zeros_like(pts)])
@@ -42,11 +43,11 @@ def test_capacity_margin_agrees_with_linear_programming(geometry, rows, force):
     assert lp.any() and not lp.all()
 
 
-@pytest.mark.parametrize("side", ["left", "right"])
-def test_radial_fixture_is_renderable_at_the_passive_orientation(side, tmp_path):
-    """The radial passive preset holds its orientation passively (nominal tension mode): inside the whole fixture the
+@pytest.mark.parametrize(("side", "variant"), [("left", ""), ("right", ""), ("left", "twisted_wide")])
+def test_radial_fixture_is_renderable_at_the_passive_orientation(side, variant, tmp_path):
+    """The radial layouts hold their orientation passively (nominal tension mode): inside the whole fixture the
     platform settles under 15° and the cables can render ±5 N there (force rows at the settled orientation)."""
-    g = _radial(side)
+    g = _shipped(side, variant)
     rng = np.random.default_rng(3)
     d = rng.normal(size=(150, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -65,8 +66,10 @@ def test_radial_fixture_is_renderable_at_the_passive_orientation(side, tmp_path)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_default_fixture_fits_the_zero_orientation_wrench_feasible_workspace(tmp_path):
-    g = CdprGeometry.default("right")
+def test_crossed_fixture_fits_the_zero_orientation_wrench_feasible_workspace(tmp_path):
+    """The crossed layout has the moment authority to hold zero orientation with all six rows (its measured mode);
+    the default radial layout has not (it relies on passive orientation, the test above)."""
+    g = _shipped("right", "crossed")
     res = analyse_workspace(g, spacing=0.05, orientation_samples=2)
     fixture_litres = 4 / 3 * np.pi * np.prod(g.fixture_radii) * 1000
     assert res.fixture_inside and res.fixture_margin > 0.1
@@ -76,6 +79,7 @@ def test_default_fixture_fits_the_zero_orientation_wrench_feasible_workspace(tmp
     png = tmp_path / "ws.png"
     plot_workspace(res, g, str(png))
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+    assert not analyse_workspace(CdprGeometry.default("right"), spacing=0.05, orientation_samples=1).fixture_inside
 
 
 def test_bigger_haptic_forces_shrink_the_workspace():

@@ -23,9 +23,7 @@ def test_passive_preset_stays_under_15_degrees_and_the_crossed_layout_tips():
     assert passive["below_15deg_fraction"] >= 0.985 and passive["tipped_fraction"] == 0
     assert 0 < workspace["used_l"] <= workspace["fixture_l"] and workspace["overall_l"] > workspace["used_l"]
     # the seed's crossed layout (each top anchor's cable to the bottom attachment of its corner) on the same frame
-    corners = np.array([[0.05, -0.05], [-0.05, -0.05], [-0.05, 0.05], [0.05, 0.05]])
-    attachments = np.vstack([np.c_[corners, np.full(4, -0.05)], np.c_[corners, np.full(4, 0.05)]])
-    crossed_layout = CdprGeometry.default("left").replace(attachments=attachments, validate=False)
+    crossed_layout = CdprGeometry.from_yaml(shipped("cdpr_left_crossed.yaml"))
     crossed, _, _ = paper.passive_workspace(crossed_layout, 0.08, 200, rng)
     assert crossed["below_15deg_fraction"] == 0 and crossed["tipped_fraction"] == 1
 

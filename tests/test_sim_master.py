@@ -113,6 +113,9 @@ def test_cables_never_push_and_platform_holds_still_under_gravity():
     for s in SIDES:
         dev = sm.true_pose(s) - sm.geometry[s].home_pose
         assert np.abs(dev[:3]).max() < 2e-4, dev  # gravity compensation holds the platform (0.2 mm)
+        # and level: the default layout is mirror-symmetric, so at home its nominal tensions leave no moment
+        # (the twisted_wide preset rests at 4.6° of yaw and 4 mm low there)
+        assert sm.tilt(s) < np.radians(0.1), np.degrees(sm.tilt(s))
     # without cable tension the platform falls: gravity is really there
     sm.write(HandCommand(np.zeros(8)), HandCommand(np.zeros(8)))  # clipped up to f_min, not below
     assert np.all(sm.cable_tensions("left") >= 0)

@@ -1,7 +1,8 @@
-"""Upright at real latencies (issue 11): the geometric stiffness against finite differences, the crossed default's
-negative rotational stiffness and the twisted candidate's passive stability, the 'nominal' tension mode, the sim
-master's loop latency delay line and loop rate, the experts' new options, and the slow-loop case (100 Hz core
-loop, 10 ms reading → tension) through the master."""
+"""Upright at real latencies (issue 11): the geometric stiffness against finite differences, the crossed layout's
+negative rotational stiffness and the default (radial, alternating) layout's and the twisted candidate's passive
+stability, the 'nominal' tension mode and the mode each geometry names, the sim master's loop latency delay line
+and loop rate, the experts' new options, and the slow-loop case (100 Hz core loop, 10 ms reading → tension) through
+the master on the default."""
 
 import numpy as np
 import pytest
@@ -23,6 +24,10 @@ from tests.strategies import random_geometry
 
 def _twisted(side: str = "left") -> CdprGeometry:
     return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_twisted.yaml"))
+
+
+def _crossed(side: str = "left") -> CdprGeometry:
+    return CdprGeometry.from_yaml(shipped(f"cdpr_{side}_crossed.yaml"))
 
 
 def _fixture_points(g: CdprGeometry, n: int, seed: int = 0) -> np.ndarray:
@@ -50,26 +55,47 @@ def test_geometric_stiffness_matches_central_differences(seed):
     np.testing.assert_allclose(batch[0], K)
 
 
-def test_crossed_default_is_rotationally_unstable_and_twisted_is_stable():
-    g = CdprGeometry.default("left")
+def test_crossed_layout_is_rotationally_unstable_and_the_radial_layouts_are_stable():
+    g = _crossed()
     f = distribute_tensions(structure_matrix(g, g.home_pose), gravity_wrench(g, g.home_pose), g.f_min, g.f_max).tensions
     eig = np.linalg.eigvalsh(rotational_stiffness(g, g.home_pose, f, gravity=False))
     np.testing.assert_allclose(eig, [-5.9, -1.3, -0.355], atol=0.01)  # issue 11's measurement
     assert np.all(np.linalg.eigvalsh(geometric_stiffness(g, g.home_pose, f)[:3, :3]) > 50)
-    tw = _twisted()
-    pts = _fixture_points(tw, 80)
-    assert min_rotational_stiffness(tw, np.hstack([pts, 0 * pts]), nominal_tensions(tw, pts)).min() > 1.0
+    for radial, floor in ((CdprGeometry.default("left"), 5.0), (_twisted(), 1.0)):
+        pts = _fixture_points(radial, 80)
+        k = min_rotational_stiffness(radial, np.hstack([pts, 0 * pts]), nominal_tensions(radial, pts))
+        assert k.min() > floor, (radial.name, k.min())
 
 
-def test_passive_rotation_of_the_twisted_candidate_stays_under_15_degrees_in_the_fixture():
-    for side in ("left", "right"):
-        tw = _twisted(side)
-        res = analyse_passive(tw, _fixture_points(tw, 60, seed=1))
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_passive_rotation_of_the_radial_layouts_stays_under_15_degrees_in_the_fixture(side):
+    for g, limit in ((CdprGeometry.default(side), 10.0), (_twisted(side), 15.0)):
+        res = analyse_passive(g, _fixture_points(g, 60, seed=1))
         s = res.summary()
-        assert s["passive_below_15_fraction_fixture"] == 1.0, s
+        assert s["passive_below_15_fraction_fixture"] == 1.0 and s["passive_rotation_deg_fixture_max"] < limit, s
         assert s["fixture_renderable_at_passive_orientation"] and s["force_margin_fixture_min_N"] > 5.0, s
-    crossed = analyse_passive(CdprGeometry.default("left"), _fixture_points(tw, 10))
-    assert np.isnan(crossed.rotation_deg).all()  # tips over without the hold
+    crossed = _crossed(side)
+    assert np.isnan(analyse_passive(crossed, _fixture_points(crossed, 10)).rotation_deg).all()  # tips without hold
+
+
+def test_each_geometry_names_the_tension_mode_its_layout_needs():
+    """The default (radial) layout: nominal mode, no hold; the crossed one: measured mode with the hold. Controllers
+    built with the defaults follow the geometry; an explicit mode or hold overrides it."""
+    default, crossed = CdprGeometry.default("left"), _crossed()
+    assert (default.tension_mode, default.orientation_hold) == ("nominal", None)
+    assert (crossed.tension_mode, crossed.orientation_hold) == ("measured", (1.0, 0.03))
+    from cdpr_gym.master.agent import make_controller
+
+    ctl = make_controller((default, CdprGeometry.default("right")), np.zeros(16))
+    assert all(h.tension_mode == "nominal" and h.orientation_hold is None for h in (ctl.left, ctl.right))
+    ctl = make_controller((crossed, _crossed("right")), np.zeros(16))
+    assert all(h.tension_mode == "measured" and h.orientation_hold == (1.0, 0.03) for h in (ctl.left, ctl.right))
+    assert HandController(crossed, HandMapping(np.zeros(8)), orientation_hold=None).orientation_hold is None
+    measured = HandController(default, HandMapping(np.zeros(8)), tension_mode="measured")
+    assert measured.tension_mode == "measured" and measured.orientation_hold == (1.0, 0.03)
+    assert HandController(crossed, HandMapping(np.zeros(8)), tension_mode="nominal").orientation_hold is None
+    with pytest.raises(ValueError, match="orientation_hold"):
+        HandController(default, HandMapping(np.zeros(8)), orientation_hold="auto")
 
 
 def test_nominal_tension_mode_regulates_the_force_at_the_nominal_orientation():
@@ -138,14 +164,29 @@ def test_experts_loop_options_are_validated(capsys):
 
 
 def test_slow_loop_pick_place_through_the_master_stays_upright(tmp_path, capsys):
-    """100 Hz core loop, 10 ms from reading to tension: the passive preset (twisted_wide), nominal tension mode."""
+    """100 Hz core loop, 10 ms from reading to tension: the default master (radial layout, nominal tension mode, no
+    orientation hold) as it comes, no options."""
     import json
 
     out = tmp_path / "experts.json"
     code = main(["experts", "--task", "pick_place", "--episodes", "1", "--loop-rate", "100", "--loop-latency",
-                 "0.01", "--orientation-hold", "off", "--geometry", "twisted_wide", "--json", str(out)])
+                 "0.01", "--json", str(out)])
     assert code == 0, capsys.readouterr().err
     report = json.loads(out.read_text())
     assert report["successes"] == 1
     assert report["tilt_below_15_fraction"] >= 0.985 and report["platform_tilt_deg"]["p98"] < 15.0, report
-    assert report["tension_mode"] == "nominal" and report["loop_rate_hz"] == 100.0
+    assert report["tension_mode"] == "nominal" and report["orientation_hold"] == "off", report
+    assert report["geometry"] == "default" and report["loop_rate_hz"] == 100.0
+
+
+def test_experts_take_the_crossed_layouts_mode_and_hold_from_its_geometry(tmp_path, capsys):
+    """--geometry crossed alone runs the measured mode with the orientation hold (the YAML's), at the default 500 Hz
+    loop where the hold keeps it upright."""
+    import json
+
+    out = tmp_path / "crossed.json"
+    assert main(["experts", "--task", "pick_place", "--episodes", "1", "--geometry", "crossed", "--json",
+                 str(out)]) == 0, capsys.readouterr().err
+    report = json.loads(out.read_text())
+    assert (report["tension_mode"], report["orientation_hold"], report["geometry"]) == ("measured", "on", "crossed")
+    assert report["successes"] == 1 and report["platform_tilt_deg"]["p98"] < 15.0, report

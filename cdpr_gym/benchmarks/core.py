@@ -106,14 +106,17 @@ def bench_fk_coarse(g: CdprGeometry, n: int = 300) -> dict:
 
 
 def bench_tensions(g: CdprGeometry, n: int = 500) -> list[dict]:
-    """Tensions for gravity + a 3 N haptic force at trajectory poses."""
+    """Tensions for gravity + a 3 N haptic force at trajectory poses, in the rows the geometry's tension mode
+    solves: the force rows at the nominal orientation ('nominal', the default layout), all six ('measured')."""
     poses = hand_trajectory(g)[:: max(1, 2000 // n)][:n]
     poses[:, 3:] = 0.0
+    rows = 3 if g.tension_mode == "nominal" else 6
     rng = np.random.default_rng(1)
     items = []
     for q in poses:
         f = rng.normal(size=3)
-        items.append((structure_matrix(g, q), gravity_wrench(g, q) + np.r_[3.0 * f / np.linalg.norm(f), 0, 0, 0]))
+        w = gravity_wrench(g, q) + np.r_[3.0 * f / np.linalg.norm(f), 0, 0, 0]
+        items.append((structure_matrix(g, q)[:rows], w[:rows]))
     ours_t, ours = _timed(lambda it: distribute_tensions(it[0], it[1], g.f_min, g.f_max), items)
     bounds = [(g.f_min, g.f_max)] * g.m
     ref_t, _ = _timed(lambda it: linprog(np.ones(g.m), A_eq=it[0], b_eq=it[1], bounds=bounds, method="highs"),

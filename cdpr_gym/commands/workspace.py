@@ -1,6 +1,8 @@
 """`cdpr workspace`: wrench-feasible workspace of the default (or a given) geometry, PNG plots and a summary, and
 the passive orientation of the core's 'nominal' tension mode: a rotational-stiffness / passive-rotation map (PNG),
-the fraction of the fixture under 15° of passive rotation and the force margin at that orientation."""
+the fraction of the fixture under 15° of passive rotation and the force margin at that orientation. Whether the
+fixture is renderable is judged as the geometry's tension mode drives it: a 'nominal' layout (the default) at its
+passive equilibrium orientation (force rows), a 'measured' one (crossed) at zero orientation (all six rows)."""
 
 from __future__ import annotations
 
@@ -55,13 +57,20 @@ def run(args) -> int:
         s.update(fixture_litres=round(float(4 / 3 * np.pi * np.prod(g.fixture_radii) * 1000), 2),
                  haptic_force_N=args.haptic_force, plot=str(png), nominal_mode=passive.summary(),
                  stiffness_plot=str(stiff_png))
-        summary[g.name] = s
         p = s["nominal_mode"]
+        if g.tension_mode == "nominal":
+            ok, judged = p["fixture_renderable_at_passive_orientation"], "at the passive orientation, force rows"
+        else:
+            ok, judged = s["fixture_inside"], "at zero orientation, all rows"
+        s.update(tension_mode=g.tension_mode, fixture_renderable=ok, fixture_judged=judged)
+        summary[g.name] = s
         print(f"{g.name}: zero-orientation WFW {s['zero_orientation_litres']} L, orientation WFW "
               f"{s['orientation_litres']} L, fixture {s['fixture_litres']} L inside: {s['fixture_inside']} "
               f"(scale margin {s['fixture_scale_margin']:+.0%}), plot {png}")
         print(f"{g.name} nominal tension mode: passive rotation < 15° on {p['passive_below_15_fraction_fixture']:.1%} "
               f"of the fixture, min rotational stiffness {p['min_rotational_stiffness_fixture']} N·m/rad, force "
               f"margin at the passive orientation {p['force_margin_fixture_min_N']} N, plot {stiff_png}")
+        print(f"{g.name} ({g.tension_mode} tension mode): fixture renderable at ±{args.haptic_force} N "
+              f"{s['fixture_judged']}: {s['fixture_renderable']}")
     write_json(args.json, summary)
     return 0
