@@ -54,7 +54,7 @@ def add_arguments(parser) -> None:
                           "config's loop_nice)")
     hil.add_argument("--geometry", metavar="NAME",
                      help="a shipped geometry variant cdpr_<side>_NAME.yaml for the sim master and the driver (e.g. "
-                          "twisted_wide, the passive preset; default: the driver config's)")
+                          "twisted_wide or crossed; 'default': cdpr_<side>.yaml; default: the driver config's)")
     hil.add_argument("--tension-mode", choices=("measured", "nominal"), default=None,
                      help="--seconds: the core's tension mode (default: the geometry's; nominal: the passive "
                           "layouts', no orientation hold)")
