@@ -3,10 +3,10 @@
 min_q ‖l − l_q(q)‖²  s.t.  q_min ≤ q ≤ q_max, with l = l0 + Δl, analytic Jacobian dl/dq, projected
 (box-constrained) LM steps. Start: the previous pose (warm) or the paper's coarse start (workspace centre,
 zero orientation). From a coarse start plain LM can land in a wrong local minimum (e.g. roll flipped, mm
-off, small but non-zero residual). Radial (passively stable) layouts observe the orientation weakly, so some wrong
-minima lie even below the measurement noise (residual ~1e-6..3e-5 m, up to 3 cm off). A coarse-start solve that
-does not reach an exact fit therefore restarts from orientation seeds and keeps the lowest residual; it never
-reports `converged` while that residual stays above the expected measurement noise.
+off, small but non-zero residual). The twisted radial presets (cdpr_<side>_twisted*.yaml) observe the
+orientation weakly, so some wrong minima lie even below the measurement noise (residual ~1e-6..3e-5 m, up to 3 cm
+off). A coarse-start solve that does not reach an exact fit therefore restarts from orientation seeds and keeps the
+lowest residual; it never reports `converged` while that residual stays above the expected measurement noise.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ class ForwardKinematics:
     tol: stop when the step is below tol (m / rad). residual_tol: largest RMS length residual (m) that
     counts as converged (default: 3 encoder counts, the expected noise level). exact_tol: RMS residual (m) above
     which a coarse-start solve tries the restart seeds (default residual_tol; layouts with wrong minima below the
-    noise level, the radial presets, need ~1e-9 m on noise-free lengths — with noisy lengths every seed then
+    noise level, the twisted presets, need ~1e-9 m on noise-free lengths — with noisy lengths every seed then
     runs, too slow for a control loop's coarse restarts). translation_only: solve
     x, y, z with the orientation held at `orientation` (rad, default zero).
     """
