@@ -196,6 +196,6 @@ def test_cli_experts_through_master_reports_success_and_platform_tilt(tmp_path):
     assert main(["experts", "--task", "pick_place", "--episodes", "1", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
     assert report["successes"] == 1 and report["episodes"] == 1
-    assert report["tension_mode"] == "measured" and report["orientation_hold"] == "on"  # the crossed default's
+    assert report["tension_mode"] == "nominal" and report["orientation_hold"] == "off"  # the default layout's
     assert 0.0 <= report["platform_tilt_deg"]["p50"] <= report["platform_tilt_deg"]["p98"] < 15.0
     assert report["tilt_below_15_fraction"] >= 0.985
