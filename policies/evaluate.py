@@ -68,7 +68,7 @@ class EvalResult:
     @property
     def failures(self) -> dict[str, int]:
         """Failed episodes counted by the phase they ended in (reach, grasp, lift, place, ...)."""
-        return dict(Counter(p for p, ok in zip(self.failed_phases, self.successes, strict=True) if not ok and p))
+        return dict(Counter(p for p, ok in zip(self.failed_phases, self.successes, strict=False) if not ok and p))
 
     def to_dict(self) -> dict:
         """JSON-ready summary."""

@@ -116,6 +116,8 @@ def write_report(
         ("evaluation", f"{eval_result.episodes} episodes, seeds {eval_result.seeds[0]}..{eval_result.seeds[-1]}"),
         ("success rate", f"**{eval_result.success_rate:.1%}** (Wilson 95% CI {lo:.1%}..{hi:.1%})"),
         ("mean episode length", f"{sum(eval_result.lengths) / max(1, eval_result.episodes):.0f} steps"),
+        ("failures by the phase they ended in",
+         ", ".join(f"{phase} {n}" for phase, n in eval_result.failures.items()) or "none"),
     ]
     if "load_avg" in summary:
         rows.append(("machine load (1-min average)", f"{summary['load_avg']:.1f}"))

@@ -56,6 +56,9 @@ PRESETS: dict[str, dict] = {
         "num_workers": 0,
         "save_freq": 5000,
         "log_freq": 50,
+        # the policy's own AdamW, its lr annealed (cosine) to 0 over the run after this many warmup steps: at a
+        # constant 1e-3 the last steps' noise left placements 3-7 cm off on unseen layouts
+        "cosine_warmup": 500,
         "act": {
             "chunk_size": 20,
             "n_action_steps": 1,
@@ -171,9 +174,20 @@ def make_config(
     repo_id = f"local/{root.name}"
     meta = open_metadata(root)
     out = Path(out) if out is not None else Path("outputs/train") / f"{root.name}_{policy}_{preset}"
+    policy_cfg = _policy_config(policy, p, meta, overrides)
+    schedule = {}
+    if p.get("cosine_warmup") is not None:
+        from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
+
+        schedule = {
+            "use_policy_training_preset": False,
+            "optimizer": policy_cfg.get_optimizer_preset(),
+            "scheduler": CosineAnnealingWithWarmupSchedulerConfig(num_warmup_steps=p["cosine_warmup"]),
+        }
     return TrainPipelineConfig(
         dataset=DatasetConfig(repo_id=repo_id, root=str(root), video_backend=video_backend()),
-        policy=_policy_config(policy, p, meta, overrides),
+        policy=policy_cfg,
+        **schedule,
         output_dir=out,
         job_name=f"{policy}_{preset}",
         seed=seed,

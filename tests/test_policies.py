@@ -40,6 +40,8 @@ def test_training_writes_a_checkpoint_that_cdpr_eval_loads(act_run, tmp_path):
     assert act_run.checkpoint.is_dir()
     assert (act_run.checkpoint / "model.safetensors").is_file()
     assert (act_run.out / "checkpoints" / "000004" / "training_state").is_dir()
+    saved = json.loads((act_run.checkpoint / "train_config.json").read_text())
+    assert saved["scheduler"]["type"] == "cosine_annealing_with_warmup" and saved["optimizer"]["lr"] == 1e-3
     out = tmp_path / "eval.json"
     rc = cdpr(["eval", "--policy", str(act_run.out), "--task", TASK, "--episodes", "1", "--json", str(out)])
     assert rc == 0
@@ -205,7 +207,10 @@ def test_pipeline_records_trains_evaluates_and_reports(tmp_path):
     assert set(result) == {"demos", "train_steps", "train_minutes", "eval_episodes", "success_rate"}
     assert (result["demos"], result["train_steps"], result["eval_episodes"]) == (1, 2, 1)
     assert (out / "report.md").is_file() and (out / "report.png").stat().st_size > 0
-    assert json.loads((out / "eval.json").read_text())["seeds"] == [1000]
+    evaluation = json.loads((out / "eval.json").read_text())
+    assert evaluation["seeds"] == [1000]
+    assert sum(evaluation["failures"].values()) == 1 - sum(evaluation["successes"])  # each failure has its phase
+    assert "failures by the phase they ended in" in (out / "report.md").read_text()
 
 
 class _HoldLeftExpertRight:
