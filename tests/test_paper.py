@@ -1,11 +1,13 @@
 """`cdpr paper` and its protocol (cdpr_gym.master.paper): the seed's mode's passive map and volumes, the largest
-renderable force, the haptic pulses at the wall, and the command's table and JSON end to end (small sizes)."""
+renderable force, the haptic pulses at the wall, and the command's table and JSON end to end (small sizes), on the
+default layout (alternating, nominal mode, passive orientation) that `cdpr paper` runs by default."""
 
 from __future__ import annotations
 
 import json
 
 import numpy as np
+import pytest
 
 from cdpr_gym.cli import main
 from cdpr_gym.config import shipped
@@ -13,13 +15,14 @@ from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.master import paper
 
 
-def _preset() -> CdprGeometry:
-    return CdprGeometry.from_yaml(shipped("cdpr_left_twisted_wide.yaml"))
+def _layout(name: str = "default") -> CdprGeometry:
+    return CdprGeometry.from_yaml(shipped("cdpr_left.yaml" if name == "default" else f"cdpr_left_{name}.yaml"))
 
 
-def test_passive_preset_stays_under_15_degrees_and_the_crossed_layout_tips():
+@pytest.mark.parametrize("layout", ["default", "twisted_wide"])  # the default and the older passive preset
+def test_passive_layout_stays_under_15_degrees_and_the_crossed_layout_tips(layout):
     rng = np.random.default_rng(0)
-    passive, workspace, grid = paper.passive_workspace(_preset(), 0.08, 500, rng)
+    passive, workspace, grid = paper.passive_workspace(_layout(layout), 0.08, 500, rng)
     assert passive["below_15deg_fraction"] >= 0.985 and passive["tipped_fraction"] == 0
     assert 0 < workspace["used_l"] <= workspace["fixture_l"] and workspace["overall_l"] > workspace["used_l"]
     # the seed's crossed layout (each top anchor's cable to the bottom attachment of its corner) on the same frame
@@ -29,7 +32,7 @@ def test_passive_preset_stays_under_15_degrees_and_the_crossed_layout_tips():
 
 
 def test_max_force_is_what_the_cables_render_along_every_axis_at_home():
-    g = _preset()
+    g = _layout()
     f = paper.max_force(g)
     assert g.f_max < f < g.m * g.f_max
     from cdpr_gym.core.workspace import capacity_margin, wrench_set
@@ -39,10 +42,7 @@ def test_max_force_is_what_the_cables_render_along_every_axis_at_home():
 
 
 def test_haptic_trace_pulses_toward_the_centre_outside_the_wall():
-    from policies.master_experts import shipped_geometries
-
-    tr = paper.haptic_trace(controller_options={"tension_mode": "nominal", "orientation_hold": None},
-                            master_options={"geometries": shipped_geometries("twisted_wide")})
+    tr = paper.haptic_trace()  # the default layout with its own controller settings, as `cdpr paper` runs it
     out = ~tr["inside"]
     assert out.sum() > 200 and np.all(np.linalg.norm(tr["commanded"][~out], axis=1) < 1e-9)
     cmd = tr["commanded"][out]
@@ -54,9 +54,11 @@ def test_haptic_trace_pulses_toward_the_centre_outside_the_wall():
 def test_cdpr_paper_writes_the_figures_the_table_and_the_json(tmp_path, capsys):
     out, js = tmp_path / "paper", tmp_path / "paper.json"
     rc = main(["paper", "--quick", "--poses", "120", "--episodes", "1", "--spacing", "0.1",
-               "--out", str(out), "--json", str(js)])  # the passive preset in the nominal mode by default
+               "--out", str(out), "--json", str(js)])  # the default layout in its nominal mode by default
     assert rc == 0
     s = json.loads(js.read_text())
+    assert s["geometry"] == "cdpr_left"
+    assert s["controller"] == {"tension_mode": "nominal", "orientation_hold": None}
     for c in ("uncalibrated", "calibrated"):
         assert set(s["displacement"][c]) >= {"below_4mm_fraction", "below_2mm_fraction", "median_m", "poses"}
     assert s["displacement"]["calibrated"]["poses"] >= 120

@@ -29,10 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pick_place episodes per link latency (default 20, --quick 4)")
     parser.add_argument("--spacing", type=float, default=None,
                         help="workspace grid spacing, m (default 0.02, --quick 0.03)")
-    parser.add_argument("--geometry", default="twisted_wide", metavar="NAME",
-                        help="a shipped geometry variant cdpr_<side>_NAME.yaml (e.g. crossed), or 'default' for "
-                             "the default layout cdpr_<side>.yaml (default: twisted_wide, the passive preset the "
-                             "README's table was measured on)")
+    parser.add_argument("--geometry", default="default", metavar="NAME",
+                        help="'default' for the default layout cdpr_<side>.yaml (alternating: nominal mode, "
+                             "passive orientation; the README's table), or a shipped geometry variant "
+                             "cdpr_<side>_NAME.yaml: crossed (the seed's), twisted_wide, twisted, twisted30 "
+                             "(default: default)")
     parser.add_argument("--tension-mode", choices=["nominal", "measured"], default=None,
                         help="the core's tension mode for the haptic and latency runs (nominal: the seed's mode, no "
                              "orientation hold; default: the geometry's own, nominal but for crossed)")
