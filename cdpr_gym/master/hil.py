@@ -7,8 +7,9 @@ hands' buses on one SimMaster with an operator model on each handle and gives th
 
 The physics (`HilPhysics`, the SimMaster's 1 kHz step) follows the wall clock, optionally slowed by a time scale:
 whichever bus serves next steps it up to now. On a loaded machine the driver loop's period and latency reach
-several ms, which destabilises the light platform's rotation (see HilPhysics); a time scale < 1 lets the
-physics see the loop that much faster, while the bus timing (timeouts, watchdogs) stays real.
+several ms, which the default layout rides out but which destabilises the crossed layout's actively held rotation
+(see HilPhysics); a time scale < 1 lets the physics see the loop that much faster, while the bus timing
+(timeouts, watchdogs) stays real.
 
 The physics is held, the platforms at their calibration (home) pose as if the operator held them while the
 motors power up, until every bus is commissioned (all motors torque on, then a goal-current sync write): the
@@ -52,10 +53,12 @@ _POSITION_MODES = np.array(POSITION_MODES)
 class HilPhysics:
     """A SimMaster stepped to the wall clock under `lock`, shared by the hands' plants.
 
-    time_scale: simulated s per wall-clock s (1 = real time). The core loop keeps the platform's rotation stable
-    only with a short latency (reading → applied tensions): in the pure sim 3 ms period + 3 ms latency and 8 ms +
-    1 ms are stable, 4 ms + 4 ms and 1 ms + 8 ms tip the platform over. Below real time the physics sees the
-    driver's period and latency scaled by time_scale.
+    time_scale: simulated s per wall-clock s (1 = real time). Below real time the physics sees the driver's
+    period and latency scaled by time_scale. The default layout (alternating, nominal mode, no orientation hold)
+    holds its orientation passively, so the loop's latency cannot tip it (pick_place through the master stays
+    upright at a 100 Hz loop with up to 100 ms reading → applied tensions); the crossed layout
+    (cdpr_<side>_crossed.yaml: measured mode with the orientation hold) needs ~1 ms (at 500 Hz: upright at 1 ms,
+    2/3 at 2 ms, tips at 5 ms), so on a loaded machine run it with a time scale < 1.
     max_steps: physics steps one call may run (bounds a bus's reply delay); time the CPU cannot keep up with is
     skipped and counted in `skipped_steps`. Held until every registered plant is `ready`.
     After each advance it keeps the platforms' largest tilt (`tilt_max`, rad per side) and, for the last `history`
@@ -499,8 +502,8 @@ def hil_rig(config: str | Path | None = None, motion: float = 0.0, time_scale: f
     latency_timer_ms set to `latency_ms` (packet-timeout slack: the emulated buses answer from Python threads,
     late on a loaded CPU); motion > 0: the operators move both handles around a square of that half-side (m),
     repeatedly; time_scale: see HilPhysics; loop_rate: the master loop's Hz (default: the config's loop_rate_hz);
-    geometry: a shipped geometry variant (e.g. twisted_wide, the passive preset) for the sim master and the
-    driver's hands (default: the config's); loop_nice: the driver config's loop_nice for a loop process."""
+    geometry: a shipped geometry variant (e.g. crossed, or 'default' for cdpr_<side>.yaml) for the sim master and
+    the driver's hands (default: the config's); loop_nice: the driver config's loop_nice for a loop process."""
     base = DynamixelConfig.from_yaml(config) if config is not None else DynamixelConfig.default()
     if loop_rate is not None:
         if not loop_rate > 0:
