@@ -4,7 +4,8 @@ Per frame k of an episode: the observation before the step, then one step of the
 the master loop for one env step, then the follower; or the scripted expert straight to the follower), the
 follower action that step produced (`info["action"]`) and the master's raw side after its loop (if any) → one
 dataset frame. In sim every frame advances exactly 1/fps s of
-sim time (the env's control_dt), so no frame is ever late or dropped; on a real master the loop is paced by
+sim time (the env's control_dt; whole 1 ms physics steps, alternating 33 / 34 ms at 30 fps, exact over k frames),
+so no frame is ever late or dropped; on a real master the loop is paced by
 the master and late frames (period > 1.5/fps) are counted.
 
 Episode control: an episode ends on task success, at max_steps, or on an event: `keep` (save now), `rerecord`
@@ -33,6 +34,7 @@ import numpy as np
 
 from cdpr_gym.envs import TASKS, resolve_task, task_name
 from cdpr_gym.master.view import RealTime
+from cdpr_gym.timing import check_fps
 from recorder.dataset import REPLAY_MODEL, REPLAY_SEED, REPLAY_STATE, REPLAY_TASK, max_seed
 from recorder.sources import EVENTS, ExpertFactory, Source, make_source
 from recorder.writer import EpisodeWriter
@@ -42,7 +44,8 @@ __all__ = ["RecordConfig", "record", "build_features", "make_env", "parse_events
 
 @dataclasses.dataclass
 class RecordConfig:
-    """One recording session. fps must divide 1000 (1 ms physics steps); image_size (H, W) px; cameras ()
+    """One recording session. fps: whole frames per second in 1..1000 (each frame is 1/fps s of sim time, exactly
+    on average: on the 1 ms physics step 30 fps alternates 33 and 34 ms frames); image_size (H, W) px; cameras ()
     = state only; max_steps None = the task's episode limit scaled to fps; seed: first attempt's seed (None: 0,
     or on resume one past the dataset's largest seed); shard (I, N): this recorder's share of the scenes, seeds
     seed + I + N·k (k = 0, 1, ...: disjoint across the N shards, also on resume); expert_factory(task,
@@ -89,8 +92,7 @@ def parse_events(text: str | None) -> dict[tuple[int, int], str]:
 
 def make_env(task: str, cameras: tuple[str, ...], image_size: tuple[int, int], fps: int):
     """The follower env for recording: 1/fps s per step, pixels + agent_pos (or state only without cameras)."""
-    if fps < 1 or 1000 % fps:
-        raise ValueError(f"fps: must divide 1000 (1 ms physics steps): 10, 20, 25, 40, 50, ...; got {fps}")
+    fps = check_fps(fps)
     kwargs = {"obs_type": "pixels_agent_pos", "cameras": tuple(cameras)} if cameras else {"obs_type": "state"}
     return gym.make(resolve_task(task), image_size=tuple(image_size), control_dt=1.0 / fps,
                     disable_env_checker=True, max_episode_steps=None, **kwargs).unwrapped

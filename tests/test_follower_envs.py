@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 from cdpr_gym.cli import main
 from cdpr_gym.envs import ENV_IDS, resolve_task
+from cdpr_gym.envs.follower_env import PHYSICS_DT, SETTLE_STEPS
 from cdpr_gym.errors import UnknownNameError
 from policies.experts import make_expert
 
@@ -138,8 +139,43 @@ def test_bad_constructor_arguments_raise():
         make("pick_place", cameras=("nose",))
     with pytest.raises(ValueError, match="obs_type"):
         make("pick_place", obs_type="rgb")
-    with pytest.raises(ValueError, match="control_dt"):
-        make("pick_place", control_dt=0.0125)
+    for dt in (0.0005, 0.0, -0.02, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="control_dt"):
+            make("pick_place", control_dt=dt)
+
+
+def test_control_dt_off_the_1ms_grid_alternates_and_stays_exact():
+    """30 fps on the 1 ms physics: steps of 33, 34, 33 ms, k steps land on round(k · 1000 / 30) ms, 30 steps on
+    exactly 1 s past the settled start; the schedule follows the sim time, so a state restored mid-episode
+    steps on as the original did."""
+    env = make("pick_place", obs_type="state", control_dt=1 / 30)
+    u = env.unwrapped
+    assert u.control_dt == 1 / 30 and u.metadata["render_fps"] == 30
+    env.reset(seed=0)
+    t0 = u.data.time
+    assert t0 == pytest.approx(SETTLE_STEPS * PHYSICS_DT, abs=1e-12)
+    action = u.home_target()
+    durations, states, obs_after = [], {}, {}
+    for k in range(1, 31):
+        t, n = u.data.time, u.n_substeps
+        if k == 12:
+            states[k] = u.get_sim_state()
+        obs, *_ = env.step(action)
+        durations.append(round((u.data.time - t) / PHYSICS_DT))
+        assert durations[-1] == n and u.elapsed_physics_steps == round(k * 1000 / 30)
+        obs_after[k] = obs["agent_pos"].copy()
+    assert durations[:6] == [33, 34, 33, 33, 34, 33] and sum(durations) == 1000
+    assert u.data.time - t0 == pytest.approx(1.0, abs=1e-9)
+    other = make("pick_place", obs_type="state", control_dt=1 / 30).unwrapped
+    other.reset(seed=0)
+    other.set_sim_state(states[12])
+    for k in range(12, 31):
+        assert other.n_substeps == durations[k - 1]
+        obs, *_ = other.step(action)
+        np.testing.assert_array_equal(obs["agent_pos"], obs_after[k])
+    assert other.data.time == u.data.time
+    env.close()
+    other.close()
 
 
 def test_head_tracks_and_can_be_commanded():

@@ -56,6 +56,24 @@ def test_env_config_defaults_are_cdpr_records():
     assert EnvConfig.get_choice_class("cdpr")(task="handover").gym_id == "cdpr_gym/Handover-v0"
 
 
+def test_env_config_takes_lerobots_default_30_fps():
+    """30 fps (lerobot-record's default; 1 ms physics steps of 33 / 34 ms per step) is a valid rate; fps out of
+    1..1000 is refused by name."""
+    import gymnasium as gym
+    from lerobot.envs.configs import EnvConfig
+
+    import cdpr_gym.plugins  # noqa: F401
+
+    cfg = EnvConfig.get_choice_class("cdpr")(fps=30, obs_type="state", cameras="")
+    assert cfg.episode_length == 240 and cfg.gym_kwargs["control_dt"] == 1 / 30
+    env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)
+    env.reset(seed=0)
+    assert env.unwrapped.metadata["render_fps"] == 30
+    for fps in (0, 1001):
+        with pytest.raises(ValueError, match="env.fps"):
+            EnvConfig.get_choice_class("cdpr")(fps=fps)
+
+
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
     """A 2-step tiny ACT trained by lerobot-train on a default 12-frame `cdpr record` dataset, with a cdpr env

@@ -77,3 +77,28 @@ def test_the_pair_in_process_names_targets_resets_scenes_and_feeds_haptics_back(
     finally:
         robot.disconnect()
         teleop.disconnect()
+
+
+def test_the_pair_at_lerobots_default_30_fps_keeps_master_and_follower_in_lockstep(tmp_path):
+    import pytest
+
+    from cdpr_gym.plugins import CdprFollowerSim, CdprFollowerSimConfig, CdprMaster, CdprMasterConfig
+
+    with pytest.raises(ValueError, match="robot.fps"):
+        CdprFollowerSimConfig(fps=0, cameras={}, calibration_dir=tmp_path)
+    robot = CdprFollowerSim(CdprFollowerSimConfig(fps=30, cameras={}, calibration_dir=tmp_path))
+    teleop = CdprMaster(CdprMasterConfig(calibration_dir=tmp_path))
+    teleop.connect()
+    robot.connect()
+    try:
+        leads = set()
+        for k in range(1, 31):
+            robot.get_observation()
+            robot.send_action(teleop.get_action())
+            master = teleop.source.agent.master
+            assert robot.env.elapsed_physics_steps == round(k * 1000 / 30)
+            leads.add(round(master.time / master.timestep) - robot.env.elapsed_physics_steps)
+        assert robot.scene == 0 and len(leads) == 1  # one scene; the master a fixed time ahead of the follower
+    finally:
+        robot.disconnect()
+        teleop.disconnect()

@@ -72,3 +72,42 @@ def test_scripted_expert_through_master_succeeds_on_a_fixed_seed(task):
     assert result["task"] == task
     assert result["successes"] == 1 and result["success_rate"] == 1.0
     assert result["per_episode"] == [True]
+
+
+def test_sim_master_keeps_exact_time_at_30_fps():
+    """env_dt 1/30 s on the 1 ms master physics: acts of 33, 34, 33 steps, k acts on round(k · 1000 / 30) steps
+    past the reset (its own schedule); with step_dt the master runs the follower's next step instead."""
+    sm = SimMaster()
+    agent = MasterAgent(sm, make_controller((sm.geometry["left"], sm.geometry["right"]), np.zeros(16)),
+                        env_dt=1 / 30, control_every=2)
+    steps = []
+    for k in range(1, 31):
+        agent.act()
+        steps.append(agent.substeps)
+        assert round(sm.time / sm.timestep) == round(k * 1000 / 30)
+    assert steps[:3] == [33, 34, 33] and sum(steps) == 1000
+    agent.reset()  # its schedule counts from the reset
+    agent.act()
+    assert agent.substeps == 33
+    agent = MasterAgent(sm, agent.controller, env_dt=1 / 30, step_dt=lambda: 0.034)
+    agent.act()
+    assert agent.substeps == 34
+
+
+def test_master_rig_runs_in_lockstep_with_a_30_fps_follower():
+    """The scripted rig's master runs each follower step's own 33 or 34 ms: it stays exactly the one step it
+    starts ahead (its first cycle engages at home) of the follower's sim time."""
+    from cdpr_gym.master.teleop import MasterRig
+    from policies.experts import make_expert
+
+    env = FollowerEnv("pick_place", obs_type="state", control_dt=1 / 30)
+    env.reset(seed=0)
+    rig = MasterRig(env)
+    rig.start(env, make_expert("pick_place", control_dt=env.control_dt), seed=0)
+    lead = round(rig.master.time * 1000) - env.elapsed_physics_steps
+    assert lead == 33
+    for k in range(1, 31):
+        _, _, _, _, info = env.step(rig.act(env))
+        rig.agent.feedback(info)
+        assert env.elapsed_physics_steps == round(k * 1000 / 30)
+        assert round(rig.master.time * 1000) - env.elapsed_physics_steps == lead

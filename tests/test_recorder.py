@@ -189,8 +189,26 @@ def test_a_kill_while_publishing_leaves_the_previous_episodes(session, tmp_path)
 
 
 def test_bad_fps_is_rejected():
-    with pytest.raises(ValueError, match="fps"):
-        make_env("pick_place", (), SIZE, 30)
+    for fps in (0, -30, 1001, 29.5, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="fps: must be a whole number"):
+            make_env("pick_place", (), SIZE, fps)
+
+
+def test_30_fps_recording_through_the_sim_master_replays_exactly(tmp_path):
+    """lerobot-record's default 30 fps: frames of 33 / 34 ms of sim time (k frames: round(k · 1000 / 30) ms), and
+    the recorded actions replay bit-exactly from the recorded initial states."""
+    root = tmp_path / "ds30"
+    cfg = RecordConfig(expert_factory=make_expert, task="pick_place", root=root, episodes=2, master="sim",
+                       cameras=(), fps=30, max_steps=12)
+    s = record(cfg)
+    assert s["episodes"] == 2 and s["frames"] == 24 and s["dropped_frames"] == 0
+    ds = LeRobotDataset("local/test", root=root)
+    assert ds.fps == 30 and len(ds) == 24
+    meta = read_episode_metadata(root)
+    assert meta[0]["fps"] == 30 and meta[0]["control_dt"] == 1 / 30
+    for ep in (0, 1):
+        report = replay_actions(root, ep)
+        assert report["steps"] == 12 and report["bit_exact"] and report["model_hash_match"]
 
 
 def _record_process(root: Path, episodes: int) -> subprocess.Popen:

@@ -186,8 +186,8 @@ def _hil_record(seconds: float, fps: int = 40, loop_rate: float = TARGET_RATE_HZ
     `seconds` against the HIL rig served at real time by another process (`cdpr hw hil --serve [--geometry G]`,
     master loop at `loop_rate` Hz, on a thread of the recorder or in its own process: `loop`, default the driver
     config's; loop_nice: the loop process's niceness change; rig_nice: the rig's): the record summary with
-    `load_avg` (after), or {"fault": message} when the master loop stopped on one. (The issue asks 30 fps; the
-    recorder takes fps dividing 1000, and 40 is the nearest above the 29 fps target.)"""
+    `load_avg` (after), or {"fault": message} when the master loop stopped on one. (40 fps: above the 29 fps
+    target with margin; the recorder also takes the issue's 30 fps.)"""
     import os
     import subprocess
     import sys

@@ -26,7 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated cameras (head, left_wrist, ...; a wrong name lists them) or 'none' "
                              "for state only")
     parser.add_argument("--image-size", type=image_size, default=(240, 320), help="camera image HxW in pixels")
-    parser.add_argument("--fps", type=int, default=50, help="frames per second; must divide 1000")
+    parser.add_argument("--fps", type=int, default=50, help="frames per second, 1..1000 (e.g. 30: frames of 33 / 34 ms "
+                        "of sim time, exact on average)")
     parser.add_argument("--seed", type=int, help="seed of the first attempt, then +1 per attempt (default 0; on "
                         "--resume one past the dataset's last)")
     parser.add_argument("--max-steps", type=positive_int, help="max frames per episode (default: the task's limit)")

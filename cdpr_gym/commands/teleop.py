@@ -10,6 +10,7 @@ from pathlib import Path
 
 from cdpr_gym.commands import reraise, write_json
 from cdpr_gym.errors import CdprError, ValidationError
+from cdpr_gym.timing import check_fps
 
 STOP_KEYS = {"q": "stop", "\x1b": "stop"}
 
@@ -39,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--operator", choices=("keyboard", "scripted", "human"),
                         help="who moves the master: keyboard (sim, default), scripted (sim: the task's expert), "
                              "human (dynamixel, default: the person at the handles)")
-    parser.add_argument("--fps", type=int, default=50, help="env steps per second (real time); must divide 1000")
+    parser.add_argument("--fps", type=int, default=50, help="env steps per second (real time), 1..1000")
     parser.add_argument("--seconds", type=float, help="stop after this many wall seconds (default: until q / Esc)")
     parser.add_argument("--seed", type=int, default=0, help="the first scene's seed, +1 per new scene")
     parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
@@ -53,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from cdpr_gym.master.view import KEY_MAP, TELEOP_KEYS, RealTime, make_view
 
     operator = args.operator or ("keyboard" if args.master == "sim" else "human")
-    if args.fps < 1 or 1000 % args.fps:
-        raise ValidationError(f"--fps: must divide 1000 (1 ms physics steps), got {args.fps}")
+    with reraise(ValidationError, ValueError):
+        check_fps(args.fps, "--fps")
     kind = view_kind(args)
     with reraise(ValidationError, ValueError):
         env = make_teleop(task_name(resolve_task(args.task)), master=args.master, operator=operator,

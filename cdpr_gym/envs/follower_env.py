@@ -24,6 +24,7 @@ from cdpr_gym.errors import UnknownNameError, ValidationError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.controller import ARM_JOINTS, FINGER_OPEN, command_arms
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
+from cdpr_gym.timing import StepClock
 
 OBS_TYPES = ("state", "pixels", "pixels_agent_pos")
 CAMERAS = ("head", "left_wrist", "right_wrist", "overview")
@@ -35,7 +36,7 @@ ARM_ACTION_LOW.flags.writeable = ARM_ACTION_HIGH.flags.writeable = False
 # home gripper positions (m), pointing down
 HOME_POS = MappingProxyType({"left": (0.0, 0.30, 0.22), "right": (0.0, -0.30, 0.22)})
 PHYSICS_DT = 0.001  # s
-SETTLE_STEPS = 100  # physics steps run at reset so objects come to rest (0.1 s)
+SETTLE_STEPS = 100  # physics steps run at reset so objects come to rest (0.1 s); control steps count from there
 HALT_ERROR = 0.01  # IK position error (m) above which an arm counts as halted short of its target
 
 
@@ -62,6 +63,11 @@ def check_action(action, names: Sequence[str], low: np.ndarray, high: np.ndarray
 
 class FollowerEnv(gym.Env):
     """Bimanual follower env for one task (`pick_place`, `tube_sorting` or `handover`).
+
+    Each step runs whole 1 ms physics steps: control_dt / PHYSICS_DT of them, or, when control_dt is no multiple
+    of 1 ms (30 fps), alternately fewer and more (33, 34, 33 ms, ...) so that k steps after reset the sim time
+    is exactly round(k · control_dt / PHYSICS_DT) ms past the settled start (`n_substeps`: the next step's count,
+    from the sim time, so restored states keep the schedule).
 
     The head camera auto-tracks the midpoint of the two commanded gripper positions unless `head_tracking` is
     False or `command_head()` holds it. Observation dict keys by `obs_type`: `state` → agent_pos +
@@ -98,14 +104,15 @@ class FollowerEnv(gym.Env):
         self.height, self.width = (int(v) for v in image_size)
         if not (16 <= self.height <= 960 and 16 <= self.width <= 1280):
             raise ValueError(f"image_size: (H, W) must lie within 16..960 × 16..1280, got {image_size}")
-        n_sub = round(control_dt / PHYSICS_DT)
-        if n_sub < 1 or abs(n_sub * PHYSICS_DT - control_dt) > 1e-9:
-            raise ValueError(f"control_dt: must be a positive multiple of {PHYSICS_DT} s, got {control_dt}")
+        try:
+            self.clock = StepClock(control_dt, PHYSICS_DT)
+        except (TypeError, ValueError):
+            raise ValueError(f"control_dt: must be a finite number of s >= the {PHYSICS_DT} s physics step, "
+                             f"got {control_dt!r}") from None
         self.obs_type = obs_type
         self.render_mode = render_mode
         self.render_camera = render_camera
-        self.control_dt = n_sub * PHYSICS_DT
-        self.n_substeps = n_sub
+        self.control_dt = float(control_dt)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
         self.head_tracking = head_tracking
         self._head_command = (0.0, 0.0)
@@ -268,6 +275,23 @@ class FollowerEnv(gym.Env):
         else:
             self.head_tracking = False
             self._head_command = (float(pan), float(tilt or 0.0))
+
+    # ----------------------------------------------------------------- step timing
+    @property
+    def elapsed_physics_steps(self) -> int:
+        """Physics steps since the end of reset (the settled start, SETTLE_STEPS in), from the sim time."""
+        return round(self.data.time / PHYSICS_DT) - SETTLE_STEPS
+
+    @property
+    def n_substeps(self) -> int:
+        """Physics steps the next step() runs (constant when control_dt is a multiple of PHYSICS_DT, else
+        alternating so the sim time stays on round(k · control_dt / PHYSICS_DT) ms after k steps)."""
+        return self.clock.next_steps(self.elapsed_physics_steps)
+
+    @property
+    def next_step_dt(self) -> float:
+        """Sim time the next step() advances, s (n_substeps · PHYSICS_DT): a master runs this long per step."""
+        return self.n_substeps * PHYSICS_DT
 
     # ----------------------------------------------------------------- exact replay
     def get_sim_state(self) -> np.ndarray:

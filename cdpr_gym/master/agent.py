@@ -1,8 +1,10 @@
 """The dual master as the action source of a follower env.
 
-Between two env steps the MasterAgent runs the master loop: for the simulated master, `env_dt / timestep`
-physics substeps at 1 kHz with the shared core loop (DualController: FK → clutch/mapping → fixture →
-tensions) every `control_every` substeps, in exact lockstep; for a device that is not a SimulatedDevice (the
+Between two env steps the MasterAgent runs the master loop: for the simulated master, one env step's physics
+substeps at 1 kHz (`env_dt / timestep`, or, when env_dt is no multiple of the timestep, alternately fewer and
+more so the master's time stays on round(k · env_dt / timestep) steps; with `step_dt`, the follower's own next
+step) with the shared core loop (DualController: FK → clutch/mapping → fixture → tensions) every
+`control_every` substeps, in exact lockstep; for a device that is not a SimulatedDevice (the
 real master), the same loop runs at a fixed period on its own thread (loop="thread":
 cdpr_gym.master.loop.MasterLoop) or in its own process with shared memory (loop="process":
 cdpr_gym.master.loop_process.ProcessLoop, which opens the device there), and act() takes the latest action at the
@@ -16,6 +18,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -25,6 +28,7 @@ from cdpr_gym.core.mapping import HandMapping
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import PEDAL_BUTTONS, HandCommand, MasterDevice, SimulatedDevice
 from cdpr_gym.master.loop import CycleTrace, MasterLoop
+from cdpr_gym.timing import StepClock
 
 __all__ = ["MasterAgent", "make_controller", "R_MASTER_TO_FOLLOWER", "LOOP_MODES"]
 
@@ -69,7 +73,9 @@ def make_controller(
 class MasterAgent:
     """Runs a MasterDevice + the core DualController between env steps and yields follower actions.
 
-    env_dt: s per env step. control_every: physics substeps per core cycle (1 → 1 kHz, 2 → 500 Hz).
+    env_dt: s per env step (on average). step_dt: () -> s of the follower's next env step (FollowerEnv.next_step_dt),
+    which the master then runs per act() instead of its own schedule from env_dt, so master and follower advance
+    the same sim time every step. control_every: physics substeps per core cycle (1 → 1 kHz, 2 → 500 Hz).
     delay, jitter: link latency master→follower, s (each action arrives after delay + U(0, jitter), in order).
     grip_feedback: trigger-motor current per newton of follower pad force, A/N (0 = off).
     contact_feedback: render follower contact forces (2, 3) N given to `feedback` on the handles.
@@ -99,6 +105,7 @@ class MasterAgent:
         loop: str = "thread",
         buttons=None,
         trace: bool = False,
+        step_dt: Callable[[], float] | None = None,
     ) -> None:
         if control_every < 1:
             raise ValueError(f"control_every: must be >= 1, got {control_every}")
@@ -121,7 +128,14 @@ class MasterAgent:
         self.trace = CycleTrace() if trace and not self.simulated and loop == "thread" else None
         dt = master.timestep if self.simulated else 1e-3
         self.physics_dt = float(dt)
-        self.substeps = max(1, round(self.env_dt / dt))
+        try:
+            self.clock = StepClock(self.env_dt, self.physics_dt)
+        except ValueError:
+            raise ValueError(f"env_dt: must be a finite number of s >= the {self.physics_dt} s physics step, "
+                             f"got {env_dt!r}") from None
+        self.step_dt = step_dt
+        self.substeps = round(self.clock.steps_per_control)  # physics steps of the last act() (sim master)
+        self._t0 = 0  # the sim master's physics steps at reset: its own schedule counts from there
         self.output: DualOutput | None = None
         self.readings: tuple | None = None  # the (left, right) HandReading of the last core cycle
         self.halted = np.zeros(2, dtype=bool)
@@ -175,6 +189,19 @@ class MasterAgent:
         self._last_arrival = -np.inf
         self.output = self.readings = None
         self._next = self.loop.now() if self.loop is not None else 0.0  # the real device's env-step slot, s
+        if self.simulated:
+            self._t0 = round(self.master.time / self.physics_dt)
+
+    def _step_substeps(self) -> int:
+        """Physics steps of the sim master for this env step: the follower's next step (step_dt) or the own
+        schedule since reset."""
+        if self.step_dt is not None:
+            return max(1, round(self.step_dt() / self.physics_dt))
+        return self.clock.next_steps(round(self.master.time / self.physics_dt) - self._t0)
+
+    def _env_step_dt(self) -> float:
+        """Wall s of this env step for a real device: the follower's next step (step_dt) or env_dt."""
+        return self.step_dt() if self.step_dt is not None else self.env_dt
 
     def _cycle(self, t: float) -> None:
         self.readings = self.master.read()
@@ -195,12 +222,13 @@ class MasterAgent:
             self.trace.add(time.perf_counter(), self.readings, out)
 
     def act(self) -> np.ndarray:
-        """Run the master for one env step (env_dt s) and return the follower action (16,) float32 that has
-        arrived over the link by then."""
+        """Run the master for one env step (its physics steps, see the class) and return the follower action (16,)
+        float32 that has arrived over the link by then."""
         if self.simulated:
-            for i in range(0, self.substeps, self.control_every):
+            self.substeps = n = self._step_substeps()
+            for i in range(0, n, self.control_every):
                 self._cycle(self.master.time)
-                self.master.step(min(self.control_every, self.substeps - i))
+                self.master.step(min(self.control_every, n - i))
             t_end = self.master.time
         elif self.loop_mode == "process":
             return self._act_process()
@@ -217,7 +245,7 @@ class MasterAgent:
         loop.check()
         if not loop.running:
             loop.start()
-        self._next += self.env_dt
+        self._next += self._env_step_dt()
         while True:
             wait = self._next - loop.now()
             if wait <= 0 and self.output is not None:
@@ -239,7 +267,7 @@ class MasterAgent:
         self._send_buttons()
         if not loop.running:
             loop.start()
-        self._next += self.env_dt
+        self._next += self._env_step_dt()
         while True:
             wait = self._next - loop.now()
             if wait <= 0:

@@ -132,6 +132,7 @@ class MasterRig:
             self.master,
             self.controller,
             env_dt=env.control_dt,
+            step_dt=lambda: env.next_step_dt,  # the follower's next step: master and follower in lockstep
             control_every=control_every,
             delay=delay,
             jitter=jitter,

@@ -150,7 +150,8 @@ class Teleop(gym.Wrapper):
                     if not process:
                         read, buttons = _KeyboardPedals(self.device, buttons), None
                 self.agent = MasterAgent(read, controller, env_dt=follower.control_dt, control_every=control_every,
-                                         delay=delay, jitter=jitter, loop=self.loop_mode, buttons=buttons)
+                                         delay=delay, jitter=jitter, loop=self.loop_mode, buttons=buttons,
+                                         step_dt=lambda: follower.next_step_dt)  # paced as the follower steps
             except BaseException:
                 if not process:
                     self.device.close()

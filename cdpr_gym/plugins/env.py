@@ -20,6 +20,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from cdpr_gym.envs import ENV_IDS, TASKS, resolve_task, task_name
+from cdpr_gym.timing import check_fps
 
 STATE_DIM = 30  # per arm rail, j1..j6, gripper; head pan, tilt; per arm gripper x..yaw (FollowerEnv.state_names)
 ACTION_DIM = 16  # left 8 ‖ right 8
@@ -65,8 +66,7 @@ class CdprEnv(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.fps < 1 or 1000 % self.fps:
-            raise ValueError(f"env.fps: must divide 1000 (1 ms physics steps): 10, 20, 25, 40, 50, ...; got {self.fps}")
+        self.fps = check_fps(self.fps, "env.fps")
         if self.obs_type not in ("state", "pixels_agent_pos"):
             raise ValueError(f"env.obs_type: {self.obs_type!r} is not one of state, pixels_agent_pos")
         spec = TASKS[task_name(self.gym_id)]

@@ -6,7 +6,8 @@ lerobot-teleoperate, lerobot-replay).
 
 Action: the 16 named follower targets (`left_x` ... `right_rail`, FollowerEnv.action_names). Observation: the
 18 named joint readings (FollowerEnv.state_names) and one H×W×3 image per camera. Each `send_action` advances the
-simulation by exactly 1/fps s, so `--dataset.fps` must equal `--robot.fps` (it must divide 1000). The scene
+simulation by 1/fps s (whole 1 ms physics steps: at 30 fps alternately 33 and 34 ms, exact on average), so
+`--dataset.fps` must equal `--robot.fps` (1..1000; lerobot-record's default 30 works). The scene
 resets itself (next seed) when the task succeeds or its step limit passes, as an operator resets a real table.
 The connected follower is `connected()`: the cdpr_master teleoperator's scripted operator watches that scene
 and takes its step events (halts, contact forces) as haptic feedback.
@@ -24,6 +25,7 @@ from lerobot.robots import Robot, RobotConfig
 
 from cdpr_gym.envs import TASKS, resolve_task, task_name
 from cdpr_gym.errors import DeviceError
+from cdpr_gym.timing import check_fps
 
 _CONNECTED: list[CdprFollowerSim] = []
 
@@ -46,7 +48,7 @@ class CdprSimCameraConfig(CameraConfig):
 @RobotConfig.register_subclass("cdpr_follower_sim")
 @dataclass(kw_only=True)
 class CdprFollowerSimConfig(RobotConfig):
-    """task: pick_place | tube_sorting | handover (or an env id); fps: env steps per second (divides 1000);
+    """task: pick_place | tube_sorting | handover (or an env id); fps: env steps per second (1..1000);
     seed: the first scene's seed (+1 per scene); cameras: name → size (all the same size; {} = state only);
     max_steps: steps per scene (0 = the task's limit scaled to fps)."""
 
@@ -58,6 +60,7 @@ class CdprFollowerSimConfig(RobotConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self.fps = check_fps(self.fps, "robot.fps")
         sizes = {(c.height, c.width) for c in self.cameras.values()}
         if len(sizes) > 1:
             raise ValueError(f"robot.cameras: all cameras render at one size, got {sorted(sizes)}")
