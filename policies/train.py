@@ -56,9 +56,9 @@ PRESETS: dict[str, dict] = {
         "num_workers": 0,
         "save_freq": 5000,
         "log_freq": 50,
-        # the policy's own AdamW, its lr annealed (cosine) to 0 over the run after this many warmup steps: at a
-        # constant 1e-3 the last steps' noise left placements 3-7 cm off on unseen layouts
+        # the policy's own AdamW, its lr annealed (cosine) to 0 over the run after this many warmup steps
         "cosine_warmup": 500,
+        "shift": 0.04,  # m, scene translation augmentation (see `shift_dims`) for tasks that allow it
         "act": {
             "chunk_size": 20,
             "n_action_steps": 1,
@@ -251,17 +251,46 @@ def floor_std(stats_path: Path, keys: list[str], fraction: float = STD_FLOOR) ->
     stats_path.write_text(json.dumps(stats, indent=4))
 
 
+def shift_dims(meta) -> list[dict[str, np.ndarray]]:
+    """For each axis of the dataset's task's `Task.shift_axes`: {feature key: dims holding an absolute world
+    coordinate along it} (the arms' and objects' positions, zone centres, the action's targets; not the `_rel_`
+    ones, which a translation leaves alone). Empty for a task that is not translation invariant or not ours."""
+    from cdpr_gym.envs.tasks import TASKS
+
+    task = next((t for t in TASKS.values() if t.instruction in set(meta.tasks.index)), None)
+    if task is None:
+        return []
+    out = []
+    for axis in task.shift_axes:
+        dims = {}
+        for key in (STATE, ENV_STATE, ACTION):
+            names = (meta.features.get(key) or {}).get("names") or []
+            idx = [i for i, n in enumerate(names) if n.endswith(f"_{axis}") and "_rel_" not in n]
+            if idx:
+                dims[key] = np.asarray(idx)
+        out.append(dims)
+    return out
+
+
 class FrameCache:
     """A state-only LeRobotDataset served from memory: its columns are read once into tensors, and an item is
     what lerobot's own `dataset[i]` returns (the frame's values, each `delta_indices` window clamped to the
     episode with its `<key>_is_pad` mask, the task text), cut from them. lerobot reads an item through the
-    Hugging Face dataset, which costs more CPU than the optimizer step of a small state-based policy."""
+    Hugging Face dataset, which costs more CPU than the optimizer step of a small state-based policy.
 
-    def __init__(self, dataset):
+    shift (m): scene translation augmentation. Each item's absolute coordinates along the task's shift axes (the
+    arms' poses, objects, zones and the whole action chunk; `shift_dims`) move by one offset drawn uniformly in
+    ±shift (torch's RNG, seeded by the training run). With 50 demonstrations a state policy otherwise keys its
+    targets on an episode's absolute coordinates: on pick_place it set cubes down within 5 mm on training layouts
+    and 2-8 cm short of the zone, toward where it picked the cube up, on unseen ones."""
+
+    def __init__(self, dataset, shift: float = 0.0):
         import torch
         from lerobot.datasets.feature_utils import get_delta_indices
 
         self.dataset = dataset
+        self.shift = float(shift)
+        self.shift_dims = shift_dims(dataset.meta) if shift > 0 else []
         table = dataset.hf_dataset.with_format(None).data.table
         keys = [k for k, f in dataset.meta.features.items() if f["dtype"] not in ("video", "image", "string")]
         self.columns = {}
@@ -298,6 +327,11 @@ class FrameCache:
             item[key] = self.columns[key][rel]
             item[f"{key}_is_pad"] = torch.from_numpy((a + delta < start) | (a + delta >= end))
         item["task"] = self.tasks[int(item["task_index"])]
+        for dims in self.shift_dims:
+            offset = float(torch.rand(())) * 2.0 * self.shift - self.shift
+            for key, idx in dims.items():
+                item[key] = item[key].clone()  # a frame's own value is a view of the cache
+                item[key][..., idx] += offset
         return item
 
     def __getattr__(self, name):
@@ -305,8 +339,8 @@ class FrameCache:
 
 
 @contextlib.contextmanager
-def _cached_training_data():
-    """While active, lerobot's training loop reads state-only datasets through a FrameCache."""
+def _cached_training_data(shift: float = 0.0):
+    """While active, lerobot's training loop reads state-only datasets through a FrameCache (with `shift`)."""
     import lerobot.scripts.lerobot_train as lt
 
     make = lt.make_train_eval_datasets
@@ -314,7 +348,7 @@ def _cached_training_data():
     def cached(cfg):
         train_ds, eval_ds = make(cfg)
         if not train_ds.meta.video_keys and not train_ds.meta.image_keys:
-            train_ds = FrameCache(train_ds)
+            train_ds = FrameCache(train_ds, shift)
         return train_ds, eval_ds
 
     lt.make_train_eval_datasets = cached
@@ -399,7 +433,7 @@ def train(
     saved_argv, sys.argv = sys.argv, argv  # lerobot's validate() reads --config_path from sys.argv on resume
     t0 = time.perf_counter()
     try:
-        with _cached_training_data():
+        with _cached_training_data(PRESETS.get(preset, {}).get("shift", 0.0)):
             lerobot_train(cfg)
     finally:
         sys.argv = saved_argv

@@ -90,6 +90,34 @@ def test_training_view_floors_small_std_and_serves_lerobot_items(recorded, tmp_p
             assert same, k
 
 
+def test_scene_shift_moves_every_absolute_x_together_and_nothing_else(recorded, tmp_path):
+    import torch
+    from lerobot.datasets.factory import make_dataset
+
+    ds = make_dataset(make_config(recorded, "act", "cpu", out=tmp_path / "run"))
+    plain, shifted = FrameCache(ds), FrameCache(ds, shift=0.04)
+    (dims,) = shifted.shift_dims  # pick_place: x only
+    names = {k: ds.meta.features[k]["names"] for k in (STATE, ENV_STATE, ACTION)}
+    assert [names[STATE][i] for i in dims[STATE]] == ["left_x", "right_x"]
+    assert [names[ACTION][i] for i in dims[ACTION]] == ["left_x", "right_x"]
+    assert [names[ENV_STATE][i] for i in dims[ENV_STATE]] == ["cube_left_x", "cube_right_x", "zone_left_x",
+                                                              "zone_right_x"]
+    torch.manual_seed(0)
+    offsets = []
+    for i in (0, 30, 70):
+        a, b = plain[i], shifted[i]
+        d = {k: (b[k] - a[k]).numpy() for k in dims}
+        offset = float(d[STATE][dims[STATE][0]])
+        offsets.append(offset)
+        assert 0 < abs(offset) <= 0.04
+        for k, idx in dims.items():  # every absolute x of the frame and of its whole action chunk, by one offset
+            np.testing.assert_allclose(d[k][..., idx], offset, atol=1e-6)
+            rest = np.delete(d[k], idx, axis=-1)
+            assert not rest.any(), k  # joints, y, z, angles, relative vectors untouched
+    assert len(set(offsets)) == 3  # a fresh offset per item
+    assert bool((plain[0][STATE] == ds[0][STATE]).all())  # the cache itself is never shifted
+
+
 def test_pick_place_arms_move_independently():
     expert = make_expert(TASK)
     env = gym.make(resolve_task(TASK), obs_type="state")

@@ -34,6 +34,9 @@ class Task:
     # progress is scored per unit (an arm, an object): stage k of a unit means it has done phases[:k]
     units: tuple[str, ...] = ()
     phases: tuple[str, ...] = ("reach", "grasp", "lift", "place")
+    # world axes along which the whole task may be translated: everything it depends on (objects, zones) is in
+    # the environment state and nothing fixed in the scene or in its experts' plans matters
+    shift_axes: tuple[str, ...] = ()
 
     @classmethod
     def environment_state_names(cls) -> list[str]:
@@ -80,6 +83,7 @@ class PickPlace(Task):
     objects = ("cube_left", "cube_right")
     zones = ("zone_left", "zone_right")
     units = SIDES  # each arm with its own cube
+    shift_axes = ("x",)  # along y the carriages' travel limits and the arms' sides are fixed
     half = 0.02  # cube half size (m)
     tolerance = 0.03  # cube centre to zone centre, xy (m)
 
