@@ -358,18 +358,14 @@ class RigProcess:
 
     def close(self) -> None:
         """Stop the buses and end the process."""
+        from cdpr_gym.master.loop_process import end_process
+
         if self.proc.is_alive():
             try:
                 self._conn.send(("stop",))
             except (OSError, ValueError):
                 pass
-            self.proc.join(timeout=10.0)
-        if self.proc.is_alive():
-            self.proc.terminate()
-            self.proc.join(timeout=5.0)
-        if self.proc.is_alive():
-            self.proc.kill()
-            self.proc.join(timeout=5.0)
+        end_process(self.proc)
         self._conn.close()
 
     def __enter__(self) -> RigProcess:

@@ -88,6 +88,19 @@ def renice(nice: int) -> int:
     return os.getpriority(os.PRIO_PROCESS, 0)
 
 
+def end_process(proc, timeout: float = 10.0) -> None:
+    """Wait up to `timeout` s for a process to exit, then terminate it, then kill it (5 s each); one never
+    started is left alone."""
+    if proc.pid is None:
+        return
+    proc.join(timeout=timeout)
+    for stop in (proc.terminate, proc.kill):
+        if not proc.is_alive():
+            return
+        stop()
+        proc.join(timeout=5.0)
+
+
 def _portable(exc: BaseException | None):
     """An exception as (class, message, attributes) that pickles (attributes that do not are given as repr)."""
     if exc is None:
@@ -544,14 +557,7 @@ class ProcessLoop:
 
     def _shutdown(self) -> None:
         """Join (or end) the process, keep the final statistics, release the shared memory and the pipe."""
-        if self.proc.pid is not None:
-            self.proc.join(timeout=10.0)
-            if self.proc.is_alive():
-                self.proc.terminate()
-                self.proc.join(timeout=5.0)
-            if self.proc.is_alive():
-                self.proc.kill()
-                self.proc.join(timeout=5.0)
+        end_process(self.proc)
         if not self._done:
             self._final_stats = self.stats()
             self._done = True
