@@ -13,7 +13,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from cdpr_gym.cli import main
 from policies.experts import make_expert
 from recorder.dataset import dataset_success, episode_seeds, open_dataset
-from recorder.parallel import merge, shard_roots
+from recorder.parallel import shard_roots
 from recorder.replay import replay_actions
 from recorder.session import RecordConfig, record
 from recorder.writer import RecorderError, read_episode_metadata

@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     parser.add_argument("--envs", type=positive_int, default=8,
                         help="episodes run at once, one process each (vector env; 1 = one env in this process)")
-    parser.add_argument("--json", type=Path, help="write the summary (seeds, successes, success_rate, ci95, failures by phase) here")
+    parser.add_argument("--json", type=Path,
+                        help="write the summary (seeds, successes, success_rate, ci95, failures by phase) here")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -62,7 +62,8 @@ class HandController:
       cancelled at the measured pose, so the platform's orientation is neutral and needs the orientation hold (the
       crossed layout, cdpr_<side>_crossed.yaml).
     orientation_hold: (k N·m/rad, d N·m·s/rad) adds τ = −k·θ − d·θ̇ (θ: FK XYZ Euler angles) to the cable wrench
-    in 'measured' mode (it needs a fast loop: ~1 ms from reading to tension; 'nominal' mode ignores it); None: no hold; default
+    in 'measured' mode (it needs a fast loop: ~1 ms from reading to tension; 'nominal' mode ignores it); None: no
+    hold; default
     FROM_GEOMETRY: in 'measured' mode the geometry's (CdprGeometry.orientation_hold, the crossed layout's) or, for
     a layout made for the nominal mode, ORIENTATION_HOLD.
     pretension: the preferred tension (N, scalar or (m,)) whose null-space part (internal force) the tensions
