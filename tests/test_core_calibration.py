@@ -62,3 +62,30 @@ def test_self_calibration_rejects_too_few_samples():
     g = CdprGeometry.default("left")
     with pytest.raises(ValueError, match="need ≥ 4"):
         self_calibrate(g, np.zeros((3, 8)))
+
+
+def test_self_calibration_minimises_the_map_objective_with_its_priors():
+    """The result is a stationary point of data misfit + anchor and spool priors (the priors' Jacobian rows were
+    once scaled by noise_sigma, so the solver stopped where the priors had not pulled their weight)."""
+    g = CdprGeometry.default("left")
+    rng = np.random.default_rng(3)
+    g_true = g.replace(anchors=g.anchors + rng.uniform(-2e-3, 2e-3, (8, 3)))
+    poses, lengths = _samples(g_true, rng, K=30)
+    dl = lengths - cable_lengths(g_true, g_true.home_pose) + rng.normal(0, 2e-5, lengths.shape)
+    opts = {"noise_sigma": 2e-5, "anchor_sigma": 1.15e-3, "scale_sigma": 0.014}
+    res = self_calibrate(g, dl, anchors=True, spool_scale=True, **opts)
+    assert res.success
+
+    def objective(anchors, scale):
+        r = (cable_lengths(g.replace(anchors=anchors, validate=False), res.poses) - res.l0 - scale * dl)
+        prior = np.sum(((anchors - g.anchors) / opts["anchor_sigma"]) ** 2)
+        prior += np.sum(((scale - 1) / opts["scale_sigma"]) ** 2)
+        return 0.5 * (np.sum((r / opts["noise_sigma"]) ** 2) + prior)
+
+    h = 1e-8
+    for i, j in [(0, 0), (3, 2), (6, 1)]:
+        e = np.zeros((8, 3))
+        e[i, j] = h
+        grad = (objective(res.anchors + e, res.spool_scale) - objective(res.anchors - e, res.spool_scale)) / (2 * h)
+        prior_pull = (res.anchors[i, j] - g.anchors[i, j]) / opts["anchor_sigma"] ** 2
+        assert abs(grad) < 1e-3 * max(abs(prior_pull), 1.0 / opts["anchor_sigma"]), (i, j, grad, prior_pull)
