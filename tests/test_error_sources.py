@@ -129,16 +129,48 @@ def test_spool_radius_error_grows_the_displacement_error_and_self_calibration_re
     assert np.abs(cal.spool_scale - truth / CdprGeometry.default("left").spool_radius).max() < 0.006
 
 
-@pytest.mark.slow  # a study (~1 min quiet, 3 min loaded): `cdpr paper` measures the same goal on 9000 poses
-def test_paper_error_model_self_calibrated_under_2mm_on_95_percent():
-    geometries = tuple(CdprGeometry.from_yaml(p) for p in _twisted())
-    r = paper.displacement(SimMaster(geometries, errors=ErrorModel.paper(), seed=0), 200, seed=0)
+@pytest.mark.slow  # a study (a few s a layout): `cdpr paper` measures the same goal on 9000 poses
+@pytest.mark.parametrize("layout", ["default", "twisted_wide"])
+def test_paper_error_model_self_calibrated_under_2mm_on_95_percent(layout):
+    r = paper.displacement(SimMaster(_geometries(layout), errors=ErrorModel.paper(), seed=0), 200, seed=0)
     assert np.mean(r["calibrated"]["true"] < 2e-3) >= 0.95
     assert np.median(r["uncalibrated"]["true"]) > np.median(r["calibrated"]["true"])
     assert np.median(r["calibrated"]["tracked"]) > np.median(r["calibrated"]["true"])  # tracker noise adds
 
 
-def _twisted():
+@pytest.mark.slow  # ~20 s: `cdpr paper`'s walk (4501 poses a hand) sweeps the whole fixture, where the shortfall showed
+def test_paper_default_layout_self_calibrated_over_the_whole_fixture():
+    """The default layout's platform barely yaws on its own, so its orientation offset trades against the anchors;
+    the twisting calibration motion and the prior weighed at the residuals' level pin it (68 % < 2 mm before)."""
+    r = paper.displacement(SimMaster(_geometries("default"), errors=ErrorModel.paper(), seed=0), 4501, seed=0)
+    assert np.mean(r["calibrated"]["true"] < 2e-3) >= 0.95
+    assert np.percentile(r["calibrated"]["true"], 95) < 1.5e-3
+    yaw = np.ptp(np.concatenate([c.poses[:, 5] for c in r["calibration"].values()]))
+    assert np.degrees(yaw) > 5  # the calibration motion turned the platform
+
+
+def test_twist_pretension_turns_the_passive_platform_and_keeps_the_force():
+    from cdpr_gym.core.kinematics import structure_matrix
+    from cdpr_gym.core.stiffness import nominal_tensions, passive_rotation
+
+    g = CdprGeometry.default("left")
+    mid = 0.5 * (g.f_min + g.f_max)
+    pre = paper.twist_pretension(g, 6, np.random.default_rng(0), 4.0)
+    assert pre.shape == (6, g.m) and 1.0 < np.abs(pre - mid).max() <= 4.0
+    points = np.tile(g.home_pose[:3], (6, 1))
+    f = nominal_tensions(g, points, pre)
+    W = structure_matrix(g, np.hstack([points, np.zeros_like(points)]))
+    np.testing.assert_allclose(np.einsum("nji,ni->nj", W[:, :3], f), np.einsum("nji,ni->nj", W[:, :3],
+                               nominal_tensions(g, points)), atol=1e-9)  # the same force: only a moment added
+    yaw = np.degrees(passive_rotation(g, points, f)[:, 2])
+    amplitude = np.einsum("nji,ni->nj", W[:, 5:], f)[:, 0]  # the yaw moment at the level pose
+    assert np.corrcoef(yaw, amplitude)[0, 1] > 0.99 and np.abs(yaw).max() > 2.0
+    np.testing.assert_array_equal(paper.twist_pretension(g, 3, np.random.default_rng(0), 0.0), np.full((3, g.m), mid))
+
+
+def _geometries(layout: str) -> tuple[CdprGeometry, ...]:
     from cdpr_gym.config import SIDES, shipped
 
-    return [shipped(f"cdpr_{s}_twisted_wide.yaml") for s in SIDES]
+    if layout == "default":
+        return tuple(CdprGeometry.default(s) for s in SIDES)
+    return tuple(CdprGeometry.from_yaml(shipped(f"cdpr_{s}_{layout}.yaml")) for s in SIDES)

@@ -103,8 +103,9 @@ def nominal_tensions(
     """Tensions (N, m) N the core's 'nominal' tension mode gives at positions (N, 3) m: the structure matrix of
     the nominal (zero) orientation, the force rows only (moments=False: the seed's mode, moments left to the
     cables' passive stiffness) or all six with the gravity moment (moments=True), for gravity compensation plus
-    the cable force `force` (3,) N. pretension (scalar or (m,)) N: the preferred tensions whose null-space part is
-    kept (default mid-range). Unbounded closed form f = f_p + W⁺(w − W·f_p), clipped to [f_min, f_max]."""
+    the cable force `force` (3,) N. pretension (scalar, (m,) or per position (N, m)) N: the preferred tensions whose
+    null-space part is kept (default mid-range). Unbounded closed form f = f_p + W⁺(w − W·f_p), clipped to
+    [f_min, f_max]."""
     from cdpr_gym.core.haptics import gravity_wrench
 
     points = np.atleast_2d(np.asarray(points, dtype=float))
@@ -114,8 +115,9 @@ def nominal_tensions(
     if force is not None:
         w[:3] += np.asarray(force, dtype=float)
     mid = 0.5 * (geometry.f_min + geometry.f_max)
-    fp = np.broadcast_to(mid if pretension is None else np.asarray(pretension, dtype=float), (geometry.m,))
-    rhs = w - W @ fp
+    fp = mid if pretension is None else np.asarray(pretension, dtype=float)
+    fp = np.broadcast_to(fp, (len(points), geometry.m))
+    rhs = w - np.einsum("nji,ni->nj", W, fp)
     f = fp + np.einsum("nji,nj->ni", W, np.linalg.solve(W @ np.swapaxes(W, -1, -2), rhs[..., None])[..., 0])
     return np.clip(f, geometry.f_min, geometry.f_max)
 

@@ -2,8 +2,8 @@
 
 - `displacement`: Fig. 6, FK displacement error relative to the start pose over static poses along a random walk
   through the fixture ellipsoid, uncalibrated (home l0, nominal anchors) and self-calibrated (l0, anchors and
-  spool scales from a short motion, cdpr_gym.core.calibration.self_calibrate, with the winding and stretch
-  compensated), against the true and the tracked handle position.
+  spool scales from a short motion that also twists the platform, cdpr_gym.core.calibration.self_calibrate, with
+  the winding and stretch compensated), against the true and the tracked handle position.
 - `orientation_from_coarse_guess`: Fig. 7, the FK platform orientation solved from the coarse start vs the truth.
 - `passive_workspace`: Fig. 5a, the settled passive orientation of the seed's tension mode over the workspace,
   and Table I's used / overall volumes.
@@ -26,13 +26,15 @@ from cdpr_gym.core.calibration import l0_from_home, self_calibrate
 from cdpr_gym.core.errors_model import compensate_delta_l
 from cdpr_gym.core.fk import ForwardKinematics
 from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.kinematics import structure_matrix
 from cdpr_gym.core.stiffness import analyse_passive, nominal_tensions, passive_rotation
 from cdpr_gym.core.workspace import capacity_margin, wrench_set
 from cdpr_gym.master.operator import HoldTarget, Operator
 from cdpr_gym.master.sim import SimMaster
 
 __all__ = [
-    "PAPER", "StaticSamples", "fixture_walk", "measure_static", "displacement_errors", "displacement",
+    "PAPER", "CALIBRATION", "CALIBRATION_TWIST", "StaticSamples", "fixture_walk", "twist_pretension", "measure_static",
+    "displacement_errors", "displacement",
     "orientation_from_coarse_guess", "passive_workspace", "haptic_trace", "max_force", "error_summary",
 ]
 
@@ -45,9 +47,16 @@ PAPER = {
 
 
 #: self_calibrate options of the evaluation: anchors and spool scales with the priors of the paper's tolerances
-#: (U(±2 mm) → σ 1.15 mm; U(±0.2 mm) on 8.5 mm → σ 1.4 %), length residuals weighed at the unmodelled errors' level.
+#: (U(±2 mm) → σ 1.15 mm; U(±0.2 mm) on 8.5 mm → σ 1.4 %), length residuals weighed at the level the point-outlet
+#: model leaves: 20 µm, between the fitted RMS (2–5 µm: a count is 13 µm) and its misfit at the true anchors (the
+#: swivelling pulleys, ≈ 30 µm RMS). At 0.2 mm the prior outweighed the data and the anchors barely moved.
 CALIBRATION = {"anchors": True, "spool_scale": True, "anchor_sigma": 1.15e-3, "scale_sigma": 0.014,
-               "noise_sigma": 2e-4}
+               "noise_sigma": 2e-5}
+
+#: Peak (N) of the yaw-moment tension pattern the calibration motion adds (`twist_pretension`): the default layout's
+#: platform turns ±5° with it; on its own its passive yaw varies by < 1° over the motion, which leaves the
+#: platform's orientation offset (traded against the anchors) weakly observed.
+CALIBRATION_TWIST = 4.0
 
 
 def fixture_walk(geometry: CdprGeometry, n: int, rng: np.random.Generator, step: float = 0.005,
@@ -83,20 +92,24 @@ class StaticSamples:
     tipped: np.ndarray
 
 
-def _equilibrium(master: SimMaster, side: str, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Winch tensions (N, m) N of the seed's mode at `points` (N, 3) (nominal geometry), the true platform's
-    passive orientation (N, 3) rad under them, and a tipped mask (N,)."""
-    tensions = nominal_tensions(master.geometry[side], points)
+def _equilibrium(master: SimMaster, side: str, points: np.ndarray,
+                 pretension: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Winch tensions (N, m) N of the seed's mode at `points` (N, 3) (nominal geometry; pretension (N, m) N: the
+    preferred tensions, default mid-range), the true platform's passive orientation (N, 3) rad under them, and a
+    tipped mask (N,)."""
+    tensions = nominal_tensions(master.geometry[side], points, pretension)
     theta = passive_rotation(master.true_geometry[side], points, tensions)
     tipped = ~np.isfinite(theta).all(-1)
     return tensions, np.where(tipped[:, None], 0.0, theta), tipped
 
 
-def measure_static(master: SimMaster, points: dict[str, np.ndarray], settle_steps: int = 30) -> dict:
+def measure_static(master: SimMaster, points: dict[str, np.ndarray], settle_steps: int = 30,
+                   pretension: dict[str, np.ndarray] | None = None) -> dict:
     """Encoder readings at static poses: points[side] (N, 3) m for both hands (equal N), each placed at its passive
-    equilibrium, held by the operator's hand and settled `settle_steps` physics steps. {side: StaticSamples}."""
+    equilibrium under the seed's mode (pretension[side] (N, m) N: its preferred tensions per pose, default
+    mid-range), held by the operator's hand and settled `settle_steps` physics steps. {side: StaticSamples}."""
     n = len(points[SIDES[0]])
-    plan = {s: _equilibrium(master, s, points[s]) for s in SIDES}
+    plan = {s: _equilibrium(master, s, points[s], None if pretension is None else pretension[s]) for s in SIDES}
     holds = {s: HoldTarget(np.zeros(8)) for s in SIDES}
     master.reset()
     master.pre_step.clear()
@@ -146,12 +159,23 @@ def error_summary(err: np.ndarray) -> dict:
             "poses": int(err.size)}
 
 
+def twist_pretension(geometry: CdprGeometry, n: int, rng: np.random.Generator, amplitude: float) -> np.ndarray:
+    """Preferred tensions (n, m) N for a calibration motion that turns the platform: mid-range plus the pattern of
+    the cables' yaw moments at home (max |offset| = 1), scaled by U(±amplitude) N per pose. The force rows of the
+    seed's mode remove the pattern's force, so its moment turns the passive platform (the default layout: ≈ 1.2°
+    per N); 0: mid-range, no twist."""
+    mid = 0.5 * (geometry.f_min + geometry.f_max)
+    yaw = structure_matrix(geometry, geometry.home_pose)[5]
+    return mid + rng.uniform(-amplitude, amplitude, (n, 1)) * (yaw / max(np.abs(yaw).max(), 1e-12))
+
+
 def displacement(master: SimMaster, poses_per_hand: int, seed: int = 0, calibration_samples: int = 120,
                  calibration_step: float = 0.03, calibration_scale: float = 1.0,
-                 calibration_options: dict | None = None) -> dict:
+                 calibration_options: dict | None = None, calibration_twist: float = CALIBRATION_TWIST) -> dict:
     """Fig. 6 on `master` (with its error model): per hand poses_per_hand poses of a walk from home through the
     fixture, and a self-calibration motion (calibration_samples poses ≈ calibration_step m apart within the fixture
-    shrunk by calibration_scale). Uncalibrated: home l0, nominal anchors and spools. Calibrated: `self_calibrate`
+    shrunk by calibration_scale, the tensions' pretension twisting the platform by up to calibration_twist N of
+    `twist_pretension`; 0: mid-range). Uncalibrated: home l0, nominal anchors and spools. Calibrated: `self_calibrate`
     (CALIBRATION options: l0, anchors, spool scales) on Δl compensated for the model's winding and cable stretch
     under the commanded tensions (`compensate_delta_l`, the datasheet values).
 
@@ -162,7 +186,8 @@ def displacement(master: SimMaster, poses_per_hand: int, seed: int = 0, calibrat
     short = {s: fixture_walk(master.geometry[s], calibration_samples, rng, step=calibration_step,
                              scale=calibration_scale) for s in SIDES}
     samples = measure_static(master, walks)
-    cal_samples = measure_static(master, short)
+    twist = {s: twist_pretension(master.geometry[s], calibration_samples, rng, calibration_twist) for s in SIDES}
+    cal_samples = measure_static(master, short, pretension=twist)
     errs = {c: {"true": [], "tracked": []} for c in ("uncalibrated", "calibrated")}
     fk_poses = {c: {} for c in errs}
     calibration = {}
