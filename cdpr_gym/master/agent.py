@@ -26,11 +26,12 @@ from cdpr_gym.core.controller import FROM_GEOMETRY, DualController, DualOutput, 
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.mapping import HandMapping
 from cdpr_gym.errors import ValidationError
-from cdpr_gym.master.device import PEDAL_BUTTONS, HandCommand, MasterDevice, SimulatedDevice
+from cdpr_gym.master.device import PEDAL_BUTTONS, HandCommand, MasterDevice, SimulatedDevice, add_buttons
 from cdpr_gym.master.loop import CycleTrace, MasterLoop
 from cdpr_gym.timing import StepClock
 
-__all__ = ["MasterAgent", "make_controller", "R_MASTER_TO_FOLLOWER", "LOOP_MODES"]
+__all__ = ["MasterAgent", "make_controller", "core_cycle", "reset_controller", "Link", "R_MASTER_TO_FOLLOWER",
+           "LOOP_MODES"]
 
 #: where a real device's master loop runs (MasterAgent's `loop`)
 LOOP_MODES = ("thread", "process")
@@ -68,6 +69,52 @@ def make_controller(
         hands.append(HandController(g, mapping, l0=None if l0 is None else l0[k], orientation_hold=orientation_hold,
                                     tension_mode=tension_mode, pretension=pretension))
     return DualController(*hands)
+
+
+class Link:
+    """The master→follower link-delay model: each cycle's action arrives delay + U(0, jitter) s after the cycle, in
+    order (seeded draws)."""
+
+    def __init__(self, delay: float = 0.0, jitter: float = 0.0, seed: int | None = None) -> None:
+        self.delay, self.jitter = float(delay), float(jitter)
+        self.seed(seed)
+        self.reset()
+
+    def seed(self, seed: int | None) -> None:
+        """Restart the jitter draws from `seed`."""
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self) -> None:
+        """Forget the last arrival."""
+        self.last = -np.inf
+
+    def arrival(self, t: float) -> float:
+        """Arrival time (s) of the action of a cycle at `t`: never before the previous one's."""
+        arrival = t + self.delay + (self.rng.uniform(0.0, self.jitter) if self.jitter > 0 else 0.0)
+        self.last = max(arrival, self.last)
+        return self.last
+
+
+def core_cycle(device, controller: DualController, t: float, gimbal_current, press=None):
+    """One master cycle on a device: read both hands, `press(readings)` (extra buttons) if given, the core's cycle
+    at `t`, write the tensions and the gimbal currents ((2, 5) A); returns (readings, DualOutput)."""
+    readings = device.read()
+    if press is not None:
+        press(readings)
+    out = controller.cycle(readings, t)
+    device.write(HandCommand(out.left.tensions, gimbal_current=gimbal_current[0]),
+                 HandCommand(out.right.tensions, gimbal_current=gimbal_current[1]))
+    return readings, out
+
+
+def reset_controller(controller: DualController, follower_action=None) -> np.ndarray:
+    """Disengage the core and align its mappings with the follower's current target (16,); returns the action held
+    until the first one arrives (that target, else the mappings' follower poses)."""
+    controller.reset()
+    if follower_action is not None:
+        controller.set_follower_targets(follower_action)
+        return np.asarray(follower_action, dtype=float).copy()
+    return np.concatenate([controller.left.mapping.X_s, controller.right.mapping.X_s])
 
 
 class MasterAgent:
@@ -114,7 +161,7 @@ class MasterAgent:
         self.master, self.controller = master, controller
         self.env_dt = float(env_dt)
         self.control_every = int(control_every)
-        self.delay, self.jitter = float(delay), float(jitter)
+        self.link = Link(delay, jitter)
         self.grip_feedback = float(grip_feedback)
         self.contact_feedback = bool(contact_feedback)
         if loop not in LOOP_MODES:
@@ -149,8 +196,9 @@ class MasterAgent:
                 if not callable(master):
                     raise ValidationError("master: loop='process' takes an opener (e.g. DynamixelOpener(config)) "
                                           "that opens the device in the loop process, not an open device")
-                self.loop = ProcessLoop(master, controller, period, misses, delay=self.delay, jitter=self.jitter,
-                                        seed=self._seed, trace=trace, nice=getattr(master, "loop_nice", 0))
+                self.loop = ProcessLoop(master, controller, period, misses, delay=self.link.delay,
+                                        jitter=self.link.jitter, seed=self._seed, trace=trace,
+                                        nice=getattr(master, "loop_nice", 0))
             else:
                 self.loop = MasterLoop(self._cycle, master, period, misses)
         self._lock = self.loop.lock if self.loop is not None else contextlib.nullcontext()  # held by each cycle
@@ -164,7 +212,7 @@ class MasterAgent:
     def seed(self, seed: int | None) -> None:
         """Restart the link-jitter draws from `seed`."""
         self._seed = seed
-        self._rng = np.random.default_rng(seed)
+        self.link.seed(seed)
         if self.loop_mode == "process" and self.loop is not None:
             self.loop.send("seed", seed)
 
@@ -179,14 +227,9 @@ class MasterAgent:
             self.output = self.readings = None
             self._next = self.loop.now()
             return
-        self.controller.reset()
-        if follower_action is not None:
-            self.controller.set_follower_targets(follower_action)
-            self._held = np.asarray(follower_action, dtype=float).copy()
-        else:
-            self._held = np.concatenate([self.controller.left.mapping.X_s, self.controller.right.mapping.X_s])
+        self._held = reset_controller(self.controller, follower_action)
         self._queue: collections.deque = collections.deque(maxlen=4096)  # (arrival s, action) not yet taken
-        self._last_arrival = -np.inf
+        self.link.reset()
         self.output = self.readings = None
         self._next = self.loop.now() if self.loop is not None else 0.0  # the real device's env-step slot, s
         if self.simulated:
@@ -203,21 +246,15 @@ class MasterAgent:
         """Wall s of this env step for a real device: the follower's next step (step_dt) or env_dt."""
         return self.step_dt() if self.step_dt is not None else self.env_dt
 
+    def _press(self, readings) -> None:
+        for r in readings:
+            add_buttons(r, self.buttons.poll(r.timestamp))
+
     def _cycle(self, t: float) -> None:
-        self.readings = self.master.read()
-        if self.buttons is not None:
-            for r in self.readings:
-                pressed = self.buttons.poll(r.timestamp)
-                r.buttons = {k: r.buttons.get(k, False) or v for k, v in pressed.items()}
-        out = self.controller.cycle(self.readings, t)
+        self.readings, out = core_cycle(self.master, self.controller, t, self._gimbal_current,
+                                        self._press if self.buttons is not None else None)
         self.output = out
-        self.master.write(
-            HandCommand(out.left.tensions, gimbal_current=self._gimbal_current[0]),
-            HandCommand(out.right.tensions, gimbal_current=self._gimbal_current[1]),
-        )
-        arrival = t + self.delay + (self._rng.uniform(0.0, self.jitter) if self.jitter > 0 else 0.0)
-        self._last_arrival = max(arrival, self._last_arrival)  # the link keeps the order
-        self._queue.append((self._last_arrival, out.action))
+        self._queue.append((self.link.arrival(t), out.action))
         if self.trace is not None:
             self.trace.add(time.perf_counter(), self.readings, out)
 
@@ -238,23 +275,32 @@ class MasterAgent:
             self._held = self._queue.popleft()[1]
         return np.asarray(self._held, dtype=np.float32)
 
-    def _act_real(self) -> np.ndarray:
-        """The env side of a real device: wait for this env step's slot (env_dt after the last one; none when
-        late), then take the action that has arrived over the link by now. Raises the loop's fault."""
+    def _wait_slot(self, take):
+        """Start a real device's loop if needed and wait for this env step's slot (the step's duration after the
+        last one; none when late) and for `take()` to give something (not None), which is returned. Raises the
+        loop's fault."""
         loop = self.loop
-        loop.check()
         if not loop.running:
             loop.start()
         self._next += self._env_step_dt()
         while True:
             wait = self._next - loop.now()
-            if wait <= 0 and self.output is not None:
-                break
+            if wait <= 0:
+                got = take()
+                if got is not None:
+                    break
             time.sleep(max(wait, 0.0) or loop.period)
             loop.check()
         self._next = max(self._next, loop.now() - self.env_dt)  # a late env step does not bunch the next ones
-        with loop.lock:
-            t_end = loop.now()
+        return got
+
+    def _act_real(self) -> np.ndarray:
+        """The env side of a real device's loop thread: at this env step's slot, the action that has arrived over
+        the link by now."""
+        self.loop.check()
+        self._wait_slot(lambda: self.output)
+        with self.loop.lock:
+            t_end = self.loop.now()
             while self._queue and self._queue[0][0] <= t_end:
                 self._held = self._queue.popleft()[1]
         return np.asarray(self._held, dtype=np.float32)
@@ -262,25 +308,12 @@ class MasterAgent:
     def _act_process(self) -> np.ndarray:
         """_act_real's env side for the loop process: the latest readings, output and arrived action from its
         shared memory; the buttons polled here go to it."""
-        loop = self.loop
-        loop.check()
+        self.loop.check()
         self._send_buttons()
-        if not loop.running:
-            loop.start()
-        self._next += self._env_step_dt()
-        while True:
-            wait = self._next - loop.now()
-            if wait <= 0:
-                latest = loop.take()
-                if latest is not None:
-                    break
-            time.sleep(max(wait, 0.0) or loop.period)
-            loop.check()
-        self._next = max(self._next, loop.now() - self.env_dt)
-        self.readings, self.output, action = latest
+        self.readings, self.output, action = self._wait_slot(self.loop.take)
         if self._mask is not None and self._mask.any():
             for r, m in zip(self.readings, self._mask, strict=True):
-                r.buttons = {b: r.buttons.get(b, False) or bool(x) for b, x in zip(PEDAL_BUTTONS, m, strict=True)}
+                add_buttons(r, dict(zip(PEDAL_BUTTONS, m, strict=True)))
         if action is not None:
             self._held = action
         return np.asarray(self._held, dtype=np.float32)

@@ -11,7 +11,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["HandReading", "HandCommand", "MasterDevice", "SimulatedDevice", "GIMBAL_JOINTS", "PEDAL_BUTTONS"]
+__all__ = ["HandReading", "add_buttons", "HandCommand", "MasterDevice", "SimulatedDevice", "GIMBAL_JOINTS",
+           "PEDAL_BUTTONS"]
 
 GIMBAL_JOINTS = ("roll", "pitch", "yaw", "trigger", "rotation")
 PEDAL_BUTTONS = ("clutch", "keep", "rerecord", "discard", "stop")
@@ -34,6 +35,11 @@ class HandReading:
     gimbal: np.ndarray
     buttons: dict[str, bool] = dataclasses.field(default_factory=dict)
     ok: bool = True
+
+
+def add_buttons(reading: HandReading, pressed) -> None:
+    """OR pressed buttons ({name: bool}) into a reading's."""
+    reading.buttons = {**reading.buttons, **{b: reading.buttons.get(b, False) or bool(v) for b, v in pressed.items()}}
 
 
 @dataclasses.dataclass(slots=True)

@@ -38,7 +38,8 @@ import numpy as np
 
 from cdpr_gym.core.controller import DualOutput, HandOutput
 from cdpr_gym.errors import ValidationError
-from cdpr_gym.master.device import PEDAL_BUTTONS, HandCommand, HandReading
+from cdpr_gym.master.agent import Link, core_cycle, reset_controller
+from cdpr_gym.master.device import PEDAL_BUTTONS, HandReading, add_buttons
 from cdpr_gym.master.loop import CycleTrace, MasterLoop, MasterLoopFault, loop_stats
 
 __all__ = ["ProcessLoop", "renice"]
@@ -164,11 +165,9 @@ class _Runner:
     def __init__(self, conn, buf: np.ndarray, layout: _Layout, spec: dict, device) -> None:
         self.conn, self.buf, self.layout, self.device = conn, buf, layout, device
         self.controller = spec["controller"]
-        self.delay, self.jitter = spec["delay"], spec["jitter"]
-        self.rng = np.random.default_rng(spec["seed"])
+        self.link = Link(spec["delay"], spec["jitter"], spec["seed"])
         self.gimbal_current = (np.zeros(5), np.zeros(5))
         self.mask = np.zeros((2, len(PEDAL_BUTTONS)), dtype=bool)
-        self.last_arrival = -math.inf
         self.trace = CycleTrace() if spec["trace"] else None
         self.run_requested = self.stopping = False
         self.inbox_seen = 0.0
@@ -204,7 +203,7 @@ class _Runner:
         elif kind == "reset":
             self._reset(msg[1], msg[2])
         elif kind == "seed":
-            self.rng = np.random.default_rng(msg[1])
+            self.link.seed(msg[1])
         elif kind == "gimbal":
             self.gimbal_current = (np.asarray(msg[1][0], float), np.asarray(msg[1][1], float))
         elif kind == "contact":
@@ -216,14 +215,8 @@ class _Runner:
             self._publish_counters()
 
     def _reset(self, reset_id: int, action) -> None:
-        c = self.controller
-        c.reset()
-        if action is not None:
-            c.set_follower_targets(action)
-            held = np.asarray(action, dtype=float)
-        else:
-            held = np.concatenate([c.left.mapping.X_s, c.right.mapping.X_s])
-        self.last_arrival = -math.inf
+        held = reset_controller(self.controller, action)
+        self.link.reset()
         b = self.buf
         b[SEQ] += 1
         b[self.layout.held] = held
@@ -235,23 +228,20 @@ class _Runner:
     # ---------------------------------------------------------------- the cycle
     def cycle(self, t: float) -> None:
         """One cycle, then the caller's messages (a stop ends the loop before the next one)."""
-        readings = self.device.read()
-        if self.mask.any():
-            for r, m in zip(readings, self.mask, strict=True):
-                r.buttons = {b: r.buttons.get(b, False) or bool(m[i]) for i, b in enumerate(PEDAL_BUTTONS)}
-        out = self.controller.cycle(readings, t)
-        self.device.write(HandCommand(out.left.tensions, gimbal_current=self.gimbal_current[0]),
-                          HandCommand(out.right.tensions, gimbal_current=self.gimbal_current[1]))
-        arrival = t + self.delay + (self.rng.uniform(0.0, self.jitter) if self.jitter > 0 else 0.0)
-        self.last_arrival = max(arrival, self.last_arrival)  # the link keeps the order
-        self._publish(readings, out, t)
+        readings, out = core_cycle(self.device, self.controller, t, self.gimbal_current,
+                                   self._press if self.mask.any() else None)
+        self._publish(readings, out, self.link.arrival(t), t)
         if self.trace is not None:
             self.trace.add(time.perf_counter(), readings, out)
         self.n += 1
         if self.buf[INBOX] != self.inbox_seen or self.n % _PARENT_CHECK_EVERY == 0:
             self._poll()
 
-    def _publish(self, readings, out: DualOutput, t: float) -> None:
+    def _press(self, readings) -> None:
+        for r, m in zip(readings, self.mask, strict=True):
+            add_buttons(r, dict(zip(PEDAL_BUTTONS, m, strict=True)))
+
+    def _publish(self, readings, out: DualOutput, arrival: float, t: float) -> None:
         b, lay, loop = self.buf, self.layout, self.loop
         b[SEQ] += 1
         for sl, r, o in zip(lay.hands, readings, (out.left, out.right), strict=True):
@@ -261,7 +251,7 @@ class _Runner:
                 o.X_m, o.X_s, (o.inside, o.engaged, o.halted), o.wrench, o.tensions, (o.tension_feasible,)))
         count = int(b[RING_COUNT])
         row = self.ring[count % lay.ring_n]
-        row[0] = self.last_arrival
+        row[0] = arrival
         row[1:] = out.action
         b[RING_COUNT] = count + 1
         b[lay.action] = out.action
