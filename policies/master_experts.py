@@ -83,11 +83,7 @@ def loop_options(loop_rate: float | None, loop_latency: float = 0.0, timestep: f
 
 def shipped_geometries(variant: str) -> tuple:
     """(left, right) CdprGeometry of a shipped geometry variant: cdpr_<side>_<variant>.yaml."""
-    from cdpr_gym.config import SIDES, shipped
+    from cdpr_gym.config import geometry_variant
     from cdpr_gym.core.geometry import CdprGeometry
-    from cdpr_gym.errors import ConfigError
 
-    paths = [shipped(f"cdpr_{s}_{variant}.yaml") for s in SIDES]
-    if not all(p.exists() for p in paths):
-        raise ConfigError(f"geometry: no shipped variant {variant!r} (cdpr_<side>_{variant}.yaml)")
-    return tuple(CdprGeometry.from_yaml(p) for p in paths)
+    return tuple(CdprGeometry.from_yaml(p) for p in geometry_variant(variant))

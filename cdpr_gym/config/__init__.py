@@ -10,7 +10,7 @@ import yaml
 
 from cdpr_gym.errors import ConfigError
 
-__all__ = ["SIDES", "load_yaml", "shipped"]
+__all__ = ["SIDES", "load_yaml", "shipped", "geometry_variant"]
 
 SIDES = ("left", "right")  # hand order everywhere: state, action, names
 
@@ -18,6 +18,15 @@ SIDES = ("left", "right")  # hand order everywhere: state, action, names
 def shipped(name: str) -> Path:
     """Path of a shipped config file, e.g. `shipped("cdpr_left.yaml")`."""
     return Path(str(resources.files("cdpr_gym.config").joinpath(name)))
+
+
+def geometry_variant(name: str) -> tuple[Path, Path]:
+    """The (left, right) YAML paths of a shipped geometry variant cdpr_<side>_NAME.yaml ('default': the
+    shipped cdpr_<side>.yaml); a ConfigError naming it if there is none."""
+    paths = tuple(shipped(f"cdpr_{s}.yaml" if name == "default" else f"cdpr_{s}_{name}.yaml") for s in SIDES)
+    if not all(p.exists() for p in paths):
+        raise ConfigError(f"geometry: no shipped variant {name!r} (cdpr_<side>_{name}.yaml)")
+    return paths
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:

@@ -45,7 +45,6 @@ def _has_display() -> bool:
     return sys.platform == "darwin" or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-
 def check_action(action, names: Sequence[str], low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """An action as float64, validated (shape (len(names),), finite; errors name the dimension) and clipped to
     [low, high]."""
@@ -60,6 +59,7 @@ def check_action(action, names: Sequence[str], low: np.ndarray, high: np.ndarray
         i = int(bad[0])
         raise ValidationError(f"action[{i}] ({names[i]}): must be finite, got {a[i]}")
     return np.clip(a, low, high)
+
 
 class FollowerEnv(gym.Env):
     """Bimanual follower env for one task (`pick_place`, `tube_sorting` or `handover`).

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from cdpr_gym.config import SIDES, load_yaml, shipped
+from cdpr_gym.config import SIDES, geometry_variant, load_yaml, shipped
 from cdpr_gym.errors import ConfigError, DeviceError, ValidationError
 from cdpr_gym.master.agent import MasterAgent, make_controller
 from cdpr_gym.master.device import HandCommand
@@ -44,7 +44,7 @@ from cdpr_gym.master.protocol import GIMBAL_MODEL, POSITION_MODES, PULSE_RAD, SP
 from cdpr_gym.master.sim import SimMaster
 
 __all__ = ["HilPhysics", "SimPlant", "HilRig", "RigProcess", "hil_agent", "hil_rig", "hil_bench", "track",
-           "square_motion", "write_config", "geometry_variant"]
+           "square_motion", "write_config"]
 
 
 _POSITION_MODES = np.array(POSITION_MODES)
@@ -480,15 +480,6 @@ def write_config(config: DynamixelConfig, base_yaml: str | Path | None, path: st
         data["hands"][side]["port"] = hand.port
         data["hands"][side]["geometry"] = hand.geometry
     Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
-
-
-def geometry_variant(name: str) -> tuple[Path, Path]:
-    """The (left, right) YAML paths of a shipped geometry variant cdpr_<side>_NAME.yaml ('default': the
-    shipped cdpr_<side>.yaml)."""
-    paths = tuple(shipped(f"cdpr_{s}.yaml" if name == "default" else f"cdpr_{s}_{name}.yaml") for s in SIDES)
-    if not all(p.exists() for p in paths):
-        raise ConfigError(f"geometry: no shipped variant {name!r} (cdpr_<side>_{name}.yaml)")
-    return paths
 
 
 def hil_rig(config: str | Path | None = None, motion: float = 0.0, time_scale: float = 1.0,
