@@ -61,8 +61,13 @@ def check_env_features(env, features: dict[str, dict], keys) -> None:
         ft = features[key]
         if key in ENV_NAMES:
             names = list(getattr(base, ENV_NAMES[key]))
-            if ft.get("names") is not None and list(ft["names"]) != names:
-                raise ValueError(f"{key}: dataset names {ft['names']} differ from the env's {names}")
+            ours = list(ft.get("names") or [])
+            if ft.get("names") is not None and ours != names:
+                i = next((j for j, (a, b) in enumerate(zip(ours, names)) if a != b), min(len(ours), len(names)))
+                a, b = (repr(v[i]) if i < len(v) else "(none)" for v in (ours, names))
+                raise ValueError(f"{key}: dataset names differ from the env's ({len(ours)} vs {len(names)}; first at "
+                                 f"[{i}]: {a} vs {b}): the policy was trained on other observations than this env "
+                                 f"gives")
             if tuple(ft["shape"]) != (len(names),):
                 raise ValueError(f"{key}: dataset shape {tuple(ft['shape'])} differs from the env's ({len(names)},)")
         elif key.startswith(IMAGES):
