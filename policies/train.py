@@ -51,14 +51,14 @@ PRESETS: dict[str, dict] = {
         # one torch thread: on a shared 2-core box two threads spin on each other (50x slower under any other
         # load) while one thread is about as fast when the box is quiet
         "threads": 1,
-        "steps": 30_000,
+        "steps": 20_000,
         "batch_size": 32,
         "num_workers": 0,
         "save_freq": 5000,
         "log_freq": 50,
         # the policy's own AdamW, its lr annealed (cosine) to 0 over the run after this many warmup steps
         "cosine_warmup": 500,
-        "shift": 0.04,  # m, scene translation augmentation (see `shift_dims`) for tasks that allow it
+        "shift": 0.04,  # m, scene translation augmentation (see `shift_matrix`) for tasks that allow it
         "act": {
             "chunk_size": 20,
             "n_action_steps": 1,
@@ -251,25 +251,44 @@ def floor_std(stats_path: Path, keys: list[str], fraction: float = STD_FLOOR) ->
     stats_path.write_text(json.dumps(stats, indent=4))
 
 
-def shift_dims(meta) -> list[dict[str, np.ndarray]]:
-    """For each axis of the dataset's task's `Task.shift_axes`: {feature key: dims holding an absolute world
-    coordinate along it} (the arms' and objects' positions, zone centres, the action's targets; not the `_rel_`
-    ones, which a translation leaves alone). Empty for a task that is not translation invariant or not ours."""
+RAIL_AXIS = "y"  # the arms' rail carriages travel along world y: a `<side>_rail` is a y coordinate (m)
+
+
+def shift_matrix(meta) -> tuple[list[tuple[str, str]], dict[str, np.ndarray]]:
+    """The scene translations of the dataset's task (`Task.shift_axes`, per arm with `Task.shift_per_side`): the
+    offsets, as (part, axis) with part a side or "scene", and per feature key a (dims × offsets) matrix M so that
+    moving the parts by offsets d moves the feature by M @ d. An absolute coordinate (an arm's gripper site or
+    carriage, an object, a zone, the action's targets) moves with its part's offset; a relative one
+    (`<obj>_rel_<side>_<axis>`, object minus gripper) by the object's part's offset minus the gripper's, so by
+    nothing when the whole scene moves. Empty for a task that is not translation invariant or not ours."""
+    from cdpr_gym.config import SIDES
     from cdpr_gym.envs.tasks import TASKS
 
     task = next((t for t in TASKS.values() if t.instruction in set(meta.tasks.index)), None)
-    if task is None:
-        return []
-    out = []
-    for axis in task.shift_axes:
-        dims = {}
-        for key in (STATE, ENV_STATE, ACTION):
-            names = (meta.features.get(key) or {}).get("names") or []
-            idx = [i for i, n in enumerate(names) if n.endswith(f"_{axis}") and "_rel_" not in n]
-            if idx:
-                dims[key] = np.asarray(idx)
-        out.append(dims)
-    return out
+    if task is None or not task.shift_axes:
+        return [], {}
+    parts = SIDES if task.shift_per_side else ("scene",)
+    offsets = [(p, a) for p in parts for a in task.shift_axes]
+
+    def part(name: str) -> str | None:
+        return next((s for s in SIDES if s in name.split("_")), None) if task.shift_per_side else "scene"
+
+    out = {}
+    for key in (STATE, ENV_STATE, ACTION):
+        names = (meta.features.get(key) or {}).get("names") or []
+        m = np.zeros((len(names), len(offsets)), dtype=np.float32)
+        for i, name in enumerate(names):
+            head, _, axis = name.rpartition("_")
+            axis = RAIL_AXIS if axis == "rail" else axis
+            if axis not in task.shift_axes:
+                continue
+            obj, rel, seen_from = head.partition("_rel_")
+            for p, sign in [(part(obj), 1.0), *([(part(seen_from), -1.0)] if rel else [])]:
+                if p is not None:
+                    m[i, offsets.index((p, axis))] += sign
+        if m.any():
+            out[key] = m
+    return offsets, out
 
 
 class FrameCache:
@@ -278,11 +297,12 @@ class FrameCache:
     episode with its `<key>_is_pad` mask, the task text), cut from them. lerobot reads an item through the
     Hugging Face dataset, which costs more CPU than the optimizer step of a small state-based policy.
 
-    shift (m): scene translation augmentation. Each item's absolute coordinates along the task's shift axes (the
-    arms' poses, objects, zones and the whole action chunk; `shift_dims`) move by one offset drawn uniformly in
-    ±shift (torch's RNG, seeded by the training run). With 50 demonstrations a state policy otherwise keys its
-    targets on an episode's absolute coordinates: on pick_place it set cubes down within 5 mm on training layouts
-    and 2-8 cm short of the zone, toward where it picked the cube up, on unseen ones."""
+    shift (m): scene translation augmentation. Each item (its frame and its whole action chunk) moves by offsets
+    drawn uniformly in ±shift (torch's RNG, seeded by the training run), one per arm and axis on pick_place
+    (`shift_matrix`): an arm's gripper, carriage, cube, zone and targets together. With 50 demonstrations a
+    state policy otherwise keys its targets on an episode's absolute coordinates: on pick_place it set cubes
+    down within 5 mm on training layouts and 2-8 cm short of the zone, toward where it picked the cube up, on
+    unseen ones."""
 
     def __init__(self, dataset, shift: float = 0.0):
         import torch
@@ -290,7 +310,8 @@ class FrameCache:
 
         self.dataset = dataset
         self.shift = float(shift)
-        self.shift_dims = shift_dims(dataset.meta) if shift > 0 else []
+        self.offsets, matrices = shift_matrix(dataset.meta) if shift > 0 else ([], {})
+        self.shift_matrices = {k: torch.from_numpy(m) for k, m in matrices.items()}
         table = dataset.hf_dataset.with_format(None).data.table
         keys = [k for k, f in dataset.meta.features.items() if f["dtype"] not in ("video", "image", "string")]
         self.columns = {}
@@ -327,11 +348,10 @@ class FrameCache:
             item[key] = self.columns[key][rel]
             item[f"{key}_is_pad"] = torch.from_numpy((a + delta < start) | (a + delta >= end))
         item["task"] = self.tasks[int(item["task_index"])]
-        for dims in self.shift_dims:
-            offset = float(torch.rand(())) * 2.0 * self.shift - self.shift
-            for key, idx in dims.items():
-                item[key] = item[key].clone()  # a frame's own value is a view of the cache
-                item[key][..., idx] += offset
+        if self.offsets:
+            offsets = (torch.rand(len(self.offsets)) * 2.0 - 1.0) * self.shift
+            for key, m in self.shift_matrices.items():
+                item[key] = item[key] + m @ offsets  # a new tensor: a frame's own value is a view of the cache
         return item
 
     def __getattr__(self, name):

@@ -90,31 +90,36 @@ def test_training_view_floors_small_std_and_serves_lerobot_items(recorded, tmp_p
             assert same, k
 
 
-def test_scene_shift_moves_every_absolute_x_together_and_nothing_else(recorded, tmp_path):
+def test_scene_shift_moves_each_arms_part_of_the_scene_together_and_nothing_else(recorded, tmp_path):
     import torch
     from lerobot.datasets.factory import make_dataset
 
     ds = make_dataset(make_config(recorded, "act", "cpu", out=tmp_path / "run"))
     plain, shifted = FrameCache(ds), FrameCache(ds, shift=0.04)
-    (dims,) = shifted.shift_dims  # pick_place: x only
+    assert shifted.offsets == [("left", "x"), ("left", "y"), ("right", "x"), ("right", "y")]
     names = {k: ds.meta.features[k]["names"] for k in (STATE, ENV_STATE, ACTION)}
-    assert [names[STATE][i] for i in dims[STATE]] == ["left_x", "right_x"]
-    assert [names[ACTION][i] for i in dims[ACTION]] == ["left_x", "right_x"]
-    assert [names[ENV_STATE][i] for i in dims[ENV_STATE]] == ["cube_left_x", "cube_right_x", "zone_left_x",
-                                                              "zone_right_x"]
+    col = {k: {n: i for i, n in enumerate(v)} for k, v in names.items()}
     torch.manual_seed(0)
-    offsets = []
+    seen = []
     for i in (0, 30, 70):
         a, b = plain[i], shifted[i]
-        d = {k: (b[k] - a[k]).numpy() for k in dims}
-        offset = float(d[STATE][dims[STATE][0]])
-        offsets.append(offset)
-        assert 0 < abs(offset) <= 0.04
-        for k, idx in dims.items():  # every absolute x of the frame and of its whole action chunk, by one offset
-            np.testing.assert_allclose(d[k][..., idx], offset, atol=1e-6)
-            rest = np.delete(d[k], idx, axis=-1)
-            assert not rest.any(), k  # joints, y, z, angles, relative vectors untouched
-    assert len(set(offsets)) == 3  # a fresh offset per item
+        d = {k: (b[k] - a[k]).numpy() for k in names}
+        off = {(s, ax): float(d[STATE][col[STATE][f"{s}_{ax}"]]) for s in ("left", "right") for ax in ("x", "y")}
+        seen.append(tuple(off.values()))
+        assert all(0 < abs(v) <= 0.04 for v in off.values())
+        expected = {k: np.zeros(len(v)) for k, v in names.items()}
+        for s, other in (("left", "right"), ("right", "left")):
+            for ax in ("x", "y"):
+                for key, name in [(STATE, f"{s}_{ax}"), (ACTION, f"{s}_{ax}"), (ENV_STATE, f"cube_{s}_{ax}"),
+                                  (ENV_STATE, f"zone_{s}_{ax}")]:
+                    expected[key][col[key][name]] = off[s, ax]  # an arm's gripper, cube, zone, targets together
+                for obj in (f"cube_{s}", f"zone_{s}"):  # seen from the other arm: the difference of the two moves
+                    expected[ENV_STATE][col[ENV_STATE][f"{obj}_rel_{other}_{ax}"]] = off[s, ax] - off[other, ax]
+            for key in (STATE, ACTION):  # the carriage rides along y with its arm
+                expected[key][col[key][f"{s}_rail"]] = off[s, "y"]
+        for k in names:  # the frame and its whole action chunk; joints, z, angles, own relative vectors untouched
+            np.testing.assert_allclose(d[k], np.broadcast_to(expected[k], d[k].shape), atol=1e-6, err_msg=k)
+    assert len(set(seen)) == 3  # fresh offsets per item
     assert bool((plain[0][STATE] == ds[0][STATE]).all())  # the cache itself is never shifted
 
 

@@ -34,9 +34,11 @@ class Task:
     # progress is scored per unit (an arm, an object): stage k of a unit means it has done phases[:k]
     units: tuple[str, ...] = ()
     phases: tuple[str, ...] = ("reach", "grasp", "lift", "place")
-    # world axes along which the whole task may be translated: everything it depends on (objects, zones) is in
-    # the environment state and nothing fixed in the scene or in its experts' plans matters
+    # world axes along which the task may be translated: everything it depends on (objects, zones) is in the
+    # environment state and nothing fixed in the scene or in its experts' plans matters; with shift_per_side each
+    # arm's part (its gripper, carriage, and the objects and zones named after its side) may move on its own
     shift_axes: tuple[str, ...] = ()
+    shift_per_side = False
 
     @classmethod
     def environment_state_names(cls) -> list[str]:
@@ -83,7 +85,8 @@ class PickPlace(Task):
     objects = ("cube_left", "cube_right")
     zones = ("zone_left", "zone_right")
     units = SIDES  # each arm with its own cube
-    shift_axes = ("x",)  # along y the carriages' travel limits and the arms' sides are fixed
+    shift_axes = ("x", "y")
+    shift_per_side = True  # each arm picks and places its own cube
     half = 0.02  # cube half size (m)
     tolerance = 0.03  # cube centre to zone centre, xy (m)
 
