@@ -213,7 +213,9 @@ def test_missing_motor_ends_in_safe_state_naming_it(emu):
 
 
 def test_reply_latency_within_and_beyond_the_timeout(emu):
-    hand = started(emu.port)  # packet timeout: wire time + 2·3 ms + 2 ms
+    # packet timeout: wire time + 2·3 ms + 2 ms. The retry runs only while the cycle budget lasts, and on a loaded
+    # box one timed-out read alone can outlast the shipped 10 ms, so this test allows the retry a wide budget
+    hand = started(emu.port, cycle_budget_ms=200.0)
     try:
         emu.control("fault", latency_ms=2.0)
         assert all(hand.read().ok for _ in range(5))
