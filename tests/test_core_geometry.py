@@ -5,7 +5,7 @@ import pytest
 import yaml
 
 from cdpr_gym.config import shipped
-from cdpr_gym.core import CdprGeometry
+from cdpr_gym.core import CdprGeometry, HandController, HandMapping, check_home_statics
 from cdpr_gym.core.geometry import ConfigError
 
 
@@ -61,7 +61,6 @@ def _write(tmp_path, data):
         (lambda d: d.update(colour="red"), r"cdpr_left\.colour: unknown field"),
         (lambda d: d.update(anchors=[[0, 0, 0]] * 3), r"cdpr_left\.anchors: need at least 6 cables"),
         (lambda d: d.update(encoder_counts=4096.5), r"cdpr_left\.encoder_counts: expected an integer, got 4096\.5"),
-        (lambda d: d.update(mass=30.0), r"cdpr_left\.mass: tensions in \[f_min, f_max\] .* cannot hold"),
         (lambda d: d.update(tension_mode="active"), r"cdpr_left\.tension_mode: expected one of nominal, measured"),
         (lambda d: d.update(orientation_hold=[1.0]), r"cdpr_left\.orientation_hold: expected shape \(2,\)"),
         (lambda d: d.update(tension_mode="measured", orientation_hold=[-1.0, 0.03]),
@@ -76,11 +75,23 @@ def test_bad_yaml_names_the_field(tmp_path, change, message):
         CdprGeometry.from_yaml(_write(tmp_path, data))
 
 
-def test_rank_deficient_structure_matrix_is_rejected(tmp_path):
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda d: d.update(attachments=[[0.0, 0.0, 0.0]] * 8),  # all cables meet in one point: no moments
+         r"cdpr_left\.anchors: structure matrix .* rank deficient"),
+        (lambda d: d.update(mass=30.0), r"cdpr_left\.mass: tensions in \[f_min, f_max\] .* cannot hold"),
+    ],
+)
+def test_a_geometry_that_cannot_hold_home_loads_for_analysis_but_drives_no_device(tmp_path, change, message):
     data = CdprGeometry.default("left").to_dict()
-    data["attachments"] = [[0.0, 0.0, 0.0]] * 8  # all cables meet in one point: no moments
-    with pytest.raises(ConfigError, match=r"cdpr_left\.anchors: structure matrix .* rank deficient"):
-        CdprGeometry.from_yaml(_write(tmp_path, data))
+    change(data)
+    g = CdprGeometry.from_yaml(_write(tmp_path, data))  # a design to analyse (cdpr workspace) ...
+    with pytest.raises(ConfigError, match=message):
+        check_home_statics(g)
+    with pytest.raises(ConfigError, match=message):  # ... but no controller drives it
+        HandController(g, HandMapping(np.zeros(8)))
+    assert check_home_statics(CdprGeometry.default("left")).name == "cdpr_left"
 
 
 def test_not_yaml_is_a_clear_error(tmp_path):
@@ -93,5 +104,5 @@ def test_not_yaml_is_a_clear_error(tmp_path):
 def test_weight_check_at_home_uses_the_tension_limits():
     g = CdprGeometry.default("left")
     with pytest.raises(ConfigError, match=r"cdpr_left\.mass: .* cannot hold the platform's 5\.0 kg"):
-        g.replace(mass=5.0, f_max=6.0)
-    assert g.replace(mass=1.0).mass == 1.0  # heavier, still held by 8 cables up to 25 N
+        check_home_statics(g.replace(mass=5.0, f_max=6.0))
+    assert check_home_statics(g.replace(mass=1.0)).mass == 1.0  # heavier, still held by 8 cables up to 25 N

@@ -58,19 +58,17 @@ def run(args: argparse.Namespace) -> int:
                               "master options: drop --direct")
     if not args.direct:
         from cdpr_gym.core import CdprGeometry
-        from cdpr_gym.core.controller import ORIENTATION_HOLD
+        from cdpr_gym.core.controller import FROM_GEOMETRY, control_mode
         from policies.master_experts import loop_options, run_through_master, shipped_geometries
 
         rig = loop_options(args.loop_rate, args.loop_latency)
         if args.geometry:
             rig["geometries"] = shipped_geometries(args.geometry)
         geometry = rig["geometries"][0] if args.geometry else CdprGeometry.default("left")
-        # the geometry's mode and hold unless told otherwise; a hold asks for the measured mode, no hold for the
-        # nominal one
-        mode = args.tension_mode or {"on": "measured", "off": "nominal"}.get(args.orientation_hold,
-                                                                             geometry.tension_mode)
-        hold = (geometry.orientation_hold or ORIENTATION_HOLD) if (
-            mode == "measured" and args.orientation_hold != "off") else None
+        # a hold asks for the measured mode, no hold for the nominal one; else the geometry's mode and hold
+        asked_mode = args.tension_mode or {"on": "measured", "off": "nominal"}.get(args.orientation_hold)
+        mode, hold = control_mode(geometry, asked_mode, {"on": "on", "off": None}.get(args.orientation_hold,
+                                                                                       FROM_GEOMETRY))
     from tqdm import tqdm
 
     how = "direct" if args.direct else "through master"

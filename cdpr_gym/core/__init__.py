@@ -11,7 +11,6 @@ from cdpr_gym.core.haptics import (
     FixtureSet,
     PlaneFixture,
     Vibration,
-    gravity_wrench,
 )
 from cdpr_gym.core.kinematics import (
     cable_lengths,
@@ -23,6 +22,7 @@ from cdpr_gym.core.kinematics import (
     structure_matrix,
     unit_vectors,
 )
+from cdpr_gym.core.statics import check_home_statics, gravity_wrench
 from cdpr_gym.core.mapping import DualMapping, HandMapping, MappingOutput
 from cdpr_gym.core.tension import TensionResult, currents_to_tensions, distribute_tensions, tensions_to_currents
 
@@ -30,7 +30,7 @@ __all__ = [
     "GRAVITY", "BoxFixture", "CalibrationResult", "CdprGeometry", "ConfigError", "DualController", "DualMapping",
     "DualOutput", "EllipsoidFixture", "FixtureSet", "FkBatchResult", "FkResult", "ForwardKinematics",
     "HandController", "HandMapping", "HandOutput", "MappingOutput", "PlaneFixture", "TensionResult", "Vibration",
-    "cable_lengths", "cable_vectors", "currents_to_tensions", "distribute_tensions", "euler_from_rotation",
+    "cable_lengths", "cable_vectors", "check_home_statics", "currents_to_tensions", "distribute_tensions", "euler_from_rotation",
     "euler_rate_matrix", "gravity_wrench", "l0_from_home", "length_jacobian", "rotation_xyz", "self_calibrate",
     "structure_matrix", "tensions_to_currents", "unit_vectors",
 ]

@@ -11,18 +11,41 @@ import numpy as np
 from cdpr_gym.core.calibration import l0_from_home
 from cdpr_gym.core.fk import ForwardKinematics
 from cdpr_gym.core.geometry import TENSION_MODES, CdprGeometry
-from cdpr_gym.core.haptics import EllipsoidFixture, VirtualFixture, gravity_wrench
+from cdpr_gym.core.haptics import EllipsoidFixture, VirtualFixture
+from cdpr_gym.core.statics import check_home_statics, gravity_wrench
 from cdpr_gym.core.kinematics import structure_matrix
 from cdpr_gym.core.mapping import HandMapping
 from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
 
 __all__ = ["HandOutput", "HandController", "DualOutput", "DualController", "TENSION_MODES", "FROM_GEOMETRY",
-           "ORIENTATION_HOLD"]
+           "ORIENTATION_HOLD", "control_mode"]
 
 #: HandController's orientation_hold default: the geometry's own (CdprGeometry.orientation_hold).
 FROM_GEOMETRY = "geometry"
 #: The orientation hold (k N·m/rad, d N·m·s/rad) of 'measured' mode on a layout whose YAML names none.
 ORIENTATION_HOLD = (1.0, 0.03)
+
+
+def control_mode(geometry: CdprGeometry, tension_mode: str | None = None,
+                 orientation_hold: tuple[float, float] | None | str = FROM_GEOMETRY) -> tuple[str, tuple | None]:
+    """The (tension mode, orientation hold (k N·m/rad, d N·m·s/rad) or None) the core drives `geometry` with.
+    tension_mode None: the geometry's (CdprGeometry.tension_mode). orientation_hold: (k, d); None (passive);
+    FROM_GEOMETRY: the geometry's own in a layout made for the measured mode, else ORIENTATION_HOLD; "on": the
+    geometry's own, else ORIENTATION_HOLD. A hold acts in the measured mode only (None in the nominal one)."""
+    mode = geometry.tension_mode if tension_mode is None else tension_mode
+    if mode not in TENSION_MODES:
+        raise ValueError(f"tension_mode: expected one of {TENSION_MODES}, got {mode!r}")
+    if isinstance(orientation_hold, str):
+        if orientation_hold == FROM_GEOMETRY:
+            own = geometry.tension_mode == "measured"
+            orientation_hold = geometry.orientation_hold if own else ORIENTATION_HOLD
+        elif orientation_hold == "on":
+            orientation_hold = geometry.orientation_hold or ORIENTATION_HOLD
+        else:
+            raise ValueError(f"orientation_hold: expected (k, d), None, 'on' or {FROM_GEOMETRY!r}, got "
+                             f"{orientation_hold!r}")
+    hold = None if orientation_hold is None or mode == "nominal" else tuple(map(float, orientation_hold))
+    return mode, hold
 
 
 @dataclasses.dataclass(slots=True)
@@ -82,16 +105,8 @@ class HandController:
         tension_mode: str | None = None,
         pretension: float | np.ndarray | None = None,
     ) -> None:
-        if tension_mode is None:
-            tension_mode = geometry.tension_mode
-        if tension_mode not in TENSION_MODES:
-            raise ValueError(f"tension_mode: expected one of {TENSION_MODES}, got {tension_mode!r}")
-        if isinstance(orientation_hold, str):
-            if orientation_hold != FROM_GEOMETRY:
-                raise ValueError(f"orientation_hold: expected (k, d), None or {FROM_GEOMETRY!r}, got "
-                                 f"{orientation_hold!r}")
-            own = geometry.tension_mode == "measured"
-            orientation_hold = geometry.orientation_hold if own else ORIENTATION_HOLD
+        check_home_statics(geometry)
+        tension_mode, hold = control_mode(geometry, tension_mode, orientation_hold)
         self.geometry = geometry
         self.mapping = mapping
         self.l0 = l0_from_home(geometry) if l0 is None else np.asarray(l0, dtype=float).copy()
@@ -102,8 +117,7 @@ class HandController:
         self.fixture = fixture
         self.fk = fk if fk is not None else ForwardKinematics(geometry)
         self.gravity_compensation = gravity_compensation
-        hold = None if orientation_hold is None or tension_mode == "nominal" else orientation_hold
-        self.orientation_hold = None if hold is None else tuple(map(float, hold))
+        self.orientation_hold = hold
         self.external_force = np.zeros(3)
         self.tension_mode = tension_mode
         self._lo = np.full(geometry.m, geometry.f_min, dtype=float)

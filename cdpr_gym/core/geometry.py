@@ -158,7 +158,8 @@ class CdprGeometry:
 
     # -------------------------------------------------------------- validation
     def validate(self) -> None:
-        """Raise ConfigError naming the first bad field."""
+        """Raise ConfigError naming the first bad field (the fields alone; whether the cables can hold the platform
+        at home is cdpr_gym.core.statics.check_home_statics)."""
         p = self.name or "geometry"
         m = self.anchors.shape[0] if self.anchors.ndim == 2 else 0
         if self.anchors.ndim != 2 or self.anchors.shape[1] != 3:
@@ -213,21 +214,6 @@ class CdprGeometry:
             if self.tension_mode != "measured":
                 raise ConfigError(f"{p}.orientation_hold: needs tension_mode measured (the nominal mode leaves the "
                                   f"orientation to the cables)")
-        # local imports: kinematics, haptics and tension import this module
-        from cdpr_gym.core.haptics import gravity_wrench
-        from cdpr_gym.core.kinematics import structure_matrix
-        from cdpr_gym.core.tension import distribute_tensions
-
-        W = structure_matrix(self, self.home_pose)
-        sv = np.linalg.svd(W, compute_uv=False)
-        if sv[-1] < 1e-6 * sv[0]:
-            raise ConfigError(f"{p}.anchors: structure matrix at home_pose is rank deficient (σ_min={sv[-1]:.2e})")
-        hold = distribute_tensions(W, gravity_wrench(self, self.home_pose), self.f_min, self.f_max)
-        if not hold.feasible:
-            raise ConfigError(
-                f"{p}.mass: tensions in [f_min, f_max] = [{self.f_min}, {self.f_max}] N cannot hold the platform's "
-                f"{self.mass} kg at home_pose (wrench error {hold.wrench_error:.3g}); lower mass or raise f_max"
-            )
 
     # -------------------------------------------------------------------- YAML
     @classmethod

@@ -1,4 +1,4 @@
-"""Haptics: virtual fixtures (ellipsoid, box, plane; composable), the vibration pattern, gravity compensation.
+"""Haptics: virtual fixtures (ellipsoid, box, plane; composable) and the vibration pattern.
 
 The paper's fixture: outside the ellipsoidal virtual wall the cables render a repulsive force σ·q̂ toward the
 centre, σ pulsed at high frequency so the operator notices it and re-centres with the clutch.
@@ -12,8 +12,6 @@ from typing import Protocol
 
 import numpy as np
 
-from cdpr_gym.core.geometry import GRAVITY, CdprGeometry
-from cdpr_gym.core.kinematics import rotation_entries
 
 __all__ = [
     "Vibration",
@@ -22,7 +20,6 @@ __all__ = [
     "BoxFixture",
     "PlaneFixture",
     "FixtureSet",
-    "gravity_wrench",
 ]
 
 
@@ -137,12 +134,3 @@ class FixtureSet:
 
     def force(self, p: np.ndarray, t: float) -> np.ndarray:
         return sum((f.force(p, t) for f in self.fixtures), np.zeros(3))
-
-
-def gravity_wrench(geometry: CdprGeometry, pose: np.ndarray) -> np.ndarray:
-    """Cable wrench (6,) [N, N·m] about the control point that holds platform + gimbal against gravity."""
-    mg = geometry.mass * GRAVITY
-    r00, r01, r02, r10, r11, r12, _, _, _ = rotation_entries(*np.asarray(pose, dtype=float)[3:6].tolist())
-    cx, cy, cz = geometry.com.tolist()
-    ax, ay = r00 * cx + r01 * cy + r02 * cz, r10 * cx + r11 * cy + r12 * cz  # arm R·com, world
-    return np.array((0.0, 0.0, mg, ay * mg, -ax * mg, 0.0))  # moment = arm × (0, 0, mg)

@@ -23,6 +23,8 @@ import numpy as np
 
 from cdpr_gym.core.geometry import GRAVITY, CdprGeometry
 from cdpr_gym.core.kinematics import cable_vectors, euler_rate_matrix, rotation_xyz, structure_matrix
+from cdpr_gym.core.statics import gravity_wrench
+from cdpr_gym.core.workspace import capacity_margin, wrench_set
 
 __all__ = [
     "geometric_stiffness",
@@ -106,8 +108,6 @@ def nominal_tensions(
     the cable force `force` (3,) N. pretension (scalar, (m,) or per position (N, m)) N: the preferred tensions whose
     null-space part is kept (default mid-range). Unbounded closed form f = f_p + W⁺(w − W·f_p), clipped to
     [f_min, f_max]."""
-    from cdpr_gym.core.haptics import gravity_wrench
-
     points = np.atleast_2d(np.asarray(points, dtype=float))
     rows = 6 if moments else 3
     W = structure_matrix(geometry, np.hstack([points, np.zeros_like(points)]))[:, :rows]  # (N, rows, m)
@@ -190,8 +190,6 @@ def analyse_passive(
     """Evaluate the 'nominal' tension mode (translational gravity compensation at the nominal orientation, constant
     pretension, no orientation hold) at positions (P, 3) m: stiffness, settled orientation, and the force margin
     for ±haptic_force (N) at that orientation."""
-    from cdpr_gym.core.workspace import capacity_margin, wrench_set
-
     points = np.atleast_2d(np.asarray(points, dtype=float))
     f = nominal_tensions(geometry, points, pretension)
     k = min_rotational_stiffness(geometry, np.hstack([points, np.zeros_like(points)]), f)

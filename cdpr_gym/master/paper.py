@@ -271,7 +271,7 @@ def haptic_trace(seconds: float = 4.0, push: float = 0.05, controller_options: d
     (c + push m) and back while the core loop runs at 500 Hz. {"t": (T,) s, "felt": (T, 3) N on the hand (through
     the hand's spring), "commanded": (T, 3) N the core's haptic force (cable wrench less gravity compensation),
     "inside": (T,) bool, "tensions": (T, m) N}."""
-    from cdpr_gym.core.haptics import gravity_wrench
+    from cdpr_gym.core.statics import gravity_wrench
     from cdpr_gym.master.agent import make_controller
     from cdpr_gym.master.device import HandCommand
     from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
