@@ -20,7 +20,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from cdpr_gym.envs import resolve_task
+from cdpr_gym.registration import resolve_task
 
 VIDEO_SIZE = (240, 320)  # (H, W) of videos for agents that do not see images
 ENVS = 8  # episodes run at once (vector env size)

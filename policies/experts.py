@@ -21,9 +21,9 @@ from types import MappingProxyType
 import numpy as np
 
 from cdpr_gym.config import SIDES
-from cdpr_gym.envs import FollowerEnv, task_name
-from cdpr_gym.envs.follower_env import HOME_POS
+from cdpr_gym.envs.follower_env import HOME_POS, FollowerEnv
 from cdpr_gym.envs.tasks import TASKS, TubeSorting
+from cdpr_gym.registration import task_name
 
 RAIL_CENTRE = MappingProxyType({"left": 0.30, "right": -0.30})  # rail centre y (m) of each arm's carriage
 RAIL_LIMIT = 0.15  # carriage travel either side of the rail centre (m)
@@ -326,7 +326,7 @@ def run_direct(task: str, episodes: int, seed: int = 0, progress=None) -> list[b
     """Run the expert with its targets fed straight to the env; per-episode success (seeds seed .. seed+N-1)."""
     import gymnasium as gym
 
-    from cdpr_gym.envs import resolve_task
+    from cdpr_gym.registration import resolve_task
 
     env = gym.make(resolve_task(task), obs_type="state")
     expert = make_expert(task, control_dt=env.unwrapped.control_dt)

@@ -1,5 +1,5 @@
 """Scripted experts run through the simulated master: each task's expert drives the teleop rig
-(cdpr_gym.master.teleop: scripted operator on the SimMaster handles → shared core loop → follower), and its
+(cdpr_gym.teleop.scripted: scripted operator on the SimMaster handles → shared core loop → follower), and its
 success rate and the platforms' tilt are counted over seeds."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import collections
 import numpy as np
 
 from cdpr_gym.config import SIDES
-from cdpr_gym.master.teleop import MasterRig, teleop_episode
+from cdpr_gym.teleop.scripted import ScriptedTeleop, teleop_episode
 
 __all__ = ["run_through_master", "tilt_stats", "loop_options", "shipped_geometries"]
 
@@ -32,18 +32,18 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
     Returns {"task", "episodes", "successes", "success_rate", "clutches", "per_episode", "platform_tilt_deg",
     "tilt_below_15_fraction"} (clutches: re-centrings in all episodes; per_episode: success of each seed; tilt:
     both platforms' rotation angle at every core cycle of every episode). progress(ep, success) is called after
-    each episode. rig_kwargs go to MasterRig (control_every, delay, jitter, controller, SimMaster options such as
+    each episode. rig_kwargs go to ScriptedTeleop (control_every, delay, jitter, controller, SimMaster options such as
     loop_latency).
     """
     import gymnasium as gym
 
-    from cdpr_gym.envs import resolve_task, task_name
+    from cdpr_gym.registration import resolve_task, task_name
     from policies.experts import make_expert
 
     env = gym.make(resolve_task(task), obs_type="state")
     base = env.unwrapped
     expert = make_expert(task, control_dt=base.control_dt)
-    rig = MasterRig(base, seed=seed, **rig_kwargs)
+    rig = ScriptedTeleop(base, seed=seed, **rig_kwargs)
     tilts: list[float] = []
     rig.monitors.append(lambda master: tilts.extend(master.tilt(s) for s in SIDES))
     per_episode: list[bool] = []
@@ -71,9 +71,9 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
 
 
 def loop_options(loop_rate: float | None, loop_latency: float = 0.0, timestep: float = 1e-3) -> dict:
-    """MasterRig options for a core loop rate (Hz; None = the rig's default) and a reading → tension latency (s;
+    """ScriptedTeleop options for a core loop rate (Hz; None = the rig's default) and a reading → tension latency (s;
     SimMaster validates it)."""
-    from cdpr_gym.master.sim import cycle_substeps
+    from cdpr_gym.master.sim.device import cycle_substeps
 
     out: dict = {"loop_latency": loop_latency}
     if loop_rate is not None:

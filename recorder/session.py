@@ -32,9 +32,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from cdpr_gym.envs import TASKS, resolve_task, task_name
-from cdpr_gym.master.view import RealTime
-from cdpr_gym.timing import check_fps
+from cdpr_gym.registration import TASKS, resolve_task, task_name
+from cdpr_gym.timing import RealTime, check_fps
 from recorder.dataset import REPLAY_MODEL, REPLAY_SEED, REPLAY_STATE, REPLAY_TASK, max_seed
 from recorder.sources import EVENTS, ExpertFactory, Source, make_source
 from recorder.writer import EpisodeWriter
@@ -153,7 +152,7 @@ def _raise_interrupt(signum, frame):
 
 def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None, view=None) -> dict:
     """Record `cfg.episodes` kept episodes into the dataset at cfg.root; returns the session summary.
-    view(env): opens the operator's view (cdpr_gym.master.view) on the env the recorder steps; it is updated once
+    view(env): opens the operator's view (cdpr_gym.view) on the env the recorder steps; it is updated once
     per frame (a snapshot, never blocking) and closed at the end; with one a sim master runs in real time (1/fps
     wall s per frame) and `fps` is the achieved rate.
     SIGINT / SIGTERM drop the episode being recorded, publish the saved ones and return (interrupted=True).
@@ -312,7 +311,7 @@ def record(cfg: RecordConfig, progress: Callable[[dict], None] | None = None, vi
 def _master_loop_stats(source) -> dict:
     """A real master's loop figures: master_rate_hz {p50, p1} (the rates of the p50 and p99 periods) and
     master_overruns (missed deadlines); nothing for a source without a loop thread."""
-    loop = getattr(getattr(source, "agent", None), "loop", None)
+    loop = getattr(getattr(source, "runner", None), "loop", None)
     if loop is None:
         return {}
     stats = loop.stats()

@@ -1,7 +1,7 @@
 """Action sources for the recorder: the gym env it steps, whose `step(None)` produces each frame's follower action.
 
 There is one teleop loop: the recorder steps the teleop env (cdpr_gym.master.Teleop: the sim or real master
-through the shared MasterAgent machinery, any operator) and records `info["action"]`, the 16-D follower action the
+through the shared make_runner machinery, any operator) and records `info["action"]`, the 16-D follower action the
 master produced; `--master none` steps the follower with the scripted expert's targets (DirectExpert). A Source
 adds what the recorder reads beside the env: the `master.*` channels of this frame (`features()`, `fields()`),
 the episode-event buttons pressed (`events()`: keep, rerecord, discard, stop), `tick()` (the master one env step
@@ -21,7 +21,7 @@ import numpy as np
 from cdpr_gym.config import SIDES
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS
-from cdpr_gym.master.teleop_env import Teleop
+from cdpr_gym.teleop.env import Teleop
 
 ExpertFactory = Callable[..., object]  # (task, control_dt=s) -> expert with reset(seed) and act(env) -> (16,)
 EVENTS = tuple(b for b in PEDAL_BUTTONS if b != "clutch")  # episode events: keep, rerecord, discard, stop
@@ -65,15 +65,15 @@ class Source:
 
     def __init__(self, env: gym.Env, kind: str, operator: str) -> None:
         self.env, self.kind, self.operator = env, kind, operator
-        self.agent = env.agent if isinstance(env, Teleop) else None
+        self.runner = env.runner if isinstance(env, Teleop) else None
 
     def _geometries(self) -> list:
-        c = self.agent.controller
+        c = self.runner.controller
         return [c.left.geometry, c.right.geometry]
 
     def features(self) -> dict:
         """The `master.*` lerobot features this source fills (none without a master)."""
-        if self.agent is None:
+        if self.runner is None:
             return {}
         m = [g.m for g in self._geometries()]
         return {
@@ -85,25 +85,25 @@ class Source:
         }
 
     def metadata(self) -> dict:
-        if self.agent is None:
+        if self.runner is None:
             return {"master": "none", "operator": "scripted"}
-        c = self.agent.controller
+        c = self.runner.controller
         return {
             "master": self.kind,
             "operator": self.operator,
             "geometry": {s: g.to_dict() for s, g in zip(SIDES, self._geometries(), strict=True)},
             "calibration_l0": {"left": c.left.l0.tolist(), "right": c.right.l0.tolist()},
-            "control_every": self.agent.control_every,
+            "control_every": self.runner.control_every,
         }
 
     def fields(self) -> dict:
         """This frame's raw master side (after the step's master loop): cable lengths l0 + Δl (m), gimbal joints
         (rad), FK pose (m, rad), clutch/engaged/inside-fixture/halted flags (0/1) and commanded tensions (N),
         left ‖ right."""
-        if self.agent is None:
+        if self.runner is None:
             return {}
-        out, (rl, rr) = self.agent.output, self.agent.readings
-        c = self.agent.controller
+        out, (rl, rr) = self.runner.output, self.runner.readings
+        c = self.runner.controller
         hands = ((rl, out.left, c.left.l0), (rr, out.right, c.right.l0))
         f32 = np.float32
         return {
@@ -117,30 +117,30 @@ class Source:
 
     def events(self) -> set[str]:
         """The episode-event buttons pressed in the last master readings (pedals or keys)."""
-        readings = self.agent.readings if self.agent is not None else None
+        readings = self.runner.readings if self.runner is not None else None
         if readings is None:
             return set()
         return {b for r in readings for b in EVENTS if r.buttons.get(b, False)}
 
     def tick(self) -> None:
         """The master alone for one env step (between episodes; the follower still)."""
-        if self.agent is not None:
-            self.agent.act()
+        if self.runner is not None:
+            self.runner.act()
 
     def start_gate(self, follower, tol: float = 0.1) -> bool:
         """Run the master (follower still) until the operator's orientation, gripper and rail commands
         (X_s[3:8] per hand) are within tol (rad / opening / m) of the follower's home target, then re-latch
         the clutch there so the follower neither jumps nor swings. False if stop is pressed meanwhile."""
-        if self.agent is None:
+        if self.runner is None:
             return True
         home = follower.home_target()
         while True:
             self.tick()
             if "stop" in self.events():
                 return False
-            err = self.agent.output.action - home
+            err = self.runner.output.action - home
             if np.all(np.abs(np.concatenate([err[3:8], err[11:16]])) < tol):
-                self.agent.reset(home)
+                self.runner.reset(home)
                 return True
 
     def close(self) -> None:
@@ -160,7 +160,7 @@ def make_teleop_env(follower, master: str = "sim", operator: str = "scripted", d
     if master == "sim":
         return Teleop(follower, "sim", operator, expert_factory=expert_factory,
                       events=EVENT_KEYS if operator == "keyboard" else None)
-    from cdpr_gym.master.dynamixel import DynamixelConfig
+    from cdpr_gym.master.dynamixel.config import DynamixelConfig
 
     config = dynamixel_config if isinstance(dynamixel_config, DynamixelConfig) else (
         DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default())

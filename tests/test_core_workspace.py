@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from cdpr_gym.commands.plots import plot_stiffness, plot_workspace
 from cdpr_gym.config import shipped
 from cdpr_gym.core import CdprGeometry, structure_matrix
 from cdpr_gym.core.stiffness import analyse_passive
 from cdpr_gym.core.workspace import analyse_workspace, capacity_margin, wrench_set
+from cdpr_gym.studies.plots import plot_stiffness, plot_workspace
 
 
 def _shipped(side: str, variant: str = "") -> CdprGeometry:

@@ -14,15 +14,11 @@ from hypothesis import strategies as st
 
 from cdpr_gym.core.geometry import ConfigError
 from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
-from cdpr_gym.master.dynamixel import (
-    DynamixelConfig,
-    DynamixelError,
-    DynamixelFault,
-    DynamixelHand,
-    DynamixelMaster,
-)
-from cdpr_gym.master.emulator import EmulatorProcess
-from cdpr_gym.master.protocol import build_status
+from cdpr_gym.master.dynamixel.config import DynamixelConfig
+from cdpr_gym.master.dynamixel.hand import DynamixelError, DynamixelFault, DynamixelHand
+from cdpr_gym.master.dynamixel.master import DynamixelMaster
+from cdpr_gym.master.dynamixel.protocol import build_status
+from cdpr_gym.testbench.emulator import EmulatorProcess
 
 BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
 SPOOLS = list(range(1, 9))

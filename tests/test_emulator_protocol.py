@@ -15,8 +15,7 @@ from dynamixel_sdk import (
 )
 
 from cdpr_gym.core.geometry import ConfigError
-from cdpr_gym.master.emulator import Emulator, EmulatorConfig, EmulatorProcess
-from cdpr_gym.master.protocol import (
+from cdpr_gym.master.dynamixel.protocol import (
     Err,
     PacketParser,
     build_fast_status,
@@ -26,6 +25,7 @@ from cdpr_gym.master.protocol import (
     stuff,
     unstuff,
 )
+from cdpr_gym.testbench.emulator import Emulator, EmulatorConfig, EmulatorProcess
 
 # (packet without CRC, CRC_L CRC_H) from the eManual Protocol 2.0 page.
 CRC_VECTORS = [

@@ -15,8 +15,8 @@ from cdpr_gym.core.errors_model import (
 )
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, rotation_xyz
-from cdpr_gym.master import paper
-from cdpr_gym.master.sim import SimMaster
+from cdpr_gym.master.sim.device import SimMaster
+from cdpr_gym.studies import paper
 
 
 def _home_points(g: CdprGeometry) -> np.ndarray:

@@ -13,9 +13,11 @@ import yaml
 from cdpr_gym.cli import main
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import HandCommand
-from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelFault, DynamixelHand, DynamixelMaster
-from cdpr_gym.master.emulator import EmulatorProcess
-from cdpr_gym.master.loop import MasterLoop
+from cdpr_gym.master.dynamixel.config import DynamixelConfig
+from cdpr_gym.master.dynamixel.hand import DynamixelFault, DynamixelHand
+from cdpr_gym.master.dynamixel.master import DynamixelMaster
+from cdpr_gym.teleop.loop import MasterLoop
+from cdpr_gym.testbench.emulator import EmulatorProcess
 
 BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
 ONE_HAND = [{"id": i, "model": 1190} for i in range(1, 9)] + [{"id": i, "model": 1230} for i in range(9, 14)]

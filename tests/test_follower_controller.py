@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cdpr_gym.core.kinematics import euler_from_rotation, rotation_xyz
-from cdpr_gym.envs import resolve_task
 from cdpr_gym.follower.rotations import rotation_error, yaw_to_quat_wxyz
+from cdpr_gym.registration import resolve_task
 
 
 def make(task="pick_place"):

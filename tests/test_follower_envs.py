@@ -8,9 +8,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from cdpr_gym.cli import main
-from cdpr_gym.envs import ENV_IDS, resolve_task
 from cdpr_gym.envs.follower_env import PHYSICS_DT, SETTLE_STEPS
 from cdpr_gym.errors import UnknownNameError
+from cdpr_gym.registration import ENV_IDS, resolve_task
 from policies.experts import make_expert
 
 SMALL = (96, 128)

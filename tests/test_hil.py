@@ -15,12 +15,15 @@ import yaml
 from cdpr_gym.cli import main
 from cdpr_gym.config import SIDES
 from cdpr_gym.errors import ConfigError
-from cdpr_gym.master.agent import make_controller
 from cdpr_gym.master.device import HandCommand
-from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster
-from cdpr_gym.master.hil import HilRig, hil_agent, track
-from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
-from cdpr_gym.master.sim import SimMaster
+from cdpr_gym.master.dynamixel.config import DynamixelConfig
+from cdpr_gym.master.dynamixel.master import DynamixelMaster
+from cdpr_gym.master.sim.device import SimMaster
+from cdpr_gym.master.sim.hand import hand_target_at
+from cdpr_gym.teleop.cycle import make_controller
+from cdpr_gym.teleop.targets import WaypointTrajectory
+from cdpr_gym.testbench.hil_bench import hil_runner, track
+from cdpr_gym.testbench.rig import HilRig
 
 BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
 # The physics runs at a tenth of real time: on a shared CPU the driver loop's latency is 5-30 ms, which in real time
@@ -84,16 +87,16 @@ def test_commanded_tensions_arrive_in_the_sim_within_the_current_limit():
     # no watchdog may change the goals while the test looks at them between writes
     cfg = config(host_watchdog_ms=2000, bus_watchdog=0)
     with HilRig(sim, cfg, time_scale=TIME_SCALE) as rig:
-        agent = hil_agent(rig)
+        runner = hil_runner(rig)
         try:
-            for _ in range(15):  # the teleop loop (MasterAgent over DynamixelMaster) holds both handles
-                agent.act()
+            for _ in range(15):  # the teleop loop (make_runner over DynamixelMaster) holds both handles
+                runner.act()
             assert rig.physics.running and sim.time > 0
-            agent.loop.stop()  # the agent's own loop thread would overwrite the commands written below
+            runner.loop.stop()  # the agent's own loop thread would overwrite the commands written below
             wild = np.array([np.nan, -1.0, 0.0, 5.0, 30.0, 1e3, 2.0, 3.0])
-            commands = [(agent.output.left.tensions, agent.output.right.tensions), (wild, wild[::-1])]
+            commands = [(runner.output.left.tensions, runner.output.right.tensions), (wild, wild[::-1])]
             for left, right in commands:
-                agent.master.write(HandCommand(left), HandCommand(right))
+                runner.master.write(HandCommand(left), HandCommand(right))
                 time.sleep(0.05)  # several physics steps under these goals
                 for side, cmd in zip(SIDES, (left, right), strict=True):
                     hand, g = rig.config.hands[side], sim.geometry[side]
@@ -107,7 +110,7 @@ def test_commanded_tensions_arrive_in_the_sim_within_the_current_limit():
                     wanted = np.clip(np.nan_to_num(cmd, nan=g.f_min), 0.0, hand.current_limit / 1e-3 * quantum)
                     assert np.all(derived <= wanted + 1e-9) and np.all(derived > wanted - quantum)
         finally:
-            agent.master.close()
+            runner.master.close()
         for side in SIDES:
             hand = rig.config.hands[side]
             peak = rig.emulators[side].max_goal_current
@@ -119,7 +122,7 @@ def test_gimbal_position_mode_drives_the_sim_joints():
     sim = SimMaster()
     goal = np.array([0.2, -0.1, 0.3, 0.3, 0.5])
     with HilRig(sim, config(), time_scale=TIME_SCALE) as rig:
-        for op in rig.operators.values():
+        for op in rig.hands.values():
             op.detach()  # nobody holds the handles: the motors alone move the joints
         master = DynamixelMaster(rig.config)
         try:

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from cdpr_gym.envs import resolve_task
+from cdpr_gym.registration import resolve_task
 from policies.agents import ExpertAgent, PolicyAgent
 from policies.evaluate import evaluate
 from policies.experts import make_expert

@@ -70,10 +70,10 @@ def test_the_pair_in_process_names_targets_resets_scenes_and_feeds_haptics_back(
             robot.send_action(action)
         assert robot.scene == 1 and teleop._scene == 1  # the scene reset after 6 steps, the master re-homed
         teleop.get_action()
-        assert np.array_equal(teleop.source.agent.halted, robot.last_info["follower_halted"])
+        assert np.array_equal(teleop.source.runner.halted, robot.last_info["follower_halted"])
         teleop.send_feedback({"left_halted": 1.0, "right_halted": 0.0, "left_contact_force": 0.0,
                               "right_contact_force": 0.0})
-        assert teleop.source.agent.halted.tolist() == [True, False]
+        assert teleop.source.runner.halted.tolist() == [True, False]
     finally:
         robot.disconnect()
         teleop.disconnect()
@@ -95,7 +95,7 @@ def test_the_pair_at_lerobots_default_30_fps_keeps_master_and_follower_in_lockst
         for k in range(1, 31):
             robot.get_observation()
             robot.send_action(teleop.get_action())
-            master = teleop.source.agent.master
+            master = teleop.source.runner.master
             assert robot.env.elapsed_physics_steps == round(k * 1000 / 30)
             leads.add(round(master.time / master.timestep) - robot.env.elapsed_physics_steps)
         assert robot.scene == 0 and len(leads) == 1  # one scene; the master a fixed time ahead of the follower

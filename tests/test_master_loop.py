@@ -1,5 +1,5 @@
 """The real master's loop on its own thread: deadline accounting, the fault after missed deadlines in a row, and
-MasterAgent running it between env steps against the HIL buses (real dynamixel-sdk over the ptys)."""
+make_runner running it between env steps against the HIL buses (real dynamixel-sdk over the ptys)."""
 
 import copy
 import threading
@@ -11,9 +11,10 @@ import pytest
 import yaml
 
 from cdpr_gym.errors import DeviceError
-from cdpr_gym.master.dynamixel import DynamixelConfig
-from cdpr_gym.master.hil import HilRig, hil_agent
-from cdpr_gym.master.loop import MasterLoop, MasterLoopFault
+from cdpr_gym.master.dynamixel.config import DynamixelConfig
+from cdpr_gym.teleop.loop import MasterLoop, MasterLoopFault
+from cdpr_gym.testbench.hil_bench import hil_runner
+from cdpr_gym.testbench.rig import HilRig
 
 BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
 
@@ -114,23 +115,23 @@ def test_agent_runs_the_real_master_loop_between_env_steps():
     data = copy.deepcopy(BASE)
     data.update(latency_timer_ms=3, loop_rate_hz=200, loop_max_misses=1000)
     with HilRig(config=DynamixelConfig.from_dict(data), time_scale=0.1) as rig:
-        agent = hil_agent(rig, env_dt=0.05)
+        runner = hil_runner(rig, env_dt=0.05)
         try:
-            assert agent.loop.period == pytest.approx(1 / 200)
-            assert not agent.loop.running  # the first act() starts it
-            a = agent.act()
-            assert a.shape == (16,) and np.all(np.isfinite(a)) and agent.output is not None
-            before = agent.loop.cycles
+            assert runner.loop.period == pytest.approx(1 / 200)
+            assert not runner.loop.running  # the first act() starts it
+            a = runner.act()
+            assert a.shape == (16,) and np.all(np.isfinite(a)) and runner.output is not None
+            before = runner.loop.cycles
             time.sleep(0.3)  # the env side is busy: the loop keeps reading and writing on its own
-            assert agent.loop.cycles > before + 5
+            assert runner.loop.cycles > before + 5
             goal = abs(int(rig.emulators["left"].control("state")["motors"]["1"]["goal_current"]))
             assert goal > 0  # the cables hold the core's tensions
-            agent.act()
-            stats = agent.loop.stats()
-            assert stats["cycles"] == agent.loop.cycles and stats["period_ms"]["p50"] > 0
+            runner.act()
+            stats = runner.loop.stats()
+            assert stats["cycles"] == runner.loop.cycles and stats["period_ms"]["p50"] > 0
         finally:
-            agent.close()
-        assert not agent.loop.running
+            runner.close()
+        assert not runner.loop.running
         assert not [t.name for t in threading.enumerate() if t.name.startswith(("dxl-right", "dxl-watchdog",
                                                                                 "master-loop"))]
         assert all(m["torque_enable"] == 0 for m in rig.emulators["right"].control("state")["motors"].values())

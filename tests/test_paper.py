@@ -1,4 +1,4 @@
-"""`cdpr paper` and its protocol (cdpr_gym.master.paper): the seed's mode's passive map and volumes, the largest
+"""`cdpr paper` and its protocol (cdpr_gym.studies.paper): the seed's mode's passive map and volumes, the largest
 renderable force, the haptic pulses at the wall, and the command's table and JSON end to end (small sizes), on the
 default layout (alternating, nominal mode, passive orientation) that `cdpr paper` runs by default."""
 
@@ -12,7 +12,7 @@ import pytest
 from cdpr_gym.cli import main
 from cdpr_gym.config import shipped
 from cdpr_gym.core.geometry import CdprGeometry
-from cdpr_gym.master import paper
+from cdpr_gym.studies import paper
 
 
 def _layout(name: str = "default") -> CdprGeometry:

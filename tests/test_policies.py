@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cdpr_gym.cli import main as cdpr
-from cdpr_gym.envs import resolve_task
+from cdpr_gym.registration import resolve_task
 from policies.agents import PolicyAgent, ReplayAgent, check_env_features
 from policies.evaluate import evaluate, wilson_interval
 from policies.experts import make_expert

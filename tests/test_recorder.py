@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from cdpr_gym.envs import resolve_task
+from cdpr_gym.registration import resolve_task
 from policies.experts import make_expert
 from recorder.replay import replay_actions, replay_states, rerender
 from recorder.session import RecordConfig, make_env, record
@@ -291,7 +291,7 @@ def test_dynamixel_master_against_emulators(tmp_path, loop):
     stalls (the real-time fault rule has its own tests in test_master_loop.py), two emulated buses; the master
     loop on a thread of the recorder or in its own process (`loop_mode`)."""
     import cdpr_gym
-    from cdpr_gym.master.emulator import EmulatorProcess
+    from cdpr_gym.testbench.emulator import EmulatorProcess
 
     shipped = Path(cdpr_gym.__file__).parent / "config" / "dynamixel.yaml"
     config = tmp_path / "dxl.yaml"

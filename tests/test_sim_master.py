@@ -7,11 +7,12 @@ import pytest
 
 from cdpr_gym.config import SIDES
 from cdpr_gym.core.fk import ForwardKinematics
-from cdpr_gym.master.agent import make_controller
+from cdpr_gym.inputs.buttons import ManualButtons
 from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
-from cdpr_gym.master.inputs import ManualButtons
-from cdpr_gym.master.operator import Operator, RateLimitedTarget, WaypointTrajectory, hand_target_at
-from cdpr_gym.master.sim import SimMaster
+from cdpr_gym.master.sim.device import SimMaster
+from cdpr_gym.master.sim.hand import VirtualHand, hand_target_at
+from cdpr_gym.teleop.cycle import make_controller
+from cdpr_gym.teleop.targets import RateLimitedTarget, WaypointTrajectory
 
 
 def _controller(sm: SimMaster):
@@ -73,8 +74,8 @@ def test_fk_matches_true_position_within_encoder_resolution():
     ctl = _controller(sm)
     x0 = hand_target_at(sm, "left")
     wp = np.array([x0, x0 + [0.08, 0.05, 0.08, 0, 0, 0, 0.4, 1.0], x0 + [-0.06, -0.07, -0.08, 0, 0, 0, 0, 0]])
-    op = Operator(sm, "left", WaypointTrajectory(wp, max_speed=0.3))
-    Operator(sm, "right")
+    op = VirtualHand(sm, "left", WaypointTrajectory(wp, max_speed=0.3))
+    VirtualHand(sm, "right")
     fk = ForwardKinematics(sm.geometry["left"])
     res = sm.geometry["left"].encoder_resolution
     errors, moved = [], []
@@ -161,8 +162,8 @@ def test_operator_hand_is_a_spring_damper_and_lets_go_on_detach():
     sm = SimMaster()
     ctl = _controller(sm)
     x0 = hand_target_at(sm, "left")
-    op = Operator(sm, "left", RateLimitedTarget(x0))
-    Operator(sm, "right")
+    op = VirtualHand(sm, "left", RateLimitedTarget(x0))
+    VirtualHand(sm, "right")
     _loop(sm, ctl, 200)
     op.source.set_goal(x0 + [0.0, 0.0, -0.01, 0, 0, 0, 0, 0])  # hold the handle 1 cm lower than it sits
     _loop(sm, ctl, 400)
@@ -197,8 +198,8 @@ def test_clutch_reengage_moves_follower_target_less_than_1mm(sim):
     ctl = _controller(sm)
     start = hand_target_at(sm, "left")
     src = RateLimitedTarget(start, max_speed=0.3)
-    Operator(sm, "left", src)
-    Operator(sm, "right")
+    VirtualHand(sm, "left", src)
+    VirtualHand(sm, "right")
     src.set_goal(start + [0.06, 0, 0, 0, 0, 0, 0, 0])
     _loop(sm, ctl, 400)
     engaged = ctl.cycle(sm.read()).left.X_s.copy()
@@ -222,8 +223,8 @@ def test_follower_halts_outside_fixture_and_haptic_force_points_to_centre(sim):
     g = sm.geometry["left"]
     start = hand_target_at(sm, "left")
     src = RateLimitedTarget(start, max_speed=0.3)
-    op = Operator(sm, "left", src)
-    Operator(sm, "right")
+    op = VirtualHand(sm, "left", src)
+    VirtualHand(sm, "right")
     src.set_goal(start + [0, 0, 0, 0, 0, 0, 0, 0])
     _loop(sm, ctl, 10)
     src.set_goal(start + [0, 0, g.fixture_radii[2] + 0.05, 0, 0, 0, 0, 0])  # up, out of the ellipsoid
@@ -247,8 +248,8 @@ def test_operator_tracks_scripted_trajectory():
     x0 = hand_target_at(sm, "right")
     wp = np.array([x0, x0 + [0.1, 0.0, 0.05, 0, 0, 0, 0.5, -1.0], x0 + [0.0, 0.1, -0.05, 0, 0, 0, 0.1, 0.5]])
     traj = WaypointTrajectory(wp, max_speed=0.25, holds=[0.0, 0.1, 0.2])
-    op = Operator(sm, "right", traj)
-    Operator(sm, "left")
+    op = VirtualHand(sm, "right", traj)
+    VirtualHand(sm, "left")
     err = []
     _loop(sm, ctl, int(traj.duration * 1000), lambda k, r, out: err.append(
         np.linalg.norm(op.target[:3] - sm.handle_pose("right")[0])))
@@ -265,8 +266,8 @@ def test_seeded_determinism():
     def run(seed):
         sm = SimMaster(anchor_error=0.002, encoder_noise=0.5, seed=seed)
         x0 = hand_target_at(sm, "left")
-        Operator(sm, "left", WaypointTrajectory(np.array([x0, x0 + [0.02, 0.01, 0.02, 0, 0, 0, 0.2, 0]])))
-        Operator(sm, "right")
+        VirtualHand(sm, "left", WaypointTrajectory(np.array([x0, x0 + [0.02, 0.01, 0.02, 0, 0, 0, 0.2, 0]])))
+        VirtualHand(sm, "right")
         for _ in range(100):
             sm.write(HandCommand(np.full(8, 6.0)), HandCommand(np.full(8, 6.0)))
             sm.step(1)

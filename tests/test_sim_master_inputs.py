@@ -7,8 +7,9 @@ import os
 import numpy as np
 import pytest
 
-from cdpr_gym.master.inputs import AnyButtons, KeyboardButtons, KeyReader, ManualButtons, ScriptedButtons
-from cdpr_gym.master.operator import KeyboardTarget, RateLimitedTarget, ReplayTrajectory, WaypointTrajectory
+from cdpr_gym.inputs.buttons import AnyButtons, ManualButtons, ScriptedButtons
+from cdpr_gym.inputs.keyboard import KeyboardButtons, KeyReader
+from cdpr_gym.teleop.targets import KeyboardTarget, RateLimitedTarget, ReplayTrajectory, WaypointTrajectory
 
 
 def test_scripted_buttons_follow_the_timeline():

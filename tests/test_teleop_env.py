@@ -1,4 +1,4 @@
-"""The teleop env (cdpr_gym.master.teleop_env): the sim or real master as the action source of a follower task,
+"""The teleop env (cdpr_gym.teleop.env): the sim or real master as the action source of a follower task,
 through the shared master loop (real MuJoCo master and follower; the real dynamixel-sdk over a pty)."""
 
 from __future__ import annotations
@@ -14,11 +14,12 @@ import yaml
 from gymnasium.utils.env_checker import check_env
 
 import cdpr_gym  # noqa: F401  (registers the envs)
-from cdpr_gym.envs import FollowerEnv
+from cdpr_gym.envs.follower_env import FollowerEnv
 from cdpr_gym.errors import ValidationError
-from cdpr_gym.master import TELEOP_IDS, Teleop
-from cdpr_gym.master.agent import R_MASTER_TO_FOLLOWER
-from cdpr_gym.master.inputs import KeyReader
+from cdpr_gym.inputs.keyboard import KeyReader
+from cdpr_gym.registration import TELEOP_IDS
+from cdpr_gym.teleop.cycle import R_MASTER_TO_FOLLOWER
+from cdpr_gym.teleop.env import Teleop
 
 
 def _noisy_holds(env, n: int, seed: int = 0) -> list[np.ndarray]:
@@ -165,7 +166,7 @@ def test_bad_arguments_are_validation_errors():
 
 @pytest.mark.parametrize("loop", ["thread", "process"])
 def test_human_operator_on_the_dynamixel_master_over_the_emulator(loop):
-    from cdpr_gym.master.emulator import EmulatorProcess
+    from cdpr_gym.testbench.emulator import EmulatorProcess
 
     motors = [{"id": i, "model": 1190} for i in range(1, 9)] + [{"id": i, "model": 1230} for i in range(9, 14)]
     data = yaml.safe_load((Path(cdpr_gym.__file__).parent / "config/dynamixel.yaml").read_text())
@@ -173,7 +174,7 @@ def test_human_operator_on_the_dynamixel_master_over_the_emulator(loop):
         data = copy.deepcopy(data)
         data.update(safe_state="zero", latency_timer_ms=3)
         data["hands"]["left"]["port"], data["hands"]["right"]["port"] = left.port, right.port
-        from cdpr_gym.master.dynamixel import DynamixelConfig
+        from cdpr_gym.master.dynamixel.config import DynamixelConfig
 
         env = gym.make("cdpr_gym/PickPlaceTeleop-v0", master="dynamixel", operator="human",
                        dynamixel_config=DynamixelConfig.from_dict(data), obs_type="state", loop=loop)
@@ -184,6 +185,6 @@ def test_human_operator_on_the_dynamixel_master_over_the_emulator(loop):
             np.testing.assert_allclose(info["action"][[0, 1, 2, 8, 9, 10]],
                                        env.unwrapped.home_target()[[0, 1, 2, 8, 9, 10]], atol=5e-3)
             assert info["master"]["right"]["tensions"].shape == (8,)
-            assert env.get_wrapper_attr("agent").loop_mode == loop
+            assert env.get_wrapper_attr("runner").loop.__class__.__name__ == {"thread": "MasterLoop", "process": "ProcessLoop"}[loop]
         finally:
             env.close()

@@ -84,7 +84,7 @@ def test_each_geometry_names_the_tension_mode_its_layout_needs():
     default, crossed = CdprGeometry.default("left"), _crossed()
     assert (default.tension_mode, default.orientation_hold) == ("nominal", None)
     assert (crossed.tension_mode, crossed.orientation_hold) == ("measured", (1.0, 0.03))
-    from cdpr_gym.master.agent import make_controller
+    from cdpr_gym.teleop.cycle import make_controller
 
     ctl = make_controller((default, CdprGeometry.default("right")), np.zeros(16))
     assert all(h.tension_mode == "nominal" and h.orientation_hold is None for h in (ctl.left, ctl.right))
@@ -122,7 +122,7 @@ def test_nominal_tension_mode_regulates_the_force_at_the_nominal_orientation():
 
 def test_sim_master_delays_the_tensions_by_the_loop_latency():
     from cdpr_gym.master.device import HandCommand
-    from cdpr_gym.master.sim import SimMaster, cycle_substeps
+    from cdpr_gym.master.sim.device import SimMaster, cycle_substeps
 
     sm = SimMaster(loop_latency=0.01)
     assert sm.latency_steps == 10

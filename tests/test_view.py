@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cdpr_gym.master.inputs import AnyKeys, HandKeys, KeyFeed, KeyReader, add_key_feed, remove_key_feed
-from cdpr_gym.master.view import KEY_MAP, NoView, RealTime, default_view, make_view
+from cdpr_gym.inputs.keyboard import KEY_MAP, AnyKeys, HandKeys, KeyFeed, KeyReader, add_key_feed, remove_key_feed
+from cdpr_gym.timing import RealTime
+from cdpr_gym.view import make_view
+from cdpr_gym.view.base import NoView, default_view
 
 CDPR = [sys.executable, "-m", "cdpr_gym.cli"]
 
@@ -176,7 +178,7 @@ def test_real_time_pacing_catches_up_after_a_late_tick():
 
 def test_gamepad_sticks_jog_both_hands():
     evdev = pytest.importorskip("evdev")
-    from cdpr_gym.master.inputs import EvdevGamepad
+    from cdpr_gym.inputs.devices import EvdevGamepad
 
     pad = EvdevGamepad.__new__(EvdevGamepad)  # the event mapping without a device
     pad._ec = evdev.ecodes

@@ -18,9 +18,11 @@ import numpy as np
 
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import HandCommand
-from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, DynamixelMaster
-from cdpr_gym.master.emulator import EmulatorProcess
-from cdpr_gym.master.protocol import SPOOL_MODEL
+from cdpr_gym.master.dynamixel.config import DynamixelConfig
+from cdpr_gym.master.dynamixel.hand import DynamixelHand
+from cdpr_gym.master.dynamixel.master import DynamixelMaster
+from cdpr_gym.master.dynamixel.protocol import SPOOL_MODEL
+from cdpr_gym.testbench.emulator import EmulatorProcess
 
 __all__ = ["wire_budget", "bench_hand", "bench_master", "bench_lerobot", "run_bench", "run_hil"]
 
@@ -225,7 +227,7 @@ def _hil_record(seconds: float, fps: int = 40, loop_rate: float = TARGET_RATE_HZ
 
 def _disconnect_to_fault_ms() -> float:
     """ms from killing one hand's emulator process to the master loop's DynamixelFault naming that hand."""
-    from cdpr_gym.master.loop import MasterLoop
+    from cdpr_gym.teleop.loop import MasterLoop
 
     with EmulatorProcess() as left, EmulatorProcess() as right:
         config = dataclasses.replace(DynamixelConfig.default(), latency_timer_ms=3.0)  # emulators on a loaded CPU
@@ -248,20 +250,21 @@ def _disconnect_to_fault_ms() -> float:
 def _disconnect_to_fault_ms_process() -> float:
     """ms from killing the HIL rig's process (both buses gone) to the loop process's DynamixelFault reaching the
     env side (the loop at TARGET_RATE_HZ in its own process)."""
-    from cdpr_gym.master.hil import RigProcess, hil_agent
+    from cdpr_gym.testbench.hil_bench import hil_runner
+    from cdpr_gym.testbench.rig_process import RigProcess
 
     with RigProcess(time_scale=1.0, loop_rate=TARGET_RATE_HZ) as rig:
-        agent = hil_agent(rig, loop="process")
+        runner = hil_runner(rig, loop="process")
         try:
-            agent.loop.start()
+            runner.loop.start()
             time.sleep(0.5)
             t0 = time.perf_counter()
             rig.proc.kill()
-            while agent.loop.running and time.perf_counter() - t0 < 5.0:
+            while runner.loop.running and time.perf_counter() - t0 < 5.0:
                 time.sleep(0.0005)
             return (time.perf_counter() - t0) * 1e3
         finally:
-            agent.close()
+            runner.close()
 
 
 def _record_without_master(seconds: float, fps: int = 40) -> dict:
@@ -290,7 +293,8 @@ def run_hil(seconds: float = 5.0, rig_nice: int = 0, loop_nice: int = 0) -> dict
     latency (vs 50 ms) in both modes. Anchors are the targets; the 1-min load average is reported beside each
     figure (the rig, the recorder and anything else share the machine's cores). rig_nice, loop_nice: niceness
     changes of the rig and of the loop process (negative needs root)."""
-    from cdpr_gym.master.hil import RigProcess, hil_bench
+    from cdpr_gym.testbench.hil_bench import hil_bench
+    from cdpr_gym.testbench.rig_process import RigProcess
 
     cases, hil, rec = [], {}, {}
     for mode in ("thread", "process"):

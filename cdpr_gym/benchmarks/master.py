@@ -5,7 +5,7 @@ at 1 kHz with the shared core loop (FK → mapping → fixture → tensions) eve
 (500 Hz, the scripted experts' and DESIGN's rate); then one follower env step (state obs, 20 physics steps at
 1 kHz). No rendering. Anchor: real time (1.0); target ≥ 5×. Best of five runs: the shared 2-core machine
 swings about 2× with load. Also the parts on their own (master physics with the operators, one core dual
-cycle), without anchors, and the teleop env (`cdpr_gym/PickPlaceTeleop-v0`, agent operator holding its hands,
+cycle), without anchors, and the teleop env (`cdpr_gym/PickPlaceTeleop-v0`, runner operator holding its hands,
 core 500 Hz) against the follower env alone (`cdpr_gym/PickPlace-v0`), in env steps/s.
 Cases: {"case", "ours", "anchor", "unit", "ratio", "note"}.
 """
@@ -18,10 +18,12 @@ import gymnasium as gym
 import numpy as np
 
 from cdpr_gym.config import SIDES
-from cdpr_gym.envs import FollowerEnv
-from cdpr_gym.master.agent import MasterAgent, make_controller
-from cdpr_gym.master.operator import Operator, WaypointTrajectory, hand_target_at
-from cdpr_gym.master.sim import SimMaster
+from cdpr_gym.envs.follower_env import FollowerEnv
+from cdpr_gym.master.sim.device import SimMaster
+from cdpr_gym.master.sim.hand import VirtualHand, hand_target_at
+from cdpr_gym.teleop.cycle import make_controller
+from cdpr_gym.teleop.runner import make_runner
+from cdpr_gym.teleop.targets import WaypointTrajectory
 
 TARGET = 5.0  # × real time
 
@@ -35,31 +37,31 @@ def _setup(control_every: int):
         sign = 1.0 if k == 0 else -1.0
         out = x0 + [0.06 * sign, 0.05, 0.04, 0.1, 0, 0.2, 0.3, 0.5]
         path = np.array([x0, out, x0, x0 + [0, -0.05, -0.04, 0, 0, 0, 0, 0]])
-        Operator(sm, s, WaypointTrajectory(np.vstack([path] * 10), max_speed=0.2))
+        VirtualHand(sm, s, WaypointTrajectory(np.vstack([path] * 10), max_speed=0.2))
     ctl = make_controller((sm.geometry["left"], sm.geometry["right"]), env.home_target())
-    agent = MasterAgent(sm, ctl, env_dt=env.control_dt, control_every=control_every)
-    agent.reset(env.home_target())
-    return env, sm, agent
+    runner = make_runner(sm, ctl, env_dt=env.control_dt, control_every=control_every)
+    runner.reset(env.home_target())
+    return env, sm, runner
 
 
 def full_loop_rtf(control_every: int, env_steps: int = 100, repeats: int = 5) -> float:
     """Real-time factor of master + core + follower for `env_steps` env steps (best of `repeats`)."""
     best = 0.0
     for _ in range(repeats):
-        env, sm, agent = _setup(control_every)
+        env, sm, runner = _setup(control_every)
         t = time.perf_counter()
         for _ in range(env_steps):
-            _, _, _, _, info = env.step(agent.act())
-            agent.feedback(info)
+            _, _, _, _, info = env.step(runner.act())
+            runner.feedback(info)
         best = max(best, env_steps * env.control_dt / (time.perf_counter() - t))
     return best
 
 
 def parts(env_steps: int = 50) -> tuple[float, float]:
     """(master physics steps/s with both operators, core dual cycles/s), both timed inside the running loop."""
-    env, sm, agent = _setup(1)
+    env, sm, runner = _setup(1)
     spent = {"core": 0.0, "physics": 0.0}
-    cycle, step = agent.controller.cycle, sm.step
+    cycle, step = runner.controller.cycle, sm.step
 
     def timed(key, fn):
         def wrapper(*a, **kw):
@@ -69,11 +71,11 @@ def parts(env_steps: int = 50) -> tuple[float, float]:
             return out
         return wrapper
 
-    agent.controller.cycle = timed("core", cycle)
+    runner.controller.cycle = timed("core", cycle)
     sm.step = timed("physics", step)
     for _ in range(env_steps):
-        env.step(agent.act())
-    n = env_steps * agent.substeps
+        env.step(runner.act())
+    n = env_steps * runner.substeps
     return n / spent["physics"], n / spent["core"]
 
 
@@ -110,7 +112,7 @@ def run() -> list[dict]:
                   "unit": "cycles/s", "ratio": None,
                   "note": "DualController.cycle, one FK + tension solve per hand"})
     teleop, follower = teleop_env_rate()
-    cases.append({"case": "teleop env step (PickPlaceTeleop-v0, agent) vs the follower env alone", "ours": teleop,
+    cases.append({"case": "teleop env step (PickPlaceTeleop-v0, runner) vs the follower env alone", "ours": teleop,
                   "anchor": follower, "unit": "steps/s", "ratio": teleop / follower,
                   "note": "the cost of the master loop inside the env; state obs, no rendering"})
     return cases

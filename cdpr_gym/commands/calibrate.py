@@ -45,7 +45,7 @@ def calibrate_hand(hand, samples: int, self_seconds: float = 0.0, anchors: bool 
                    wait=None) -> tuple:
     """Calibrate one started DynamixelHand (built with zero gimbal offsets): (HandCalibration, info dict)."""
     from cdpr_gym.core.kinematics import cable_lengths
-    from cdpr_gym.master.dynamixel import HandCalibration
+    from cdpr_gym.master.dynamixel.config import HandCalibration
 
     geometry = hand.hand.load_geometry()
     pretension = max(hand.config.pretension, geometry.f_min)
@@ -81,7 +81,8 @@ def calibrate_hand(hand, samples: int, self_seconds: float = 0.0, anchors: bool 
 
 def run(args) -> int:
     from cdpr_gym.errors import ConfigError
-    from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelHand, load_calibration, save_calibration
+    from cdpr_gym.master.dynamixel.config import DynamixelConfig, load_calibration, save_calibration
+    from cdpr_gym.master.dynamixel.hand import DynamixelHand
 
     def wait(text: str) -> None:
         print(text, flush=True)

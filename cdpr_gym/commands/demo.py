@@ -29,8 +29,8 @@ def run(args) -> int:
     import numpy as np
     from tqdm import tqdm
 
-    from cdpr_gym.envs import resolve_task, task_name
-    from cdpr_gym.master.teleop import MasterRig, teleop_episode
+    from cdpr_gym.registration import resolve_task, task_name
+    from cdpr_gym.teleop.scripted import ScriptedTeleop, teleop_episode
     from policies.experts import make_expert
 
     h, w = args.size
@@ -40,7 +40,7 @@ def run(args) -> int:
     base = env.unwrapped
     every = max(1, round(1.0 / (args.fps * base.control_dt)))
     expert = make_expert(args.task, control_dt=base.control_dt)
-    rig = MasterRig(base, seed=args.seed)
+    rig = ScriptedTeleop(base, seed=args.seed)
     frames, last, steps = [], {}, 0
     fx = {"left": 0, "right": 0}
     t0 = time.perf_counter()
@@ -49,7 +49,7 @@ def run(args) -> int:
         bar = tqdm(episode, total=env.spec.max_episode_steps, desc=f"demo {task_name(args.task)}", unit="step")
         for steps, (obs, info) in enumerate(bar, start=1):
             last = info
-            out = rig.agent.output
+            out = rig.runner.output
             fx["left"] += int(out is not None and not out.left.inside)
             fx["right"] += int(out is not None and not out.right.inside)
             if video and steps % every == 0:

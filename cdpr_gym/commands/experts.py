@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cdpr_gym.envs import resolve_task, task_name
+    from cdpr_gym.registration import resolve_task, task_name
 
     task = task_name(resolve_task(args.task))
     if args.orientation_hold == "on" and args.tension_mode == "nominal":

@@ -71,7 +71,7 @@ def scan(port: str, baud: int) -> list[dict]:
     """Motors answering a broadcast ping: [{id, model_number, model_name, firmware}]."""
     from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler
 
-    from cdpr_gym.master.protocol import MODELS
+    from cdpr_gym.master.dynamixel.protocol import MODELS
 
     handler = PortHandler(port)
     try:
@@ -93,7 +93,9 @@ def scan(port: str, baud: int) -> list[dict]:
 def _hil(args) -> int:
     """Serve the HIL rig until interrupted, or run its benchmark."""
     from cdpr_gym.config import SIDES
-    from cdpr_gym.master.hil import RigProcess, hil_bench, hil_rig, write_config
+    from cdpr_gym.testbench.hil_bench import hil_bench
+    from cdpr_gym.testbench.rig import hil_rig, write_config
+    from cdpr_gym.testbench.rig_process import RigProcess
 
     rig_kwargs = {"config": args.config, "motion": args.motion, "time_scale": args.time_scale,
                   "latency_ms": args.latency_ms, "loop_rate": args.loop_rate, "geometry": args.geometry,
@@ -104,7 +106,7 @@ def _hil(args) -> int:
         raise ValidationError(f"time_scale: must be > 0, got {args.time_scale}")
     in_process = args.seconds is not None and args.rig == "process"
     if args.rig_nice and not in_process:
-        from cdpr_gym.master.loop_process import renice
+        from cdpr_gym.processes import renice
 
         renice(args.rig_nice)  # --serve: this process is the rig
     rig = RigProcess(nice=args.rig_nice, **rig_kwargs) if in_process else hil_rig(**rig_kwargs)
@@ -139,14 +141,14 @@ def run(args) -> int:
             write_json(args.json, motors)
             return 0 if motors else 1
         if args.action == "emulate":
-            from cdpr_gym.master.emulator import EmulatorConfig, serve_process
+            from cdpr_gym.testbench.emulator import EmulatorConfig, serve_process
 
             cfg = EmulatorConfig.from_yaml(args.config) if args.config else EmulatorConfig.default()
             return serve_process(cfg)
         if args.action == "hil":
             return _hil(args)
         from cdpr_gym.benchmarks.hw import run_bench
-        from cdpr_gym.master.dynamixel import DynamixelConfig
+        from cdpr_gym.master.dynamixel.config import DynamixelConfig
 
         config = DynamixelConfig.from_yaml(args.config) if args.config else None
         report = run_bench(args.port, args.cycles, config, anchor=not args.no_anchor)

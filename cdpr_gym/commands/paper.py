@@ -1,6 +1,6 @@
 """`cdpr paper`: rerun the seed paper's evaluation (Cheng & Hughes) on the simulated master with the real device's
 error sources (cdpr_gym.core.errors_model.ErrorModel.paper()) and write its figures (PNG), a markdown table (the
-paper's number beside ours) and a JSON summary. The protocol is cdpr_gym.master.paper's; the link-latency runs
+paper's number beside ours) and a JSON summary. The protocol is cdpr_gym.studies.paper's; the link-latency runs
 drive the scripted pick_place operator through the master with the controller defaults."""
 
 from __future__ import annotations
@@ -45,8 +45,8 @@ def _latency(delays, episodes: int, seed: int, geometries, controller: dict | No
     master for each master → follower link delay (s)."""
     import gymnasium as gym
 
-    from cdpr_gym.envs import resolve_task
-    from cdpr_gym.master.teleop import MasterRig, teleop_episode
+    from cdpr_gym.registration import resolve_task
+    from cdpr_gym.teleop.scripted import ScriptedTeleop, teleop_episode
     from policies.experts import make_expert
 
     env = gym.make(resolve_task("pick_place"), obs_type="state")
@@ -55,7 +55,7 @@ def _latency(delays, episodes: int, seed: int, geometries, controller: dict | No
     out = []
     try:
         for delay in delays:
-            rig = MasterRig(base, seed=seed, delay=delay, controller=controller,
+            rig = ScriptedTeleop(base, seed=seed, delay=delay, controller=controller,
                             **({"geometries": geometries} if geometries else {}))
             wins, times = 0, []
             for ep in range(episodes):
@@ -74,7 +74,7 @@ def _latency(delays, episodes: int, seed: int, geometries, controller: dict | No
 
 def _table(s: dict) -> str:
     """Markdown: each item, the seed's number, ours."""
-    from cdpr_gym.master.paper import PAPER
+    from cdpr_gym.studies.paper import PAPER
 
     d, p, w = s["displacement"], s["passive_rotation"], s["workspace"]
     unc, unc_t = d["uncalibrated"], d["uncalibrated_tracked"]
@@ -119,19 +119,19 @@ def _table(s: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from cdpr_gym.commands.plots import (
+    from cdpr_gym.config import SIDES
+    from cdpr_gym.core.calibration import l0_from_home
+    from cdpr_gym.core.errors_model import ErrorModel
+    from cdpr_gym.core.geometry import CdprGeometry
+    from cdpr_gym.master.device import GIMBAL_JOINTS
+    from cdpr_gym.master.sim.device import SimMaster
+    from cdpr_gym.studies import paper
+    from cdpr_gym.studies.plots import (
         plot_displacement_cdf,
         plot_haptic_trace,
         plot_orientation_estimates,
         plot_stiffness,
     )
-    from cdpr_gym.config import SIDES
-    from cdpr_gym.core.calibration import l0_from_home
-    from cdpr_gym.core.errors_model import ErrorModel
-    from cdpr_gym.core.geometry import CdprGeometry
-    from cdpr_gym.master import paper
-    from cdpr_gym.master.device import GIMBAL_JOINTS
-    from cdpr_gym.master.sim import SimMaster
 
     started = time.perf_counter()
     load0 = _load()

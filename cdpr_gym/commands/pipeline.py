@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from cdpr_gym.envs import resolve_task, task_name
+    from cdpr_gym.registration import resolve_task, task_name
     from policies.pipeline import run_pipeline
 
     task = task_name(resolve_task(args.task))

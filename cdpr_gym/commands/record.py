@@ -72,7 +72,7 @@ class _ViewOpener:
         self.view = None
 
     def __call__(self, env):
-        from cdpr_gym.master.view import make_view
+        from cdpr_gym.view import make_view
 
         self.view = make_view(self.kind, env, keys=self.keys, rerun_save=self.rerun_save, screenshot=self.screenshot)
         return self.view
@@ -80,7 +80,7 @@ class _ViewOpener:
 
 def _view_opener(args: argparse.Namespace, cfg) -> _ViewOpener | None:
     """The view the recording shows (--view; parallel workers record headless), None for none."""
-    from cdpr_gym.master.view import KEY_MAP, RECORD_KEYS
+    from cdpr_gym.inputs.keyboard import KEY_MAP, RECORD_KEYS
 
     if args.workers > 1:
         if args.view not in (None, "none") or args.screenshot is not None:
@@ -96,7 +96,7 @@ def _view_opener(args: argparse.Namespace, cfg) -> _ViewOpener | None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from cdpr_gym.envs import resolve_task, task_name
+    from cdpr_gym.registration import resolve_task, task_name
     from policies.experts import make_expert
     from recorder.parallel import parse_shard, record_parallel
     from recorder.session import RecordConfig, parse_events, record
@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
                                   "lockstep")
         import dataclasses
 
-        from cdpr_gym.master.dynamixel import DynamixelConfig
+        from cdpr_gym.master.dynamixel.config import DynamixelConfig
 
         config = DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default()
         dynamixel_config = dataclasses.replace(config, loop_mode=args.master_loop)

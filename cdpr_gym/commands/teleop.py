@@ -25,7 +25,7 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
 
 def view_kind(args: argparse.Namespace) -> str:
     """The view asked for or the default; prints the one line that says which."""
-    from cdpr_gym.master.view import default_view, describe
+    from cdpr_gym.view.base import default_view, describe
 
     kind = args.view or default_view()
     if args.screenshot is not None and kind != "mujoco":
@@ -49,9 +49,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cdpr_gym.envs import resolve_task, task_name
-    from cdpr_gym.master.teleop_env import make_teleop
-    from cdpr_gym.master.view import KEY_MAP, TELEOP_KEYS, RealTime, make_view
+    from cdpr_gym.inputs.keyboard import KEY_MAP, TELEOP_KEYS
+    from cdpr_gym.registration import resolve_task, task_name
+    from cdpr_gym.teleop.env import make_teleop
+    from cdpr_gym.timing import RealTime
+    from cdpr_gym.view import make_view
 
     operator = args.operator or ("keyboard" if args.master == "sim" else "human")
     with reraise(ValidationError, ValueError):
@@ -94,7 +96,7 @@ def _teleop(env, view, clock, args) -> dict:
             obs, _, terminated, truncated, info = env.step(None)
             steps += 1
             view.update(env, info, {"episode": scenes - 1, "state": "teleop"}, obs)
-            readings = env.agent.readings or ()
+            readings = env.runner.readings or ()
             if any(r.buttons.get("stop", False) for r in readings):
                 break
             if terminated or truncated:

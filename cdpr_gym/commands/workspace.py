@@ -27,10 +27,10 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from cdpr_gym.commands.plots import plot_stiffness, plot_workspace, progress_bar
     from cdpr_gym.core import CdprGeometry
     from cdpr_gym.core.stiffness import analyse_passive
     from cdpr_gym.core.workspace import analyse_workspace
+    from cdpr_gym.studies.plots import plot_stiffness, plot_workspace, progress_bar
 
     if args.pretension is not None and not np.isfinite(args.pretension):
         raise ValidationError(f"--pretension must be finite, got {args.pretension}")

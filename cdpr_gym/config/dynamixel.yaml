@@ -12,7 +12,7 @@ host_watchdog_ms: 50       # no write() for this long -> safe state until the lo
 bus_watchdog: 5            # spool Bus Watchdog, x 20 ms (0 = off): motors stop if the host goes silent
 status_every: 100          # cycles between Hardware Error Status / Bus Watchdog reads
 calibration: null          # calibration YAML from `cdpr calibrate` (gimbal offsets, l0)
-loop_rate_hz: 500          # the master loop's fixed rate on its own thread (cdpr_gym.master.loop), Hz
+loop_rate_hz: 500          # the master loop's fixed rate on its own thread (cdpr_gym.teleop.loop), Hz
 loop_max_misses: 25        # missed loop deadlines in a row -> safe state and a MasterLoopFault
 loop_mode: process         # process: the loop in its own process with shared memory (no GIL shared with the
                            # renderer / encoder; measured faster in HIL and recording) | thread: on a thread
@@ -36,7 +36,7 @@ hands:
         yaw: {id: 11, sign: 1, offset: 0.0, current_limit: 0.6}
         trigger: {id: 12, sign: 1, offset: 0.0, current_limit: 0.4}
         rotation: {id: 13, sign: 1, offset: 0.0, current_limit: 0.6}
-    pedal:                 # button -> {joint, above (rad)}, or null when it comes from cdpr_gym.master.inputs
+    pedal:                 # button -> {joint, above (rad)}, or null when it comes from cdpr_gym.inputs
       clutch: null
       keep: null
       rerecord: null

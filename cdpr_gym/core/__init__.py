@@ -22,8 +22,8 @@ from cdpr_gym.core.kinematics import (
     structure_matrix,
     unit_vectors,
 )
-from cdpr_gym.core.statics import check_home_statics, gravity_wrench
 from cdpr_gym.core.mapping import DualMapping, HandMapping, MappingOutput
+from cdpr_gym.core.statics import check_home_statics, gravity_wrench
 from cdpr_gym.core.tension import TensionResult, currents_to_tensions, distribute_tensions, tensions_to_currents
 
 __all__ = [

@@ -12,9 +12,9 @@ from cdpr_gym.core.calibration import l0_from_home
 from cdpr_gym.core.fk import ForwardKinematics
 from cdpr_gym.core.geometry import TENSION_MODES, CdprGeometry
 from cdpr_gym.core.haptics import EllipsoidFixture, VirtualFixture
-from cdpr_gym.core.statics import check_home_statics, gravity_wrench
 from cdpr_gym.core.kinematics import structure_matrix
 from cdpr_gym.core.mapping import HandMapping
+from cdpr_gym.core.statics import check_home_statics, gravity_wrench
 from cdpr_gym.core.tension import distribute_tensions, tensions_to_currents
 
 __all__ = ["HandOutput", "HandController", "DualOutput", "DualController", "TENSION_MODES", "FROM_GEOMETRY",

@@ -12,7 +12,6 @@ from typing import Protocol
 
 import numpy as np
 
-
 __all__ = [
     "Vibration",
     "VirtualFixture",

@@ -6,7 +6,7 @@ each haptic force vertex) lies in the available wrench zonotope {W·f : f_min �
 bounds the zonotope by |cᵀ(w − W·f_mid)| ≤ Σ_i |cᵀ w_i|·(f_max − f_min)/2.
 The zero-orientation workspace holds the platform at zero orientation; the orientation workspace allows any
 sampled orientation within ±`orientation_range`. Pure numpy: progress goes to a callback, plots are the
-command's (cdpr_gym.commands.plots).
+command's (cdpr_gym.studies.plots).
 """
 
 from __future__ import annotations

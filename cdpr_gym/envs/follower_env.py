@@ -22,7 +22,7 @@ from cdpr_gym.core.kinematics import euler_from_rotation
 from cdpr_gym.envs.tasks import TASKS, Task
 from cdpr_gym.errors import UnknownNameError, ValidationError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
-from cdpr_gym.follower.controller import ARM_JOINTS, FINGER_OPEN, command_arms
+from cdpr_gym.follower.arms import ARM_JOINTS, FINGER_OPEN, command_arms
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
 from cdpr_gym.timing import StepClock
 

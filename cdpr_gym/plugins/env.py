@@ -19,7 +19,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
-from cdpr_gym.envs import ENV_IDS, TASKS, resolve_task, task_name
+from cdpr_gym.registration import ENV_IDS, TASKS, resolve_task, task_name
 from cdpr_gym.timing import check_fps
 
 STATE_DIM = 30  # per arm rail, j1..j6, gripper; head pan, tilt; per arm gripper x..yaw (FollowerEnv.state_names)

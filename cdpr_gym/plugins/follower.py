@@ -23,8 +23,8 @@ import numpy as np
 from lerobot.cameras import CameraConfig
 from lerobot.robots import Robot, RobotConfig
 
-from cdpr_gym.envs import TASKS, resolve_task, task_name
 from cdpr_gym.errors import DeviceError
+from cdpr_gym.registration import TASKS, resolve_task, task_name
 from cdpr_gym.timing import check_fps
 
 _CONNECTED: list[CdprFollowerSim] = []

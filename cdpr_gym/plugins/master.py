@@ -121,7 +121,7 @@ class CdprMaster(Teleoperator):
             self.source.reset_master(follower.seed)
             self._scene, self._fed = follower.scene, follower.steps
         elif follower.steps != self._fed:
-            self.source.agent.feedback(follower.last_info)
+            self.source.runner.feedback(follower.last_info)
             self._fed = follower.steps
         action = self.source.act()
         return {n: float(v) for n, v in zip(self.action_features, action, strict=True)}
@@ -130,7 +130,7 @@ class CdprMaster(Teleoperator):
         """Follower events by name (`left_halted`, `right_contact_force` in N, ...) to the master's haptics."""
         if self.source is None:
             return
-        self.source.agent.feedback({
+        self.source.runner.feedback({
             "follower_halted": np.array([bool(feedback[f"{s}_halted"]) for s in SIDES]),
             "contact_force": np.array([float(feedback[f"{s}_contact_force"]) for s in SIDES]),
         })

@@ -18,7 +18,7 @@ from cdpr_gym.config import SIDES, load_yaml, shipped
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.errors import ConfigError
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS
-from cdpr_gym.master.protocol import GIMBAL_MODEL, MODELS, SPOOL_MODEL, UNITS_PER_AMP
+from cdpr_gym.master.dynamixel.protocol import GIMBAL_MODEL, MODELS, SPOOL_MODEL, UNITS_PER_AMP
 
 __all__ = ["DynamixelConfig", "HandConfig", "JointConfig", "HandCalibration", "load_calibration", "save_calibration"]
 
@@ -99,7 +99,7 @@ class DynamixelConfig:
     hands: dict[str, HandConfig]
     loop_rate_hz: float = 500.0
     loop_max_misses: int = 25
-    loop_mode: str = "process"  # where the master loop runs: 'process' | 'thread' (cdpr_gym.master.agent)
+    loop_mode: str = "process"  # where the master loop runs: 'process' | 'thread' (cdpr_gym.teleop.runner)
     loop_nice: int = 0  # added to a loop process's niceness (negative needs CAP_SYS_NICE)
 
     @classmethod

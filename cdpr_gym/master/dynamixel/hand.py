@@ -23,7 +23,7 @@ from cdpr_gym.errors import DeviceError, ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS, HandCommand, HandReading
 from cdpr_gym.master.dynamixel.config import DynamixelConfig, HandConfig
 from cdpr_gym.master.dynamixel.port import Port
-from cdpr_gym.master.protocol import (
+from cdpr_gym.master.dynamixel.protocol import (
     GIMBAL_MODEL,
     ITEMS,
     MODE_CURRENT,

@@ -22,7 +22,7 @@ class DynamixelMaster:
     """Both hands on Dynamixel buses, as a MasterDevice. calibration: YAML path (default: config.calibration).
 
     read()/write() drive the two buses in parallel (the right hand on a worker thread); call them from one thread
-    (the master loop's: `loop_period` s, `loop_max_misses` from the config, see cdpr_gym.master.loop).
+    (the master loop's: `loop_period` s, `loop_max_misses` from the config, see cdpr_gym.teleop.loop).
     """
 
     def __init__(self, config: DynamixelConfig | str | Path | None = None, calibration: str | Path | None = None):

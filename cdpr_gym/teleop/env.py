@@ -5,7 +5,7 @@
     obs, reward, terminated, truncated, info = env.step(env.unwrapped.hold_action())
 
 `Teleop` wraps a follower env (FollowerEnv) and before every follower step runs the master loop for one env step
-(control_dt s) with the shared machinery: MasterAgent + the core DualController (FK → clutch/mapping → fixture →
+(control_dt s) with the shared machinery: make_runner + the core DualController (FK → clutch/mapping → fixture →
 tensions), for the sim master in exact 1 kHz lockstep physics substeps (deterministic), for the real master paced
 by the wall clock. Who moves the master's hands (`operator`):
 
@@ -13,9 +13,9 @@ by the wall clock. Who moves the master's hands (`operator`):
   HAND_FIELDS: x, y, z the absolute handle target in the master's frame (m, within the workspace box
   pose_lower..pose_upper), roll, pitch, yaw the handle orientation (XYZ Euler, rad: the gimbal angles while the
   platform is level), trigger and rotation (rad) and clutch (≥ 0.5 pressed: the follower holds, the hand
-  re-centres freely). The sim master's operator hand model (Operator: spring-dampers to a target moving at most
+  re-centres freely). The sim master's operator hand model (VirtualHand: spring-dampers to a target moving at most
   hand_speed m/s, hand_ang_speed rad/s) moves the handles there. `hold_action()` keeps both hands where they are.
-- "scripted" (sim): the task's scripted expert moves the hands (cdpr_gym.master.teleop's ScriptedOperator, with
+- "scripted" (sim): the task's scripted expert moves the hands (cdpr_gym.teleop.scripted's ScriptedOperator, with
   clutch re-centring); `step(None)`.
 - "keyboard" (sim): a person jogs both hands from the keyboard (KeyboardTarget keys; `hand_keys`: Tab / 1 / 2
   choose the hand they move, right at first; space = clutch) and, when one is present, a gamepad (EvdevGamepad:
@@ -23,7 +23,7 @@ by the wall clock. Who moves the master's hands (`operator`):
 - "human" (dynamixel): the person at the real master's handles (pedal clutch); `step(None)`.
   dynamixel_config: the driver YAML (path or DynamixelConfig; default the shipped one). loop: where the real
   master's loop runs, "thread" or "process" (its own process with shared memory; default: the config's
-  loop_mode; see cdpr_gym.master.agent).
+  loop_mode; see cdpr_gym.teleop.runner).
 
 `events` {key: button} maps keys of a person's keyboard to the episode-event buttons (keep, rerecord, discard,
 stop; a recorder's controls): the keyboard operator's keys, or with the real master a keyboard beside its pedals
@@ -51,10 +51,14 @@ from gymnasium import spaces
 from cdpr_gym.config import SIDES
 from cdpr_gym.envs.follower_env import check_action
 from cdpr_gym.errors import ValidationError
-from cdpr_gym.master.agent import LOOP_MODES, MasterAgent, make_controller
-from cdpr_gym.master.inputs import AnyButtons, AnyKeys, HandKeys, KeyboardButtons, KeyReader, find_gamepad
-from cdpr_gym.master.operator import KeyboardTarget, Operator, RateLimitedTarget, hand_target_at
-from cdpr_gym.master.teleop import MasterRig
+from cdpr_gym.inputs.buttons import AnyButtons
+from cdpr_gym.inputs.devices import find_gamepad
+from cdpr_gym.inputs.keyboard import AnyKeys, HandKeys, KeyboardButtons, KeyReader
+from cdpr_gym.master.sim.hand import VirtualHand, hand_target_at
+from cdpr_gym.teleop.cycle import make_controller
+from cdpr_gym.teleop.runner import LOOP_MODES, make_runner
+from cdpr_gym.teleop.scripted import ScriptedTeleop
+from cdpr_gym.teleop.targets import KeyboardTarget, RateLimitedTarget
 
 __all__ = ["HAND_FIELDS", "OPERATORS", "Teleop", "make_teleop"]
 
@@ -115,9 +119,9 @@ class Teleop(gym.Wrapper):
         home = follower.home_target()
         self._reader = None
         if master == "sim":
-            self.rig = MasterRig(follower, control_every=control_every, delay=delay, jitter=jitter, seed=seed,
+            self.rig = ScriptedTeleop(follower, control_every=control_every, delay=delay, jitter=jitter, seed=seed,
                                  scale=scale, **sim_kwargs)
-            self.device, self.agent = self.rig.master, self.rig.agent
+            self.device, self.runner = self.rig.master, self.rig.runner
             if operator == "keyboard":
                 self._reader = KeyReader() if keys is None else None  # the terminal, restored on close
                 self.keyboard = KeyboardButtons(keys or self._reader, momentary=events or {})
@@ -129,7 +133,8 @@ class Teleop(gym.Wrapper):
             self._speeds = (float(hand_speed), float(hand_ang_speed))
             geometries = [self.device.geometry[s] for s in SIDES]
         else:
-            from cdpr_gym.master.dynamixel import DynamixelConfig, DynamixelMaster, DynamixelOpener
+            from cdpr_gym.master.dynamixel.config import DynamixelConfig
+            from cdpr_gym.master.dynamixel.master import DynamixelMaster, DynamixelOpener
 
             config = dynamixel_config
             if not isinstance(config, DynamixelConfig):
@@ -149,7 +154,7 @@ class Teleop(gym.Wrapper):
                     buttons = KeyboardButtons(keys or self._reader, momentary=events)
                     if not process:
                         read, buttons = _KeyboardPedals(self.device, buttons), None
-                self.agent = MasterAgent(read, controller, env_dt=follower.control_dt, control_every=control_every,
+                self.runner = make_runner(read, controller, env_dt=follower.control_dt, control_every=control_every,
                                          delay=delay, jitter=jitter, loop=self.loop_mode, buttons=buttons,
                                          step_dt=lambda: follower.next_step_dt)  # paced as the follower steps
             except BaseException:
@@ -183,7 +188,7 @@ class Teleop(gym.Wrapper):
             self.sources = [KeyboardTarget(hand_target_at(dev, s), keys=AnyKeys(self.hand_keys.side(s), *(
                 (self.gamepad.side(s),) if self.gamepad else ()))) for s in SIDES]
         for side, src in zip(SIDES, self.sources, strict=True):
-            Operator(dev, side, src)
+            VirtualHand(dev, side, src)
 
     def hold_action(self) -> np.ndarray:
         """The "agent" operator's action (18,) float32 that keeps both hands where they are, clutch released."""
@@ -202,7 +207,7 @@ class Teleop(gym.Wrapper):
         """The master side of reset(seed), for a follower already reset to `seed`."""
         home = self.follower.home_target()
         if seed is not None:
-            self.agent.seed(seed)
+            self.runner.seed(seed)
         if self.master_kind == "sim":
             if self.operator == "scripted":
                 self.rig.start(self.follower, self.expert, seed)
@@ -210,12 +215,12 @@ class Teleop(gym.Wrapper):
                 self.rig.reset()
                 self._hands()
         else:
-            self.agent.reset(home)
+            self.runner.reset(home)
         self._action = home
 
     def step(self, action=None):
         obs, reward, terminated, truncated, info = self.env.step(self.act(action))
-        self.agent.feedback(info)
+        self.runner.feedback(info)
         return obs, reward, terminated, truncated, {**info, **self._master_info()}
 
     def act(self, action=None) -> np.ndarray:
@@ -231,14 +236,14 @@ class Teleop(gym.Wrapper):
         if self.operator == "scripted":
             self._action = self.rig.act(self.follower)
         else:
-            self._action = self.agent.act()
+            self._action = self.runner.act()
         return self._action
 
     def _master_info(self) -> dict:
         """info's action (16,) float32, action_names and (once the master loop ran) master: per side pose,
         clutch, inside, halted, tensions."""
         info = {"action": np.asarray(self._action, dtype=np.float32), "action_names": self.action_names}
-        out = self.agent.output
+        out = self.runner.output
         if out is not None:
             info["master"] = {
                 side: {"pose": hand.pose.copy(), "clutch": not hand.engaged, "inside": bool(hand.inside),
@@ -248,7 +253,7 @@ class Teleop(gym.Wrapper):
         return info
 
     def close(self) -> None:
-        self.agent.close()  # a real master's loop thread stops before its device closes
+        self.runner.close()  # a real master's loop thread stops before its device closes
         if self._reader is not None:
             self._reader.close()
         if getattr(self, "gamepad", None) is not None:

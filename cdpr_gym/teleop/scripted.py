@@ -18,12 +18,14 @@ from __future__ import annotations
 import numpy as np
 
 from cdpr_gym.config import SIDES
-from cdpr_gym.master.agent import MasterAgent, make_controller
-from cdpr_gym.master.inputs import ManualButtons
-from cdpr_gym.master.operator import Operator, RateLimitedTarget, hand_target_at
-from cdpr_gym.master.sim import SimMaster
+from cdpr_gym.inputs.buttons import ManualButtons
+from cdpr_gym.master.sim.device import SimMaster
+from cdpr_gym.master.sim.hand import VirtualHand, hand_target_at
+from cdpr_gym.teleop.cycle import make_controller
+from cdpr_gym.teleop.runner import make_runner
+from cdpr_gym.teleop.targets import RateLimitedTarget
 
-__all__ = ["MasterRig", "ScriptedOperator", "teleop_episode"]
+__all__ = ["ScriptedTeleop", "ScriptedOperator", "teleop_episode"]
 
 
 class ScriptedOperator:
@@ -37,18 +39,18 @@ class ScriptedOperator:
     def __init__(
         self,
         master: SimMaster,
-        agent: MasterAgent,
+        runner: make_runner,
         buttons: tuple[ManualButtons, ManualButtons],
         margin: float = 0.75,
         correct: float = 0.3,
         speed: float = 0.6,
         ang_speed: float = 4.0,
     ) -> None:
-        self.master, self.agent, self.buttons = master, agent, buttons
+        self.master, self.runner, self.buttons = master, runner, buttons
         self.margin, self.correct = float(margin), float(correct)
-        self.hands = [agent.controller.left, agent.controller.right]
+        self.hands = [runner.controller.left, runner.controller.right]
         self.sources = [RateLimitedTarget(hand_target_at(master, s), speed, ang_speed) for s in SIDES]
-        self.operators = [Operator(master, s, src) for s, src in zip(SIDES, self.sources, strict=True)]
+        self.virtual_hands = [VirtualHand(master, s, src) for s, src in zip(SIDES, self.sources, strict=True)]
         self.offset = np.zeros((2, 8))  # by-eye correction in follower units
         self._prev: np.ndarray | None = None
         self.phase = ["follow", "follow"]
@@ -73,7 +75,7 @@ class ScriptedOperator:
             if self.phase[k] == "follow":
                 if not hand.mapping.engaged:
                     continue
-                out = self.agent.output
+                out = self.runner.output
                 halted = out is None or (out.left, out.right)[k].halted
                 if not halted and np.abs(want - self._prev[8 * k : 8 * k + 8]).max() < 1e-4:  # settled target
                     err = want - got
@@ -98,14 +100,14 @@ class ScriptedOperator:
         self._prev = desired.copy()
 
 
-class MasterRig:
-    """SimMaster + scripted operator + core controller + agent for one follower env, reusable across episodes.
+class ScriptedTeleop:
+    """SimMaster + scripted operator + core controller + runner for one follower env, reusable across episodes.
     scale: the mapping's translation scaling (follower m per master m). controller: make_controller options
     (orientation_hold, tension_mode, pretension). `monitors` (callables(master)) join the master's pre_step hooks
     at every reset: they run once per core cycle (e.g. a platform tilt log).
 
     Per episode: `start(env, expert, seed)` after the env's reset, then `act(env)` per env step gives the
-    follower action (16,) and `agent.feedback(info)` takes the step's info.
+    follower action (16,) and `runner.feedback(info)` takes the step's info.
     """
 
     def __init__(
@@ -128,7 +130,7 @@ class MasterRig:
             (self.master.geometry["left"], self.master.geometry["right"]), home, scale=scale, rail_gain=0.1,
             **(controller or {}),
         )
-        self.agent = MasterAgent(
+        self.runner = make_runner(
             self.master,
             self.controller,
             env_dt=env.control_dt,
@@ -148,8 +150,8 @@ class MasterRig:
         self.master.reset()
         for b in self.buttons:
             b.set("clutch", False)
-        self.agent.reset(self.env.home_target())
-        self.operator = ScriptedOperator(self.master, self.agent, self.buttons)
+        self.runner.reset(self.env.home_target())
+        self.operator = ScriptedOperator(self.master, self.runner, self.buttons)
         self.master.pre_step.extend(self.monitors)
 
     def start(self, env, expert, seed: int) -> None:
@@ -158,7 +160,7 @@ class MasterRig:
         expert.reset(seed)
         self.reset()
         self._expert = expert
-        self._action = self.agent.act()
+        self._action = self.runner.act()
         self._desired = expert.act(env)
 
     def act(self, env) -> np.ndarray:
@@ -167,11 +169,11 @@ class MasterRig:
         if not self.operator.busy:
             self._desired = self._expert.act(env)
         self.operator.update(np.asarray(self._desired, dtype=float), np.asarray(self._action, dtype=float))
-        self._action = self.agent.act()
+        self._action = self.runner.act()
         return self._action
 
 
-def teleop_episode(env, expert, rig: MasterRig, seed: int):
+def teleop_episode(env, expert, rig: ScriptedTeleop, seed: int):
     """One scripted-teleop episode through the master: yields (obs, info) after every env step until the
     episode terminates or truncates. env: the gymnasium env (wrapped); expert: reset(seed), act(env)."""
     base = env.unwrapped
@@ -179,7 +181,7 @@ def teleop_episode(env, expert, rig: MasterRig, seed: int):
     rig.start(base, expert, seed)
     while True:
         obs, _, terminated, truncated, info = env.step(rig.act(base))
-        rig.agent.feedback(info)
+        rig.runner.feedback(info)
         yield obs, info
         if terminated or truncated:
             return

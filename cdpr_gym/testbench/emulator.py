@@ -1,11 +1,11 @@
 """The Dynamixel Protocol 2.0 bus emulator: XL330-M077 / XC330-M181 control tables served on a pty.
 
-Only the far end of the tty is emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
+Each motor's control table is an EmulatedMotor (cdpr_gym.testbench.control_table). Only the far end of the tty is emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
 Served: PING (incl. broadcast), READ, WRITE, SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ,
 BULK_WRITE, REBOOT, CLEAR; status return level, return delay time, EEPROM lock while torque is
 on, error bits (alert on hardware error), bus watchdog, mode-switch side effects, fault injection.
 
-The motors' physics is a pluggable `Plant` (cdpr_gym.master.motor; default `MotorPlant`). Run the bus in-process
+The motors' physics is a pluggable `Plant` (cdpr_gym.testbench.motor; default `MotorPlant`). Run the bus in-process
 on a thread (`Emulator(config).start_thread()` → pty path) or as a process (`cdpr hw emulate --config PATH`, or
 `EmulatorProcess(config)`): the process prints the pty path on its first stdout line, then serves until killed;
 it takes JSON control commands one per stdin line and answers each with one JSON stdout line (see
@@ -33,19 +33,15 @@ import yaml
 
 from cdpr_gym.config import load_yaml
 from cdpr_gym.errors import ConfigError, DeviceError
-from cdpr_gym.master.motor import MotorPlant, Plant
-from cdpr_gym.master.protocol import (
+from cdpr_gym.master.dynamixel.protocol import (
     ALERT_BIT,
     BROADCAST_ID,
     GIMBAL_MODEL,
     ITEMS,
     MODE_CURRENT,
-    MODE_ONE_TURN,
     MODE_POSITION,
     MODELS,
-    OPERATING_MODES,
     PULSE_RAD,
-    PULSES_PER_REV,
     SPOOL_MODEL,
     TABLE_SIZE,
     UNITS_PER_AMP,
@@ -57,21 +53,10 @@ from cdpr_gym.master.protocol import (
     build_fast_status,
     build_status,
 )
+from cdpr_gym.testbench.control_table import NAME_BY_ADDR, PRESENT, TICK, EmulatedMotor
+from cdpr_gym.testbench.motor import MotorPlant, Plant
 
-__all__ = ["EmulatorConfig", "EmulatedMotor", "Emulator", "EmulatorProcess", "serve_process"]
-
-GOAL_ITEMS = ("goal_pwm", "goal_current", "goal_velocity", "goal_position")
-_ADDR_ITEM = {a: it for it in ITEMS.values() for a in range(it.addr, it.addr + it.size)}
-_NAME_BY_ADDR = {it.addr: n for n, it in ITEMS.items()}
-_FORMATS = {1: "b", 2: "h", 4: "i"}
-# name -> (address, reader struct (signed per the table), writer struct (unsigned), mask): the hot path's access
-_ACCESS = {n: (it.addr, struct.Struct("<" + (_FORMATS[it.size] if it.signed else _FORMATS[it.size].upper())),
-               struct.Struct("<" + _FORMATS[it.size].upper()), (1 << (8 * it.size)) - 1) for n, it in ITEMS.items()}
-# the physics step's outputs in one pack each: realtime_tick + moving, present current + velocity + position
-_TICK = (ITEMS["realtime_tick"].addr, struct.Struct("<HB"))
-_PRESENT = (ITEMS["present_current"].addr, struct.Struct("<HII"))
-assert ITEMS["moving"].addr == _TICK[0] + 2
-assert ITEMS["present_velocity"].addr == _PRESENT[0] + 2 and ITEMS["present_position"].addr == _PRESENT[0] + 6
+__all__ = ["EmulatorConfig", "Emulator", "EmulatorProcess", "serve_process"]
 
 
 # ------------------------------------------------------------------------------------------------- config
@@ -153,99 +138,6 @@ class EmulatorConfig:
         return cls(motors={**dict.fromkeys(range(1, 9), SPOOL_MODEL), **dict.fromkeys(range(9, 14), GIMBAL_MODEL)})
 
 
-# ------------------------------------------------------------------------------------------------- motors
-class EmulatedMotor:
-    """One motor's control table (bytes) and firmware rules."""
-
-    def __init__(self, dxl_id: int, model: int):
-        self.model = MODELS[model]
-        self.table = bytearray(TABLE_SIZE)
-        self.version = 0  # bumped by every change of the table but the physics step's outputs
-        for name, value in self.model.defaults.items():
-            self.set(name, value)
-        self.set("id", dxl_id)
-        self.turn_offset = 0  # pulses added to the plant position (one-turn resets)
-        self.offset = 0  # homing offset + turn offset at the last physics step, pulses
-        self.watchdog_ms = 0.0  # time since the last packet addressed to this motor
-
-    @property
-    def id(self) -> int:
-        return self.table[ITEMS["id"].addr]
-
-    def get(self, name: str) -> int:
-        addr, reader, _, _ = _ACCESS[name]
-        return reader.unpack_from(self.table, addr)[0]
-
-    def set(self, name: str, value: int) -> None:
-        addr, _, writer, mask = _ACCESS[name]
-        writer.pack_into(self.table, addr, int(value) & mask)
-        self.version += 1
-
-    def reset_ram(self) -> None:
-        """Power-on RAM state (reboot): defaults, torque off, errors cleared, position within one turn."""
-        self.version += 1
-        ram = ITEMS["torque_enable"].addr  # RAM area: torque_enable onwards
-        self.table[ram:] = bytes(TABLE_SIZE - ram)
-        for name, value in self.model.defaults.items():
-            if ITEMS[name].addr >= ram:
-                self.set(name, value)
-
-    def write(self, addr: int, data: bytes) -> int:
-        """Apply a write as the firmware would; the error number (0 = done)."""
-        end = addr + len(data)
-        if not data or end > TABLE_SIZE:
-            return Err.ACCESS
-        items = {_ADDR_ITEM.get(a) for a in range(addr, end)}
-        if any(it is None or not it.writable for it in items):
-            return Err.ACCESS
-        if self.get("torque_enable") and any(it.eeprom for it in items):
-            return Err.ACCESS
-        new = bytearray(self.table)
-        new[addr:end] = data
-
-        def val(name: str) -> int:
-            it = ITEMS[name]
-            return int.from_bytes(new[it.addr : it.addr + it.size], "little", signed=it.signed)
-
-        touched = {_NAME_BY_ADDR[it.addr] for it in items}
-        if self.get("bus_watchdog") == -1 and touched & set(GOAL_ITEMS):
-            return Err.DATA_RANGE
-        limit = val("current_limit")
-        if "current_limit" in touched and limit > self.model.max_current:
-            return Err.DATA_RANGE
-        if "goal_current" in touched and abs(val("goal_current")) > limit:
-            return Err.DATA_RANGE
-        if "operating_mode" in touched and val("operating_mode") not in OPERATING_MODES:
-            return Err.DATA_RANGE
-        if "torque_enable" in touched and val("torque_enable") not in (0, 1):
-            return Err.DATA_RANGE
-        mode_changed = val("operating_mode") != self.get("operating_mode")
-        torque_on = val("torque_enable") and not self.get("torque_enable")
-        self.table[:] = new
-        self.version += 1
-        if self.get("hardware_error_status"):  # shutdown: torque stays off until reboot
-            self.set("torque_enable", 0)
-            torque_on = False
-        if mode_changed:  # eManual: gains to defaults, profiles 0, goal PWM/current to their limits
-            for name in ("velocity_i_gain", "velocity_p_gain", "position_d_gain", "position_i_gain",
-                         "position_p_gain"):
-                self.set(name, self.model.defaults[name])
-            self.set("profile_velocity", 0)
-            self.set("profile_acceleration", 0)
-            self.set("goal_current", self.get("current_limit"))
-            self.set("goal_pwm", self.get("pwm_limit"))
-        if torque_on and self.get("operating_mode") == MODE_ONE_TURN:
-            self.one_turn_reset()
-        if "bus_watchdog" in touched:
-            self.watchdog_ms = 0.0
-        return 0
-
-    def one_turn_reset(self) -> None:
-        """Bring Present Position within one turn (position mode entry, reboot)."""
-        self.turn_offset -= (self.get("present_position") // PULSES_PER_REV) * PULSES_PER_REV
-        self.version += 1
-
-
 # ----------------------------------------------------------------------------------------------- emulator
 class Emulator:
     """The emulated bus on a pty: motors by id, a plant, fault injection, counters."""
@@ -324,7 +216,7 @@ class Emulator:
         pulses = (np.rint(np.asarray(pos, float) / PULSE_RAD).astype(np.int64) + offsets) & 0xFFFFFFFF
         velocity = np.rint(np.asarray(vel, float) / VEL_RAD_S).astype(np.int64)
         current = np.clip(np.rint(np.asarray(cur, float) * UNITS_PER_AMP), -32768, 32767).astype(np.int64) & 0xFFFF
-        (tick_addr, tick_pack), (present_addr, present_pack) = _TICK, _PRESENT
+        (tick_addr, tick_pack), (present_addr, present_pack) = TICK, PRESENT
         for m, p, v, c in zip(ms, pulses.tolist(), velocity.tolist(), current.tolist(), strict=True):
             if m is None:
                 continue
@@ -382,7 +274,7 @@ class Emulator:
         elif addr <= ITEMS["goal_current"].addr < addr + len(data):
             self.max_goal_current[m.id] = max(self.max_goal_current.get(m.id, 0), abs(m.get("goal_current")))
         if logged and len(self.log) < 20000:
-            name = _NAME_BY_ADDR.get(addr, str(addr))
+            name = NAME_BY_ADDR.get(addr, str(addr))
             self.log.append([m.id, name, int.from_bytes(data, "little", signed=True), error])
         return error
 
@@ -648,4 +540,3 @@ def serve_process(cfg: EmulatorConfig) -> int:
     finally:
         emu.stop()
     return 0
-

@@ -29,8 +29,8 @@ from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import structure_matrix
 from cdpr_gym.core.stiffness import analyse_passive, nominal_tensions, passive_rotation
 from cdpr_gym.core.workspace import capacity_margin, wrench_set
-from cdpr_gym.master.operator import HoldTarget, Operator
-from cdpr_gym.master.sim import SimMaster
+from cdpr_gym.master.sim.device import SimMaster
+from cdpr_gym.master.sim.hand import HoldTarget, VirtualHand
 
 __all__ = [
     "PAPER", "CALIBRATION", "CALIBRATION_TWIST", "StaticSamples", "fixture_walk", "twist_pretension", "measure_static",
@@ -114,7 +114,7 @@ def measure_static(master: SimMaster, points: dict[str, np.ndarray], settle_step
     master.reset()
     master.pre_step.clear()
     for s in SIDES:
-        Operator(master, s, holds[s])
+        VirtualHand(master, s, holds[s])
     out = {s: {"handle": [], "tracked": [], "pose": [], "delta_l": []} for s in SIDES}
     hands = {s: master.hand(s) for s in SIDES}
     for k in range(n):
@@ -272,9 +272,10 @@ def haptic_trace(seconds: float = 4.0, push: float = 0.05, controller_options: d
     the hand's spring), "commanded": (T, 3) N the core's haptic force (cable wrench less gravity compensation),
     "inside": (T,) bool, "tensions": (T, m) N}."""
     from cdpr_gym.core.statics import gravity_wrench
-    from cdpr_gym.master.agent import make_controller
     from cdpr_gym.master.device import HandCommand
-    from cdpr_gym.master.operator import WaypointTrajectory, hand_target_at
+    from cdpr_gym.master.sim.hand import hand_target_at
+    from cdpr_gym.teleop.cycle import make_controller
+    from cdpr_gym.teleop.targets import WaypointTrajectory
 
     master = SimMaster(**(master_options or {}))
     ctl = make_controller((master.geometry["left"], master.geometry["right"]), np.zeros(16),
@@ -284,8 +285,8 @@ def haptic_trace(seconds: float = 4.0, push: float = 0.05, controller_options: d
     out_pt = x0.copy()
     out_pt[2] += g.fixture_radii[2] + push
     traj = WaypointTrajectory(np.array([x0, out_pt, x0]), max_speed=0.3, holds=[0.2, 1.5, 0.5])
-    op = Operator(master, "left", traj)
-    Operator(master, "right")
+    op = VirtualHand(master, "left", traj)
+    VirtualHand(master, "right")
     steps = int(min(seconds, traj.duration + 0.5) / master.timestep)
     log = {"t": [], "felt": [], "commanded": [], "inside": [], "tensions": []}
     every = 2

@@ -1,6 +1,6 @@
 """SimMaster: the dual CDPR master simulated in MuJoCo, behind the MasterDevice protocol (a SimulatedDevice).
 
-The runtime: compiles the model of cdpr_gym.master.sim_model, reads the spool encoders (quantised cable length
+The runtime: compiles the model of cdpr_gym.master.sim.model, reads the spool encoders (quantised cable length
 changes at `encoder_counts` per spool revolution) and gimbal encoders, writes cable tensions and gimbal motor
 commands, steps the physics at 1 kHz, and exposes the true poses for tests. Units SI, angles rad, MuJoCo
 quaternions w,x,y,z.
@@ -21,7 +21,7 @@ from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, euler_from_rotation, rotation_xyz
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS, HandCommand, HandReading
-from cdpr_gym.master.sim_model import HAND_AXES, GimbalSpec, build_mjcf, mat_to_quat
+from cdpr_gym.master.sim.model import HAND_AXES, GimbalSpec, build_mjcf, mat_to_quat
 
 __all__ = ["SimMaster", "cycle_substeps"]
 
@@ -68,7 +68,7 @@ class SimMaster:
     in `tracked_position`; the physics keeps straight cables between the true outlets (the pulley moves the exit
     point by under its radius). anchor_error is its shorthand (give one of the two).
     encoder_noise: std of additive spool-encoder noise, counts. buttons: per-hand button sources with
-    `poll(t) -> dict` (cdpr_gym.master.inputs), default all released. cable_damping N·s/m, cable_friction N
+    `poll(t) -> dict` (cdpr_gym.inputs), default all released. cable_damping N·s/m, cable_friction N
     (Coulomb) and spool_armature kg: the geared winch's residual viscous and dry friction and reflected rotor
     inertia per cable. seed: for anchor error and noise.
     loop_latency: s from the encoder reading to the applied cable tension (a real master's bus, driver and

@@ -3,8 +3,8 @@ encoder.
 
 `ProcessLoop` starts a loop process (multiprocessing, forkserver) that opens the device (`opener()`, e.g. a
 `DynamixelOpener`: the device is opened there, never in the caller) and owns it and the core controller (a pickled
-copy of the caller's). There a `MasterLoop` runs the agent's cycle — read → core cycle → write — at a fixed period
-with the same deadline accounting and fault rule as the thread (cdpr_gym.master.loop), and each cycle publishes
+copy of the caller's). There a `MasterLoop` runs the runners' cycle (cdpr_gym.teleop.cycle) — read → core cycle → write — at a fixed period
+with the same deadline accounting and fault rule as the thread (cdpr_gym.teleop.loop), and each cycle publishes
 into shared memory, under a sequence lock (the writer never waits for a reader):
 
 - the readings and the core's output of the latest cycle (what the recorder records: cable lengths, gimbal,
@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
-import pickle
 import signal
 import threading
 import time
@@ -38,17 +37,25 @@ import numpy as np
 
 from cdpr_gym.core.controller import DualOutput, HandOutput
 from cdpr_gym.errors import ValidationError
-from cdpr_gym.master.agent import Link, core_cycle, reset_controller
 from cdpr_gym.master.device import PEDAL_BUTTONS, HandReading, add_buttons
-from cdpr_gym.master.loop import CycleTrace, MasterLoop, MasterLoopFault, loop_stats
+from cdpr_gym.processes import end_process, portable_exception, renice, restore_exception
+from cdpr_gym.teleop.cycle import Link, core_cycle, reset_controller
+from cdpr_gym.teleop.loop import CycleTrace, MasterLoop, MasterLoopFault, loop_stats
 
-__all__ = ["ProcessLoop", "renice"]
+__all__ = ["ProcessLoop"]
+
 
 # header slots (float64)
 SEQ, STATE, CYCLES, OVERRUNS, MAX_MISSES, RESET_ACK, VALID, RING_COUNT, RING_START, N_PERIODS, N_WORK, LAST_T, \
     INBOX, NICE = range(14)
+
+
 HEADER = 16
+
+
 WAITING, RUNNING, FAULTED, STOPPED = 1.0, 2.0, 3.0, 4.0
+
+
 _PARENT_CHECK_EVERY = 50  # cycles between looks for a caller that died
 
 
@@ -74,70 +81,6 @@ class _Layout:
         self.periods = slice(off, off + history)
         self.work = slice(off + history, off + 2 * history)
         self.size = off + 2 * history
-
-
-def renice(nice: int) -> int:
-    """Add `nice` to this process's niceness (negative: a larger share of the CPU, which needs CAP_SYS_NICE, e.g.
-    root); the niceness it has after (unchanged where not permitted)."""
-    import os
-
-    if nice:
-        try:
-            os.nice(int(nice))
-        except OSError:  # not permitted: keep the normal priority
-            pass
-    return os.getpriority(os.PRIO_PROCESS, 0)
-
-
-def end_process(proc, timeout: float = 10.0) -> None:
-    """Wait up to `timeout` s for a process to exit, then terminate it, then kill it (5 s each); one never
-    started is left alone."""
-    if proc.pid is None:
-        return
-    proc.join(timeout=timeout)
-    for stop in (proc.terminate, proc.kill):
-        if not proc.is_alive():
-            return
-        stop()
-        proc.join(timeout=5.0)
-
-
-def _portable(exc: BaseException | None):
-    """An exception as (class, message, attributes) that pickles (attributes that do not are given as repr)."""
-    if exc is None:
-        return None
-    attrs = {}
-    for k, v in vars(exc).items():
-        if isinstance(v, BaseException):
-            v = _portable(v)
-        try:
-            pickle.dumps(v)
-        except Exception:
-            v = repr(v)
-        attrs[k] = v
-    cls = type(exc)
-    try:
-        pickle.dumps(cls)
-    except Exception:
-        cls = MasterLoopFault
-    return cls, str(exc), attrs
-
-
-def _restore(portable) -> BaseException | None:
-    """The exception `_portable` described (the same class, message and attributes)."""
-    if portable is None:
-        return None
-    cls, message, attrs = portable
-    try:
-        exc = cls.__new__(cls)
-        BaseException.__init__(exc, message)
-        for k, v in attrs.items():
-            if isinstance(v, tuple) and len(v) == 3 and isinstance(v[0], type) and issubclass(v[0], BaseException):
-                v = _restore(v)
-            setattr(exc, k, v)
-        return exc
-    except Exception:
-        return MasterLoopFault(message)
 
 
 class _ShmRing:
@@ -278,7 +221,7 @@ class _Runner:
         self._publish_counters()
         if self.loop.fault is not None and not self.stopping:
             b[STATE] = FAULTED
-            self.conn.send(("fault", _portable(self.loop.fault)))
+            self.conn.send(("fault", portable_exception(self.loop.fault)))
             while not self.stopping:
                 self._poll(0.05)
 
@@ -295,7 +238,7 @@ def _child_main(conn, shm_name: str, spec: dict) -> None:
         try:
             device = spec["opener"]()
         except BaseException as exc:  # a missing port, a motor that does not answer: the caller raises it
-            conn.send(("error", _portable(exc)))
+            conn.send(("error", portable_exception(exc)))
             return
         runner = _Runner(conn, buf, layout, spec, device)
         signal.signal(signal.SIGTERM, lambda *_: runner._stop())
@@ -309,7 +252,7 @@ def _child_main(conn, shm_name: str, spec: dict) -> None:
                     device_safe()
                 except Exception:
                     pass
-            conn.send(("fault", _portable(MasterLoopFault(
+            conn.send(("fault", portable_exception(MasterLoopFault(
                 f"master loop process: {type(exc).__name__}: {exc}; safe state applied"))))
     finally:
         close_error = None
@@ -322,7 +265,7 @@ def _child_main(conn, shm_name: str, spec: dict) -> None:
         trace = runner.trace.arrays() if runner is not None and runner.trace is not None else None
         try:
             if device is not None:
-                conn.send(("closed", _portable(close_error), trace))
+                conn.send(("closed", portable_exception(close_error), trace))
         except (OSError, ValueError):  # the caller is gone
             pass
         del buf
@@ -383,7 +326,7 @@ class ProcessLoop:
             if msg is None:
                 raise MasterLoopFault(f"master loop process: the device did not open within {start_timeout:.0f} s")
             if msg[0] == "error":
-                raise _restore(msg[1])
+                raise restore_exception(msg[1])
         except BaseException:
             self._shutdown()
             raise
@@ -511,7 +454,7 @@ class ProcessLoop:
             while not self._conn.closed and self._conn.poll():
                 msg = self._conn.recv()
                 if msg[0] == "fault":
-                    self.fault = self.fault or _restore(msg[1])
+                    self.fault = self.fault or restore_exception(msg[1])
                 elif msg[0] == "closed":
                     self._closed_msg = msg
         except (EOFError, OSError):
@@ -537,7 +480,7 @@ class ProcessLoop:
         self._poll()
         error = None
         if self._closed_msg is not None:
-            error = _restore(self._closed_msg[1])
+            error = restore_exception(self._closed_msg[1])
             self.trace = self._closed_msg[2]
         self._shutdown()
         if error is not None:

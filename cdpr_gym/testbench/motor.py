@@ -1,6 +1,6 @@
 """Motor physics behind the emulated Dynamixel bus: the `Plant` protocol and a first-order DC motor model.
 
-The emulator (`cdpr_gym.master.emulator`) keeps the control tables and serves the packets; a plant turns the
+The emulator (`cdpr_gym.testbench.emulator`) keeps the control tables and serves the packets; a plant turns the
 motors' goal currents, modes and goal positions into their positions, velocities and currents, in SI units.
 `MotorPlant` is the default (unloaded motors); the HIL rig's `SimPlant` binds the motors to the simulated master.
 """
@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from cdpr_gym.master.protocol import GIMBAL_MODEL, MODE_CURRENT, POSITION_MODES, SPOOL_MODEL
+from cdpr_gym.master.dynamixel.protocol import GIMBAL_MODEL, MODE_CURRENT, POSITION_MODES, SPOOL_MODEL
 
 __all__ = ["Plant", "MotorPlant"]
 
