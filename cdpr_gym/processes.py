@@ -1,20 +1,19 @@
-"""Helper processes' common ground: their niceness, their end, and exceptions that cross a process boundary.
-"""
+"""What the helper processes (the master loop process, the HIL rig process) share: their niceness, their end, and
+exceptions that cross a process boundary."""
 
 from __future__ import annotations
 
+import os
 import pickle
 
-from cdpr_gym.teleop.loop import MasterLoopFault
+from cdpr_gym.errors import DeviceError
 
-__all__ = ["renice"]
+__all__ = ["renice", "end_process", "portable_exception", "restore_exception"]
 
 
 def renice(nice: int) -> int:
     """Add `nice` to this process's niceness (negative: a larger share of the CPU, which needs CAP_SYS_NICE, e.g.
     root); the niceness it has after (unchanged where not permitted)."""
-    import os
-
     if nice:
         try:
             os.nice(int(nice))
@@ -36,14 +35,15 @@ def end_process(proc, timeout: float = 10.0) -> None:
         proc.join(timeout=5.0)
 
 
-def portable_exception(exc: BaseException | None):
-    """An exception as (class, message, attributes) that pickles (attributes that do not are given as repr)."""
+def portable_exception(exc: BaseException | None, fallback: type[BaseException] = DeviceError):
+    """An exception as (class, message, attributes) that pickles (attributes that do not are given as repr; a class
+    that does not, as `fallback`)."""
     if exc is None:
         return None
     attrs = {}
     for k, v in vars(exc).items():
         if isinstance(v, BaseException):
-            v = portable_exception(v)
+            v = portable_exception(v, fallback)
         try:
             pickle.dumps(v)
         except Exception:
@@ -53,12 +53,13 @@ def portable_exception(exc: BaseException | None):
     try:
         pickle.dumps(cls)
     except Exception:
-        cls = MasterLoopFault
+        cls = fallback
     return cls, str(exc), attrs
 
 
-def restore_exception(portable) -> BaseException | None:
-    """The exception `portable_exception` described (the same class, message and attributes)."""
+def restore_exception(portable, fallback: type[BaseException] = DeviceError) -> BaseException | None:
+    """The exception `portable_exception` described (the same class, message and attributes; `fallback` with the
+    message where it cannot be rebuilt)."""
     if portable is None:
         return None
     cls, message, attrs = portable
@@ -67,8 +68,8 @@ def restore_exception(portable) -> BaseException | None:
         BaseException.__init__(exc, message)
         for k, v in attrs.items():
             if isinstance(v, tuple) and len(v) == 3 and isinstance(v[0], type) and issubclass(v[0], BaseException):
-                v = restore_exception(v)
+                v = restore_exception(v, fallback)
             setattr(exc, k, v)
         return exc
     except Exception:
-        return MasterLoopFault(message)
+        return fallback(message)

@@ -20,17 +20,17 @@ import numpy as np
 
 from cdpr_gym.config import SIDES
 from cdpr_gym.errors import ValidationError
+from cdpr_gym.inputs.keyboard import EVENT_KEYS
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS
 from cdpr_gym.teleop.env import Teleop
 
 ExpertFactory = Callable[..., object]  # (task, control_dt=s) -> expert with reset(seed) and act(env) -> (16,)
 EVENTS = tuple(b for b in PEDAL_BUTTONS if b != "clutch")  # episode events: keep, rerecord, discard, stop
-EVENT_KEYS = {"n": "keep", "r": "rerecord", "x": "discard", "q": "stop", "\x1b": "stop"}  # momentary keys
 FLAGS = ("clutch", "engaged", "inside", "halted")
 #: the recorder's --operator per --master: who produces the actions headless or from a person
 OPERATORS = {"none": ("scripted",), "sim": ("scripted", "keyboard"), "dynamixel": ("keyboard", "human")}
 
-__all__ = ["EVENTS", "EVENT_KEYS", "DirectExpert", "Source", "make_source", "make_teleop_env"]
+__all__ = ["EVENTS", "DirectExpert", "Source", "make_source", "make_teleop_env"]
 
 
 def _vec(names: list[str]) -> dict:
@@ -162,9 +162,7 @@ def make_teleop_env(follower, master: str = "sim", operator: str = "scripted", d
                       events=EVENT_KEYS if operator == "keyboard" else None)
     from cdpr_gym.master.dynamixel.config import DynamixelConfig
 
-    config = dynamixel_config if isinstance(dynamixel_config, DynamixelConfig) else (
-        DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default())
-    config = config.with_ports(**dict(zip(SIDES, ports, strict=False)))
+    config = DynamixelConfig.load(dynamixel_config).with_ports(**dict(zip(SIDES, ports, strict=False)))
     return Teleop(follower, "dynamixel", "human", dynamixel_config=config, events=EVENT_KEYS)
 
 

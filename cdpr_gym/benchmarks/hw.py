@@ -134,12 +134,13 @@ def bench_lerobot(n_motors: int, cycles: int) -> dict:
             bus.disconnect(disable_torque=False)
 
 
-def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConfig | None = None,
+def run_bench(port: str | None = None, cycles: int = 2000, config: DynamixelConfig | str | None = None,
               anchor: bool = True) -> dict:
-    """The benchmark report: cases, wire budget, raw measurements. cycles: measured cycles, >= 1."""
+    """The benchmark report: cases, wire budget, raw measurements. cycles: measured cycles, >= 1; config: the
+    driver config or its YAML (default: the shipped one)."""
     if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
         raise ValidationError(f"cycles: must be an integer >= 1, got {cycles!r}")
-    config = config or DynamixelConfig.default()
+    config = DynamixelConfig.load(config)
     n = len(config.hands["left"].ids)
     emu = EmulatorProcess() if port is None else None
     try:

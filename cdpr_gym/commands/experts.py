@@ -56,20 +56,9 @@ def run(args: argparse.Namespace) -> int:
     if args.direct and (args.loop_latency or any(o is not None for o in master_options)):
         raise ValidationError("--loop-rate, --loop-latency, --orientation-hold, --tension-mode and --geometry are "
                               "master options: drop --direct")
-    if not args.direct:
-        from cdpr_gym.core import CdprGeometry
-        from cdpr_gym.core.controller import FROM_GEOMETRY, control_mode
-        from policies.master_experts import loop_options, run_through_master, shipped_geometries
-
-        rig = loop_options(args.loop_rate, args.loop_latency)
-        if args.geometry:
-            rig["geometries"] = shipped_geometries(args.geometry)
-        geometry = rig["geometries"][0] if args.geometry else CdprGeometry.default("left")
-        # a hold asks for the measured mode, no hold for the nominal one; else the geometry's mode and hold
-        asked_mode = args.tension_mode or {"on": "measured", "off": "nominal"}.get(args.orientation_hold)
-        mode, hold = control_mode(geometry, asked_mode, {"on": "on", "off": None}.get(args.orientation_hold,
-                                                                                       FROM_GEOMETRY))
     from tqdm import tqdm
+
+    from policies.master_experts import expert_report
 
     how = "direct" if args.direct else "through master"
     with tqdm(total=args.episodes, desc=f"{task} ({how})", unit="ep") as bar:
@@ -80,32 +69,8 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix(success=f"{sum(wins)}/{len(wins)}")
             bar.update(1)
 
-        if args.direct:
-            from policies.experts import run_direct
-
-            results = run_direct(task, args.episodes, args.seed, progress)
-            master = {}
-        else:
-            controller = {"tension_mode": mode, "orientation_hold": hold}
-            out = run_through_master(task, args.episodes, args.seed, progress=progress, controller=controller, **rig)
-            results = out["per_episode"]
-            master = {
-                "geometry": args.geometry or "default",
-                "loop_rate_hz": args.loop_rate or 500.0,
-                "loop_latency_s": args.loop_latency,
-                "tension_mode": mode,
-                "orientation_hold": "on" if hold else "off",
-                "platform_tilt_deg": out["platform_tilt_deg"],
-                "tilt_below_15_fraction": out["tilt_below_15_fraction"],
-            }
-    successes = int(sum(bool(r) for r in results))
-    report = {
-        "task": task,
-        "episodes": len(results),
-        "successes": successes,
-        "success_rate": successes / len(results),
-        **master,
-    }
+        report = expert_report(task, args.episodes, args.seed, args.direct, args.loop_rate, args.loop_latency,
+                               args.orientation_hold, args.tension_mode, args.geometry, progress)
     print(json.dumps(report))
     write_json(args.json, report)
     return 0

@@ -148,10 +148,7 @@ def run(args) -> int:
         if args.action == "hil":
             return _hil(args)
         from cdpr_gym.benchmarks.hw import run_bench
-        from cdpr_gym.master.dynamixel.config import DynamixelConfig
-
-        config = DynamixelConfig.from_yaml(args.config) if args.config else None
-        report = run_bench(args.port, args.cycles, config, anchor=not args.no_anchor)
+        report = run_bench(args.port, args.cycles, args.config, anchor=not args.no_anchor)
         print(report["device"])
         for c in report["cases"]:
             print(f"{c['case']:<34} ours {c['ours']:9.3f} {c['unit']:<3} anchor {c['anchor']:9.3f}  "

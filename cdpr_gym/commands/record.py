@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
 
         from cdpr_gym.master.dynamixel.config import DynamixelConfig
 
-        config = DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default()
+        config = DynamixelConfig.load(dynamixel_config)
         dynamixel_config = dataclasses.replace(config, loop_mode=args.master_loop)
     with reraise(ValidationError, ValueError):
         cfg = RecordConfig(

@@ -10,9 +10,8 @@ from pathlib import Path
 
 from cdpr_gym.commands import reraise, write_json
 from cdpr_gym.errors import CdprError, ValidationError
+from cdpr_gym.teleop.operators import DEFAULT_OPERATOR, MASTERS, SELF_MOVING
 from cdpr_gym.timing import check_fps
-
-STOP_KEYS = {"q": "stop", "\x1b": "stop"}
 
 
 def add_view_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,8 +35,8 @@ def view_kind(args: argparse.Namespace) -> str:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover, or a full env id")
-    parser.add_argument("--master", default="sim", choices=("sim", "dynamixel"), help="the simulated or real master")
-    parser.add_argument("--operator", choices=("keyboard", "scripted", "human"),
+    parser.add_argument("--master", default="sim", choices=MASTERS, help="the simulated or real master")
+    parser.add_argument("--operator", choices=sorted({o for ops in SELF_MOVING.values() for o in ops}),
                         help="who moves the master: keyboard (sim, default), scripted (sim: the task's expert), "
                              "human (dynamixel, default: the person at the handles)")
     parser.add_argument("--fps", type=int, default=50, help="env steps per second (real time), 1..1000")
@@ -49,13 +48,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cdpr_gym.inputs.keyboard import KEY_MAP, TELEOP_KEYS
+    from cdpr_gym.inputs.keyboard import KEY_MAP, STOP_KEYS, TELEOP_KEYS
     from cdpr_gym.registration import resolve_task, task_name
     from cdpr_gym.teleop.env import make_teleop
     from cdpr_gym.timing import RealTime
     from cdpr_gym.view import make_view
 
-    operator = args.operator or ("keyboard" if args.master == "sim" else "human")
+    operator = args.operator or DEFAULT_OPERATOR[args.master]
     with reraise(ValidationError, ValueError):
         check_fps(args.fps, "--fps")
     kind = view_kind(args)

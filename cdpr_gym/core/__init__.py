@@ -30,7 +30,8 @@ __all__ = [
     "GRAVITY", "BoxFixture", "CalibrationResult", "CdprGeometry", "ConfigError", "DualController", "DualMapping",
     "DualOutput", "EllipsoidFixture", "FixtureSet", "FkBatchResult", "FkResult", "ForwardKinematics",
     "HandController", "HandMapping", "HandOutput", "MappingOutput", "PlaneFixture", "TensionResult", "Vibration",
-    "cable_lengths", "cable_vectors", "check_home_statics", "currents_to_tensions", "distribute_tensions", "euler_from_rotation",
+    "cable_lengths", "cable_vectors", "check_home_statics", "currents_to_tensions", "distribute_tensions",
+    "euler_from_rotation",
     "euler_rate_matrix", "gravity_wrench", "l0_from_home", "length_jacobian", "rotation_xyz", "self_calibrate",
     "structure_matrix", "tensions_to_currents", "unit_vectors",
 ]

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from cdpr_gym.config import SIDES, load_yaml, shipped
+from cdpr_gym.config import SIDES, geometry_variant, load_yaml, shipped
 from cdpr_gym.errors import ConfigError
 
 __all__ = ["CdprGeometry", "ConfigError", "GRAVITY", "TENSION_MODES"]
@@ -288,3 +288,9 @@ class CdprGeometry:
         if side not in SIDES:
             raise ConfigError(f"side: expected 'left' or 'right', got {side!r}")
         return cls.from_yaml(shipped(f"cdpr_{side}.yaml"))
+
+    @classmethod
+    def variant(cls, name: str) -> tuple[CdprGeometry, CdprGeometry]:
+        """The (left, right) geometries of a shipped layout variant cdpr_<side>_NAME.yaml ('default': the shipped
+        cdpr_<side>.yaml; e.g. 'crossed', the seed's layout); a ConfigError naming it if there is none."""
+        return tuple(cls.from_yaml(p) for p in geometry_variant(name))

@@ -1,7 +1,8 @@
 """Task definitions of the follower envs: scene, object layout randomisation, staged reward and strict success.
 
-A task reads and writes the simulation only through the env's helpers (`FollowerEnv.object_pos`, `touching`,
-`grasping`, ...). Any memory a task needs across steps lives in `MjData.userdata`, so it is part of the
+A task reads and writes the simulation only through the env surface `TaskEnv` (which FollowerEnv provides:
+`object_pos`, `touching`, `grasping`, ...). Any memory a task needs across steps lives in `MjData.userdata`, so it
+is part of the
 saved simulation state. `Task.instruction` is the task's one text, carried by every recorded frame and given
 to language-conditioned policies.
 """
@@ -10,14 +11,45 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from cdpr_gym.config import SIDES
 
-if TYPE_CHECKING:
-    from cdpr_gym.envs.follower_env import FollowerEnv
+
+class TaskEnv(Protocol):
+    """What a task sees of its env (cdpr_gym.envs.follower_env.FollowerEnv): the simulation state `data` (MjData;
+    a task's memory in `data.userdata`) and the scene helpers, positions m, velocities m/s, yaw rad (world)."""
+
+    data: object
+
+    def set_object(self, name: str, pos: Sequence[float], yaw: float) -> None:
+        """Place a free object at a position with a yaw about world z, at rest."""
+
+    def set_zone(self, name: str, xy: Sequence[float]) -> None:
+        """Move a target zone to (x, y) on the table."""
+
+    def object_pos(self, name: str) -> np.ndarray:
+        """Object position (3,)."""
+
+    def object_axis(self, name: str) -> np.ndarray:
+        """World direction (3,) of the object's local z axis."""
+
+    def object_vel(self, name: str) -> np.ndarray:
+        """Object linear velocity (3,)."""
+
+    def zone_pos(self, name: str) -> np.ndarray:
+        """Target zone centre (x, y)."""
+
+    def touching(self, side: str, obj: str) -> bool:
+        """Whether any geom of the `side` arm touches the object."""
+
+    def grasping(self, side: str, obj: str) -> bool:
+        """Whether both finger pads of the `side` gripper touch the object."""
+
+    def touched_by_any(self, obj: str) -> bool:
+        """Whether either arm touches the object."""
 
 
 class Task:
@@ -51,15 +83,15 @@ class Task:
             + [f"{z}_rel_{s}_{c}" for z in cls.zones for s in SIDES for c in ("x", "y")]
         )
 
-    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
         """Place objects and zones for a new episode."""
         raise NotImplementedError
 
-    def stages(self, env: FollowerEnv) -> list[int]:
+    def stages(self, env: TaskEnv) -> list[int]:
         """Stage (0 .. len(phases)) of each unit in `units` for the current simulation state."""
         raise NotImplementedError
 
-    def evaluate(self, env: FollowerEnv) -> tuple[float, bool, list[int]]:
+    def evaluate(self, env: TaskEnv) -> tuple[float, bool, list[int]]:
         """Staged reward in [0, 1], strict success and the units' stages for the current simulation state."""
         stages = self.stages(env)
         top = len(self.phases)
@@ -90,14 +122,14 @@ class PickPlace(Task):
     half = 0.02  # cube half size (m)
     tolerance = 0.03  # cube centre to zone centre, xy (m)
 
-    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
         for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
             cube = (rng.uniform(-0.02, 0.16), sign * rng.uniform(0.12, 0.24))
             zone = (rng.uniform(-0.02, 0.16), sign * rng.uniform(0.36, 0.46))
             env.set_object(f"cube_{side}", (*cube, self.half), rng.uniform(-np.pi / 4, np.pi / 4))
             env.set_zone(f"zone_{side}", zone)
 
-    def placed(self, env: FollowerEnv, side: str) -> bool:
+    def placed(self, env: TaskEnv, side: str) -> bool:
         """Cube of `side` resting on its zone, within tolerance, still and touched by no gripper."""
         cube = f"cube_{side}"
         pos = env.object_pos(cube)
@@ -108,7 +140,7 @@ class PickPlace(Task):
             and not env.touched_by_any(cube)
         )
 
-    def stages(self, env: FollowerEnv) -> list[int]:
+    def stages(self, env: TaskEnv) -> list[int]:
         stages = []
         for side in SIDES:
             cube = f"cube_{side}"
@@ -145,7 +177,7 @@ class TubeSorting(Task):
         """Colour of a tube, from its name."""
         return tube.split("_")[1]
 
-    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
         spots = [(0.16, 1.0), (0.27, 1.0), (0.16, -1.0), (0.27, -1.0)]  # |y| (m), side sign
         order = rng.permutation(len(self.objects))
         for tube, k in zip(self.objects, order, strict=True):
@@ -153,7 +185,7 @@ class TubeSorting(Task):
             pos = (rng.uniform(-0.04, 0.04), sign * (y + rng.uniform(-0.02, 0.02)), self.half_height)
             env.set_object(tube, pos, rng.uniform(-np.pi, np.pi))
 
-    def in_slot(self, env: FollowerEnv, tube: str) -> bool:
+    def in_slot(self, env: TaskEnv, tube: str) -> bool:
         """Tube standing in a slot of its colour's row, down on the rack floor, released."""
         pos = env.object_pos(tube)
         row = self.rows[self.colour(tube)]
@@ -167,7 +199,7 @@ class TubeSorting(Task):
             and not env.touched_by_any(tube)
         )
 
-    def stages(self, env: FollowerEnv) -> list[int]:
+    def stages(self, env: TaskEnv) -> list[int]:
         stages = []
         for tube in self.objects:
             if self.in_slot(env, tube):
@@ -200,12 +232,12 @@ class Handover(Task):
     half_height = 0.015  # bar half thickness (m)
     tolerance = (0.03, 0.05)  # bar centre to zone centre, x and y (m)
 
-    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
         bar = (rng.uniform(0.0, 0.14), rng.uniform(-0.32, -0.22), self.half_height)
         env.set_object("bar", bar, rng.uniform(-0.3, 0.3))
         env.set_zone("zone_bar", (rng.uniform(0.0, 0.14), rng.uniform(0.24, 0.34)))
 
-    def placed(self, env: FollowerEnv) -> bool:
+    def placed(self, env: TaskEnv) -> bool:
         """Bar lying on the zone within tolerance, still and touched by no gripper."""
         pos = env.object_pos("bar")
         d = np.abs(pos[:2] - env.zone_pos("zone_bar"))
@@ -217,7 +249,7 @@ class Handover(Task):
             and not env.touched_by_any("bar")
         )
 
-    def evaluate(self, env: FollowerEnv) -> tuple[float, bool, list[int]]:
+    def evaluate(self, env: TaskEnv) -> tuple[float, bool, list[int]]:
         best = int(env.data.userdata[0])
         in_air = env.object_pos("bar")[2] > self.half_height + 0.03
         right, left = env.grasping("right", "bar"), env.grasping("left", "bar")

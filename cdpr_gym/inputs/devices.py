@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from cdpr_gym.inputs.buttons import check_button
+from cdpr_gym.inputs.keyboard import jog_key
 from cdpr_gym.master.device import PEDAL_BUTTONS
 
 __all__ = ["evdev_available", "EvdevPedal", "EvdevGamepad", "find_gamepad"]
@@ -67,9 +68,9 @@ class EvdevGamepad:
     path: /dev/input/eventN, or None for the first device with sticks and a South button."""
 
     # (hand, key at -1, key at +1): stick right = +x of the master (w), stick up (-1) = +y, away from the operator (a)
-    AXES = {"ABS_X": ("left", "s", "w"), "ABS_Y": ("left", "a", "d"),
-            "ABS_RX": ("right", "s", "w"), "ABS_RY": ("right", "a", "d"),
-            "ABS_Z": ("left", None, "e"), "ABS_RZ": ("right", None, "e")}
+    AXES = {"ABS_X": ("left", jog_key(0, -1), jog_key(0, 1)), "ABS_Y": ("left", jog_key(1, 1), jog_key(1, -1)),
+            "ABS_RX": ("right", jog_key(0, -1), jog_key(0, 1)), "ABS_RY": ("right", jog_key(1, 1), jog_key(1, -1)),
+            "ABS_Z": ("left", None, jog_key(2, 1)), "ABS_RZ": ("right", None, jog_key(2, 1))}
     BUTTONS = {"BTN_SOUTH": "clutch", "BTN_EAST": "keep", "BTN_WEST": "rerecord", "BTN_START": "stop"}
     LOWER = {"BTN_TL": "left", "BTN_TR": "right"}  # held: a trigger lowers its hand instead
 
@@ -130,7 +131,7 @@ class EvdevGamepad:
         for name, (hand, neg, pos) in self.AXES.items():
             d = self.deflection[name]
             if neg is None and self.lower[hand]:
-                neg, pos, d = pos, "c", -d
+                neg, pos, d = pos, jog_key(2, -1), -d
             self._credit[name] += self.rate * abs(d) * dt
             n = int(self._credit[name])
             self._credit[name] -= n

@@ -16,7 +16,60 @@ import threading
 from cdpr_gym.inputs.buttons import check_button
 from cdpr_gym.master.device import PEDAL_BUTTONS
 
-__all__ = ["add_key_feed", "remove_key_feed", "KeyReader", "KeyboardButtons", "HandKeys", "AnyKeys"]
+__all__ = ["JOG_KEYS", "HAND_KEYS", "CLUTCH_KEYS", "EVENT_KEYS", "STOP_KEYS", "KEY_MAP", "RECORD_KEYS", "TELEOP_KEYS",
+           "jog_key", "add_key_feed", "remove_key_feed", "KeyFeed", "KeyReader", "KeyboardButtons", "HandKeys",
+           "AnyKeys"]
+
+
+# ------------------------------------------------------------------------------------------ the one key map
+#: jog keys: key → (hand-target component, direction); components x, y, z (a KeyboardTarget step each, 1 cm), roll,
+#: pitch, yaw, trigger, rotation (0.05 rad each)
+JOG_KEYS = {"w": (0, 1), "s": (0, -1), "a": (1, 1), "d": (1, -1), "e": (2, 1), "c": (2, -1),
+            "u": (3, 1), "j": (3, -1), "i": (4, 1), "k": (4, -1), "o": (5, 1), "l": (5, -1),
+            "t": (6, 1), "g": (6, -1), "y": (7, 1), "h": (7, -1)}
+#: keys that choose the hand the jog keys move (Tab: the other one)
+HAND_KEYS = {"\t": None, "1": "left", "2": "right"}
+#: the clutch of both hands, a toggle (terminals give no key-up)
+CLUTCH_KEYS = {" ": "clutch"}
+#: a recording's episode events, momentary buttons
+EVENT_KEYS = {"n": "keep", "r": "rerecord", "x": "discard", "q": "stop", "\x1b": "stop"}
+#: the one event of a session that records nothing
+STOP_KEYS = {"q": "stop", "\x1b": "stop"}
+
+_KEY_NAMES = {"\t": "Tab", " ": "space", "\x1b": "Esc"}
+_EVENT_NAMES = {"keep": "keep", "rerecord": "re-record", "discard": "discard", "stop": "stop"}
+
+
+def jog_key(component: int, direction: int) -> str:
+    """The jog key of a hand-target component (0..7) and direction (+1 / -1)."""
+    return next(k for k, v in JOG_KEYS.items() if v == (component, direction))
+
+
+def _keys_of(table: dict, value) -> str:
+    return ", ".join(_KEY_NAMES.get(k, k) for k, v in table.items() if v == value)
+
+
+def _event_help(table: dict) -> tuple[tuple[str, str], ...]:
+    """(keys, what they do) lines of an event key table: the momentary buttons on one line, stop on its own."""
+    events = [e for e in _EVENT_NAMES if e != "stop" and e in table.values()]
+    lines = [(" / ".join(_keys_of(table, e) for e in events), " / ".join(_EVENT_NAMES[e] for e in events))]
+    return tuple(line for line in lines if line[0]) + ((_keys_of(table, "stop"), "stop"),)
+
+
+def _jog(components) -> str:
+    return ", ".join(f"{jog_key(c, 1)} / {jog_key(c, -1)}" for c in components)
+
+
+#: the key map as the view's overlay and the README show it: (keys, what they do)
+KEY_MAP = (
+    (_jog((0, 1, 2)), "hand x, y, z (1 cm)"),
+    (_jog((3, 4, 5)), "hand roll, pitch, yaw"),
+    (_jog((6, 7)), "trigger, rotation"),
+    (", ".join(_KEY_NAMES.get(k, k) for k in HAND_KEYS), "jog the other / left / right hand"),
+    (_keys_of(CLUTCH_KEYS, "clutch"), "clutch (both hands)"),
+)
+RECORD_KEYS = _event_help(EVENT_KEYS)
+TELEOP_KEYS = _event_help(STOP_KEYS)
 
 
 class KeyFeed:
@@ -99,8 +152,9 @@ class KeyReader:
 
 
 class KeyboardButtons:
-    """Pedals from keys: `toggle` keys latch (default space → clutch), `momentary` keys press a button for
-    `hold_s` s after each key (terminals give no key-up). Keys not mapped are kept in `unmapped` for others
+    """Pedals from keys: `toggle` keys latch (default CLUTCH_KEYS: space → clutch), `momentary` keys (default
+    EVENT_KEYS) press a button for `hold_s` s after each key (terminals give no key-up). Keys not mapped are kept
+    in `unmapped` for others
     (e.g. a keyboard hand jog) to consume."""
 
     def __init__(
@@ -111,8 +165,8 @@ class KeyboardButtons:
         hold_s: float = 0.3,
     ) -> None:
         self.reader = reader or KeyReader()
-        self.toggle = {" ": "clutch"} if toggle is None else toggle
-        self.momentary = {"k": "keep", "r": "rerecord", "\x1b": "stop", "q": "stop"} if momentary is None else momentary
+        self.toggle = CLUTCH_KEYS if toggle is None else toggle
+        self.momentary = EVENT_KEYS if momentary is None else momentary
         for name in list(self.toggle.values()) + list(self.momentary.values()):
             check_button(name)
         self.hold_s = float(hold_s)
@@ -142,8 +196,6 @@ class HandKeys:
     KeyboardTarget). switch keys: Tab toggles the jogged hand, 1 = left, 2 = right. keys: the upstream (e.g. a
     KeyboardButtons' unmapped keys); active: the hand the jog keys move now."""
 
-    SWITCH = {"\t": None, "1": "left", "2": "right"}
-
     def __init__(self, keys, active: str = "right") -> None:
         self.upstream = keys
         self.active = active
@@ -151,8 +203,8 @@ class HandKeys:
 
     def _pull(self) -> None:
         for key in self.upstream.keys():
-            if key in self.SWITCH:
-                self.active = self.SWITCH[key] or ("left" if self.active == "right" else "right")
+            if key in HAND_KEYS:
+                self.active = HAND_KEYS[key] or ("left" if self.active == "right" else "right")
             else:
                 self._pending[self.active].append(key)
 
@@ -181,19 +233,3 @@ class AnyKeys:
 
     def keys(self) -> list[str]:
         return [k for s in self.streams for k in s.keys()]
-
-
-#: the operator's key map (jog keys move the active hand; Tab / 1 / 2 choose it)
-KEY_MAP = (
-    ("w / s, a / d, e / c", "hand x, y, z (1 cm)"),
-    ("u / j, i / k, o / l", "hand roll, pitch, yaw"),
-    ("t / g, y / h", "trigger, rotation"),
-    ("Tab, 1, 2", "jog the other / left / right hand"),
-    ("space", "clutch (both hands)"),
-)
-
-
-RECORD_KEYS = (("n / r / x", "keep / re-record / discard"), ("q, Esc", "stop"))
-
-
-TELEOP_KEYS = (("q, Esc", "stop"),)

@@ -27,9 +27,7 @@ from lerobot.teleoperators import Teleoperator, TeleoperatorConfig
 from cdpr_gym.config import SIDES
 from cdpr_gym.errors import DeviceError, ValidationError
 from cdpr_gym.plugins.follower import connected
-
-DEVICES = ("sim", "dynamixel")
-OPERATORS = ("scripted", "keyboard")
+from cdpr_gym.teleop.operators import DEFAULT_OPERATOR, MASTERS, SELF_MOVING
 
 
 @TeleoperatorConfig.register_subclass("cdpr_master")
@@ -44,10 +42,10 @@ class CdprMasterConfig(TeleoperatorConfig):
     port: str | None = None
 
     def __post_init__(self) -> None:
-        if self.device not in DEVICES:
-            raise ValidationError(f"teleop.device: {self.device!r} is not one of {', '.join(DEVICES)}")
-        if self.operator not in OPERATORS:
-            raise ValidationError(f"teleop.operator: {self.operator!r} is not one of {', '.join(OPERATORS)}")
+        if self.device not in MASTERS:
+            raise ValidationError(f"teleop.device: {self.device!r} is not one of {', '.join(MASTERS)}")
+        if self.operator not in SELF_MOVING["sim"]:
+            raise ValidationError(f"teleop.operator: {self.operator!r} is not one of {', '.join(SELF_MOVING['sim'])}")
 
 
 class CdprMaster(Teleoperator):
@@ -106,7 +104,7 @@ class CdprMaster(Teleoperator):
             if self.source is not None:
                 self.source.close()
             ports = tuple(p for p in (self.config.port or "").split(",") if p)
-            operator = "human" if self.config.device == "dynamixel" else self.config.operator
+            operator = DEFAULT_OPERATOR["dynamixel"] if self.config.device == "dynamixel" else self.config.operator
             self.source = make_teleop_env(follower.env, self.config.device, operator, self.config.dynamixel_config,
                                           ports, expert_factory=make_expert)
             self._follower, self._scene = follower, -1

@@ -16,7 +16,8 @@ from cdpr_gym.master.device import HandCommand
 CONTROL_EVERY = 2
 CORE_RATE_HZ = 1000.0 / CONTROL_EVERY
 
-__all__ = ["CONTROL_EVERY", "CORE_RATE_HZ", "R_MASTER_TO_FOLLOWER", "make_controller", "Link", "core_cycle", "reset_controller"]
+__all__ = ["CONTROL_EVERY", "CORE_RATE_HZ", "R_MASTER_TO_FOLLOWER", "make_controller", "Link", "core_cycle",
+           "reset_controller"]
 
 
 #: Master → follower frame rotation: the operator faces the master's +y; master −x (left) → follower +y (left),

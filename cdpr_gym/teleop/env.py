@@ -55,16 +55,15 @@ from cdpr_gym.inputs.buttons import AnyButtons
 from cdpr_gym.inputs.devices import find_gamepad
 from cdpr_gym.inputs.keyboard import AnyKeys, HandKeys, KeyboardButtons, KeyReader
 from cdpr_gym.master.sim.hand import VirtualHand, hand_target_at
-from cdpr_gym.teleop.cycle import make_controller
+from cdpr_gym.teleop.cycle import CONTROL_EVERY, make_controller
+from cdpr_gym.teleop.operators import OPERATORS
 from cdpr_gym.teleop.runner import LOOP_MODES, make_runner
 from cdpr_gym.teleop.scripted import ScriptedTeleop
 from cdpr_gym.teleop.targets import KeyboardTarget, RateLimitedTarget
 
-__all__ = ["HAND_FIELDS", "OPERATORS", "Teleop", "make_teleop"]
+__all__ = ["HAND_FIELDS", "Teleop", "make_teleop"]
 
 HAND_FIELDS = ("x", "y", "z", "roll", "pitch", "yaw", "trigger", "rotation", "clutch")
-#: the operators each master takes
-OPERATORS = {"sim": ("agent", "scripted", "keyboard"), "dynamixel": ("human",)}
 DEFAULT_EXPERT = "policies.experts:make_expert"
 
 ExpertFactory = Callable[..., object]  # (task, control_dt=s) -> expert with reset(seed) and act(env) -> (16,)
@@ -88,7 +87,7 @@ class Teleop(gym.Wrapper):
         expert_factory: ExpertFactory | None = None,
         dynamixel_config=None,
         scale: float = 1.0,
-        control_every: int = 2,
+        control_every: int = CONTROL_EVERY,
         delay: float = 0.0,
         jitter: float = 0.0,
         hand_speed: float = 0.6,
@@ -100,69 +99,18 @@ class Teleop(gym.Wrapper):
         **sim_kwargs,
     ) -> None:
         super().__init__(env)
-        if master not in OPERATORS:
-            raise ValidationError(f"master: {master!r} is not one of {', '.join(OPERATORS)}")
-        if operator not in OPERATORS[master]:
-            raise ValidationError(f"operator: {operator!r} does not drive the {master} master "
-                                  f"(choose from {', '.join(OPERATORS[master])})")
-        if operator == "scripted" and expert_factory is None:
-            raise ValidationError("expert_factory: the scripted operator needs one (e.g. policies.experts.make_expert)")
-        if master != "sim" and sim_kwargs:
-            raise ValidationError(f"{sorted(sim_kwargs)[0]}: a sim master option, not for master {master!r}")
-        if loop is not None and (master == "sim" or loop not in LOOP_MODES):
-            raise ValidationError(f"loop: {loop!r} is for the real master's loop ({', '.join(LOOP_MODES)}); the sim "
-                                  "master runs in lockstep" if master == "sim" else
-                                  f"loop: expected one of {', '.join(LOOP_MODES)}, got {loop!r}")
+        _check_options(master, operator, expert_factory, loop, sim_kwargs)
         self.master_kind, self.operator = master, operator
-        follower = env.unwrapped
-        self.follower = follower
-        home = follower.home_target()
+        self.follower = follower = env.unwrapped
         self._reader = None
+        link = {"control_every": control_every, "delay": delay, "jitter": jitter}
         if master == "sim":
-            self.rig = ScriptedTeleop(follower, control_every=control_every, delay=delay, jitter=jitter, seed=seed,
-                                 scale=scale, **sim_kwargs)
-            self.device, self.runner = self.rig.master, self.rig.runner
-            if operator == "keyboard":
-                self._reader = KeyReader() if keys is None else None  # the terminal, restored on close
-                self.keyboard = KeyboardButtons(keys or self._reader, momentary=events or {})
-                self.gamepad = find_gamepad()  # when one is present: both hands from its sticks, its buttons too
-                self.device.buttons = dict.fromkeys(SIDES, AnyButtons(self.keyboard, self.gamepad)
-                                                    if self.gamepad else self.keyboard)
+            geometries = self._open_sim(keys, events, seed, scale, link, sim_kwargs)
             if operator == "scripted":
                 self.expert = expert_factory(follower.task_def.name, control_dt=follower.control_dt)
             self._speeds = (float(hand_speed), float(hand_ang_speed))
-            geometries = [self.device.geometry[s] for s in SIDES]
         else:
-            from cdpr_gym.master.dynamixel.config import DynamixelConfig
-            from cdpr_gym.master.dynamixel.master import DynamixelMaster, DynamixelOpener
-
-            config = dynamixel_config
-            if not isinstance(config, DynamixelConfig):
-                config = DynamixelConfig.from_yaml(config) if config else DynamixelConfig.default()
-            self.loop_mode = loop or config.loop_mode
-            process = self.loop_mode == "process"
-            # the loop process opens the device itself; a thread loop drives it from here
-            self.device = DynamixelOpener(config) if process else DynamixelMaster(config)
-            try:
-                geometries = [config.hands[s].load_geometry() for s in SIDES]
-                l0 = self.device.l0
-                l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
-                controller = make_controller(tuple(geometries), home, scale=scale, l0=l0)
-                read, buttons = self.device, None
-                if events:
-                    self._reader = KeyReader() if keys is None else None
-                    buttons = KeyboardButtons(keys or self._reader, momentary=events)
-                    if not process:
-                        read, buttons = _KeyboardPedals(self.device, buttons), None
-                self.runner = make_runner(read, controller, env_dt=follower.control_dt, control_every=control_every,
-                                         delay=delay, jitter=jitter, loop=self.loop_mode, buttons=buttons,
-                                         step_dt=lambda: follower.next_step_dt)  # paced as the follower steps
-            except BaseException:
-                if not process:
-                    self.device.close()
-                if self._reader is not None:
-                    self._reader.close()
-                raise
+            geometries = self._open_real(dynamixel_config, loop, keys, events, scale, link)
         self.action_names = list(follower.action_names)
         if operator == "agent":
             self.hand_names = [f"{s}_{f}" for s in SIDES for f in HAND_FIELDS]
@@ -172,8 +120,51 @@ class Teleop(gym.Wrapper):
             self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
             self._low, self._high = low, high
         self.sources: list = []
-        self._action = home
+        self._action = follower.home_target()
         follower.hold_action = self.hold_action  # env.unwrapped.hold_action() on the gym.make'd env
+
+    def _keyboard(self, keys, events: dict[str, str]) -> KeyboardButtons:
+        """Pedal buttons from keys: `keys`, or the terminal (restored on close)."""
+        self._reader = KeyReader() if keys is None else None
+        return KeyboardButtons(keys or self._reader, momentary=events)
+
+    def _open_sim(self, keys, events, seed: int, scale: float, link: dict, sim_kwargs: dict) -> list:
+        """The sim master in the scripted rig (its runner in lockstep); the keyboard operator's keys and gamepad
+        press its buttons. The (left, right) geometries."""
+        self.rig = ScriptedTeleop(self.follower, seed=seed, scale=scale, **link, **sim_kwargs)
+        self.device, self.runner = self.rig.master, self.rig.runner
+        if self.operator == "keyboard":
+            self.keyboard = self._keyboard(keys, events or {})
+            self.gamepad = find_gamepad()  # when one is present: both hands from its sticks, its buttons too
+            self.device.buttons = dict.fromkeys(SIDES, AnyButtons(self.keyboard, self.gamepad)
+                                                if self.gamepad else self.keyboard)
+        return [self.device.geometry[s] for s in SIDES]
+
+    def _open_real(self, dynamixel_config, loop: str | None, keys, events, scale: float, link: dict) -> list:
+        """The real master and its runner: its loop on a thread (the device opened here) or in its own process
+        (the device opened there); a keyboard beside the pedals when `events`. The (left, right) geometries."""
+        from cdpr_gym.master.dynamixel.config import DynamixelConfig
+        from cdpr_gym.master.dynamixel.master import DynamixelMaster, DynamixelOpener
+
+        config = DynamixelConfig.load(dynamixel_config)
+        loop = loop or config.loop_mode
+        self.device = DynamixelOpener(config) if loop == "process" else DynamixelMaster(config)
+        try:
+            geometries = [config.hands[s].load_geometry() for s in SIDES]
+            l0 = self.device.l0
+            l0 = None if any(v is None for v in l0.values()) else (l0["left"], l0["right"])
+            controller = make_controller(tuple(geometries), self.follower.home_target(), scale=scale, l0=l0)
+            buttons = self._keyboard(keys, events) if events else None
+            follower = self.follower
+            self.runner = make_runner(self.device, controller, loop=loop, env_dt=follower.control_dt, buttons=buttons,
+                                      step_dt=lambda: follower.next_step_dt, **link)  # paced as the follower steps
+        except BaseException:
+            if loop != "process":
+                self.device.close()
+            if self._reader is not None:
+                self._reader.close()
+            raise
+        return geometries
 
     # ----------------------------------------------------------------- the operator's hands
     def _hands(self) -> None:
@@ -261,22 +252,21 @@ class Teleop(gym.Wrapper):
         super().close()
 
 
-class _KeyboardPedals:
-    """A real master whose pedal readings are OR-ed with a keyboard's buttons."""
-
-    def __init__(self, device, keyboard: KeyboardButtons) -> None:
-        self.device = device
-        self.keyboard = keyboard
-
-    def read(self):
-        readings = self.device.read()
-        for r in readings:
-            pressed = self.keyboard.poll(r.timestamp)
-            r.buttons = {k: r.buttons.get(k, False) or v for k, v in pressed.items()}
-        return readings
-
-    def __getattr__(self, name):
-        return getattr(self.device, name)
+def _check_options(master: str, operator: str, expert_factory, loop: str | None, sim_kwargs: dict) -> None:
+    """ValidationError naming the first option that does not fit the master."""
+    if master not in OPERATORS:
+        raise ValidationError(f"master: {master!r} is not one of {', '.join(OPERATORS)}")
+    if operator not in OPERATORS[master]:
+        raise ValidationError(f"operator: {operator!r} does not drive the {master} master "
+                              f"(choose from {', '.join(OPERATORS[master])})")
+    if operator == "scripted" and expert_factory is None:
+        raise ValidationError("expert_factory: the scripted operator needs one (e.g. policies.experts.make_expert)")
+    if master != "sim" and sim_kwargs:
+        raise ValidationError(f"{sorted(sim_kwargs)[0]}: a sim master option, not for master {master!r}")
+    if loop is not None and (master == "sim" or loop not in LOOP_MODES):
+        raise ValidationError(f"loop: {loop!r} is for the real master's loop ({', '.join(LOOP_MODES)}); the sim "
+                              "master runs in lockstep" if master == "sim" else
+                              f"loop: expected one of {', '.join(LOOP_MODES)}, got {loop!r}")
 
 
 def _resolve(dotted: str) -> ExpertFactory:
@@ -294,7 +284,7 @@ def make_teleop(
     expert_factory: ExpertFactory | str | None = None,
     dynamixel_config=None,
     scale: float = 1.0,
-    control_every: int = 2,
+    control_every: int = CONTROL_EVERY,
     delay: float = 0.0,
     jitter: float = 0.0,
     hand_speed: float = 0.6,

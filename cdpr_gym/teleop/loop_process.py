@@ -3,7 +3,8 @@ encoder.
 
 `ProcessLoop` starts a loop process (multiprocessing, forkserver) that opens the device (`opener()`, e.g. a
 `DynamixelOpener`: the device is opened there, never in the caller) and owns it and the core controller (a pickled
-copy of the caller's). There a `MasterLoop` runs the runners' cycle (cdpr_gym.teleop.cycle) — read → core cycle → write — at a fixed period
+copy of the caller's). There a `MasterLoop` runs the runners' cycle (cdpr_gym.teleop.cycle) — read → core cycle →
+write — at a fixed period
 with the same deadline accounting and fault rule as the thread (cdpr_gym.teleop.loop), and each cycle publishes
 into shared memory, under a sequence lock (the writer never waits for a reader):
 
@@ -221,7 +222,7 @@ class _Runner:
         self._publish_counters()
         if self.loop.fault is not None and not self.stopping:
             b[STATE] = FAULTED
-            self.conn.send(("fault", portable_exception(self.loop.fault)))
+            self.conn.send(("fault", portable_exception(self.loop.fault, MasterLoopFault)))
             while not self.stopping:
                 self._poll(0.05)
 
@@ -238,7 +239,7 @@ def _child_main(conn, shm_name: str, spec: dict) -> None:
         try:
             device = spec["opener"]()
         except BaseException as exc:  # a missing port, a motor that does not answer: the caller raises it
-            conn.send(("error", portable_exception(exc)))
+            conn.send(("error", portable_exception(exc, MasterLoopFault)))
             return
         runner = _Runner(conn, buf, layout, spec, device)
         signal.signal(signal.SIGTERM, lambda *_: runner._stop())
@@ -265,7 +266,7 @@ def _child_main(conn, shm_name: str, spec: dict) -> None:
         trace = runner.trace.arrays() if runner is not None and runner.trace is not None else None
         try:
             if device is not None:
-                conn.send(("closed", portable_exception(close_error), trace))
+                conn.send(("closed", portable_exception(close_error, MasterLoopFault), trace))
         except (OSError, ValueError):  # the caller is gone
             pass
         del buf
@@ -326,7 +327,7 @@ class ProcessLoop:
             if msg is None:
                 raise MasterLoopFault(f"master loop process: the device did not open within {start_timeout:.0f} s")
             if msg[0] == "error":
-                raise restore_exception(msg[1])
+                raise restore_exception(msg[1], MasterLoopFault)
         except BaseException:
             self._shutdown()
             raise
@@ -454,7 +455,7 @@ class ProcessLoop:
             while not self._conn.closed and self._conn.poll():
                 msg = self._conn.recv()
                 if msg[0] == "fault":
-                    self.fault = self.fault or restore_exception(msg[1])
+                    self.fault = self.fault or restore_exception(msg[1], MasterLoopFault)
                 elif msg[0] == "closed":
                     self._closed_msg = msg
         except (EOFError, OSError):
@@ -480,7 +481,7 @@ class ProcessLoop:
         self._poll()
         error = None
         if self._closed_msg is not None:
-            error = restore_exception(self._closed_msg[1])
+            error = restore_exception(self._closed_msg[1], MasterLoopFault)
             self.trace = self._closed_msg[2]
         self._shutdown()
         if error is not None:

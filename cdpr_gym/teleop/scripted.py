@@ -21,7 +21,7 @@ from cdpr_gym.config import SIDES
 from cdpr_gym.inputs.buttons import ManualButtons
 from cdpr_gym.master.sim.device import SimMaster
 from cdpr_gym.master.sim.hand import VirtualHand, hand_target_at
-from cdpr_gym.teleop.cycle import make_controller
+from cdpr_gym.teleop.cycle import CONTROL_EVERY, make_controller
 from cdpr_gym.teleop.runner import make_runner
 from cdpr_gym.teleop.targets import RateLimitedTarget
 
@@ -113,7 +113,7 @@ class ScriptedTeleop:
     def __init__(
         self,
         env,
-        control_every: int = 2,
+        control_every: int = CONTROL_EVERY,
         delay: float = 0.0,
         jitter: float = 0.0,
         seed: int = 0,

@@ -10,7 +10,7 @@ import bisect
 
 import numpy as np
 
-from cdpr_gym.inputs.keyboard import KeyReader
+from cdpr_gym.inputs.keyboard import JOG_KEYS, KeyReader
 
 __all__ = ["RateLimitedTarget", "WaypointTrajectory", "ReplayTrajectory", "KeyboardTarget"]
 
@@ -118,13 +118,9 @@ class ReplayTrajectory:
 
 
 class KeyboardTarget:
-    """Jog the hand target from the keyboard: w/s ±x, a/d ±y, e/c ±z by `step` m per key, u/j i/k o/l
-    ±roll/pitch/yaw and t/g trigger, y/h rotation by `ang_step` rad, smoothed by a RateLimitedTarget.
+    """Jog the hand target from the keyboard (JOG_KEYS: w/s ±x, a/d ±y, e/c ±z by `step` m per key, u/j i/k o/l
+    ±roll/pitch/yaw and t/g trigger, y/h rotation by `ang_step` rad), smoothed by a RateLimitedTarget.
     keys: a KeyReader, or any object with keys() (e.g. a KeyboardButtons' leftovers)."""
-
-    KEYMAP = {"w": (0, 1), "s": (0, -1), "a": (1, 1), "d": (1, -1), "e": (2, 1), "c": (2, -1),
-              "u": (3, 1), "j": (3, -1), "i": (4, 1), "k": (4, -1), "o": (5, 1), "l": (5, -1),
-              "t": (6, 1), "g": (6, -1), "y": (7, 1), "h": (7, -1)}
 
     def __init__(self, start: np.ndarray, keys=None, step: float = 0.01, ang_step: float = 0.05) -> None:
         self.keys = keys if keys is not None else KeyReader()
@@ -133,8 +129,8 @@ class KeyboardTarget:
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         for key in self.keys.keys():
-            if key in self.KEYMAP:
-                i, sign = self.KEYMAP[key]
+            if key in JOG_KEYS:
+                i, sign = JOG_KEYS[key]
                 goal = self.smooth.goal.copy()
                 goal[i] += sign * self.steps[i]
                 self.smooth.set_goal(goal)

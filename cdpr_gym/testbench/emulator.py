@@ -1,6 +1,7 @@
 """The Dynamixel Protocol 2.0 bus emulator: XL330-M077 / XC330-M181 control tables served on a pty.
 
-Each motor's control table is an EmulatedMotor (cdpr_gym.testbench.control_table). Only the far end of the tty is emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
+Each motor's control table is an EmulatedMotor (cdpr_gym.testbench.control_table). Only the far end of the tty is
+emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
 Served: PING (incl. broadcast), READ, WRITE, SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ,
 BULK_WRITE, REBOOT, CLEAR; status return level, return delay time, EEPROM lock while torque is
 on, error bits (alert on hardware error), bus watchdog, mode-switch side effects, fault injection.

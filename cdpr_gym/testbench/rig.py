@@ -39,7 +39,7 @@ class HilRig:
     def __init__(self, sim: SimMaster | None = None, config: DynamixelConfig | None = None,
                  sources: dict | None = None, seed: int = 0, time_scale: float = 1.0):
         self.sim = sim if sim is not None else SimMaster()
-        base = config if config is not None else DynamixelConfig.default()
+        base = DynamixelConfig.load(config)
         rng = np.random.default_rng(seed)
         self.physics = HilPhysics(self.sim, time_scale)
         self.hands = {s: VirtualHand(self.sim, s, (sources or {}).get(s)) for s in SIDES}
@@ -143,7 +143,7 @@ def hil_rig(config: str | Path | None = None, motion: float = 0.0, time_scale: f
     repeatedly; time_scale: see HilPhysics; loop_rate: the master loop's Hz (default: the config's loop_rate_hz);
     geometry: a shipped geometry variant (e.g. crossed, or 'default' for cdpr_<side>.yaml) for the sim master and
     the driver's hands (default: the config's); loop_nice: the driver config's loop_nice for a loop process."""
-    base = DynamixelConfig.from_yaml(config) if config is not None else DynamixelConfig.default()
+    base = DynamixelConfig.load(config)
     if loop_rate is not None:
         if not loop_rate > 0:
             raise ValidationError(f"loop_rate: must be > 0 Hz, got {loop_rate}")

@@ -155,6 +155,13 @@ class DynamixelConfig:
         """The shipped cdpr_gym/config/dynamixel.yaml."""
         return cls.from_yaml(shipped("dynamixel.yaml"))
 
+    @classmethod
+    def load(cls, config: DynamixelConfig | str | Path | None = None) -> DynamixelConfig:
+        """A driver config from a config (as it is), a YAML path, or None / "" (the shipped one)."""
+        if isinstance(config, DynamixelConfig):
+            return config
+        return cls.from_yaml(config) if config else cls.default()
+
     def with_ports(self, **ports: str) -> DynamixelConfig:
         """A copy with some hands' ports replaced, e.g. with_ports(left='/dev/pts/3')."""
         hands = {s: dataclasses.replace(h, port=ports.get(s, h.port)) for s, h in self.hands.items()}

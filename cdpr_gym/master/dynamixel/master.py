@@ -26,10 +26,7 @@ class DynamixelMaster:
     """
 
     def __init__(self, config: DynamixelConfig | str | Path | None = None, calibration: str | Path | None = None):
-        if config is None:
-            config = DynamixelConfig.default()
-        elif not isinstance(config, DynamixelConfig):
-            config = DynamixelConfig.from_yaml(config)
+        config = DynamixelConfig.load(config)
         missing = set(SIDES) - set(config.hands)
         if missing:
             raise ConfigError(f"dynamixel.hands.{sorted(missing)[0]}: missing (the master needs both hands)")

@@ -168,7 +168,8 @@ def build_mjcf(
                 f'<general name="{side}_{j}_motor" joint="{side}_{j}" ctrllimited="false" '
                 f'gainprm="{spec.torque_constant:.6g}" forcelimited="true" forcerange="{-tau:.6g} {tau:.6g}"/>'
             )
-        # The operator's hand (cdpr_gym.master.sim.hand.VirtualHand): a spring-damper per axis from the handle's control point
+        # The operator's hand (cdpr_gym.master.sim.hand.VirtualHand): a spring-damper per axis from the handle's
+        # control point
         # to the hand mocap (Cartesian: position and rotation in the hand frame) and on the two finger joints.
         # force = ctrl − k·length − d·velocity; inert (k = d = ctrl = 0) until a VirtualHand holds the handle.
         for name, gear in zip(HAND_AXES[:6], np.eye(6), strict=True):

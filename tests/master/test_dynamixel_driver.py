@@ -12,6 +12,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cdpr_gym.config import shipped
 from cdpr_gym.core.geometry import ConfigError
 from cdpr_gym.master.device import HandCommand, MasterDevice, SimulatedDevice
 from cdpr_gym.master.dynamixel.config import DynamixelConfig
@@ -20,7 +21,7 @@ from cdpr_gym.master.dynamixel.master import DynamixelMaster
 from cdpr_gym.master.dynamixel.protocol import build_status
 from cdpr_gym.testbench.emulator import EmulatorProcess
 
-BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
+BASE = yaml.safe_load(shipped("dynamixel.yaml").read_text())
 SPOOLS = list(range(1, 9))
 GIMBAL = list(range(9, 14))
 ONE_HAND = [{"id": i, "model": 1190} for i in SPOOLS] + [{"id": i, "model": 1230} for i in GIMBAL]

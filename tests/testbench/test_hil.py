@@ -6,14 +6,13 @@ import json
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 from cdpr_gym.cli import main
-from cdpr_gym.config import SIDES
+from cdpr_gym.config import SIDES, shipped
 from cdpr_gym.errors import ConfigError
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel.config import DynamixelConfig
@@ -25,7 +24,7 @@ from cdpr_gym.teleop.targets import WaypointTrajectory
 from cdpr_gym.testbench.hil_bench import hil_runner, track
 from cdpr_gym.testbench.rig import HilRig
 
-BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
+BASE = yaml.safe_load(shipped("dynamixel.yaml").read_text())
 # The physics runs at a tenth of real time: on a shared CPU the driver loop's latency is 5-30 ms, which in real time
 # tips the light platform over (see HilPhysics); the bus timing stays real.
 TIME_SCALE = 0.1

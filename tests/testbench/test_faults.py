@@ -4,13 +4,13 @@ under packet loss, position goals outside the joint ranges, and a missing port o
 import copy
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 from cdpr_gym.cli import main
+from cdpr_gym.config import shipped
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel.config import DynamixelConfig
@@ -19,7 +19,7 @@ from cdpr_gym.master.dynamixel.master import DynamixelMaster
 from cdpr_gym.teleop.loop import MasterLoop
 from cdpr_gym.testbench.emulator import EmulatorProcess
 
-BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
+BASE = yaml.safe_load(shipped("dynamixel.yaml").read_text())
 ONE_HAND = [{"id": i, "model": 1190} for i in range(1, 9)] + [{"id": i, "model": 1230} for i in range(9, 14)]
 DRIVER_THREADS = ("dxl-right", "dxl-watchdog", "master-loop")
 

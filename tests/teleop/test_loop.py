@@ -4,19 +4,19 @@ make_runner running it between env steps against the HIL buses (real dynamixel-s
 import copy
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from cdpr_gym.config import shipped
 from cdpr_gym.errors import DeviceError
 from cdpr_gym.master.dynamixel.config import DynamixelConfig
 from cdpr_gym.teleop.loop import MasterLoop, MasterLoopFault
 from cdpr_gym.testbench.hil_bench import hil_runner
 from cdpr_gym.testbench.rig import HilRig
 
-BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
+BASE = yaml.safe_load(shipped("dynamixel.yaml").read_text())
 
 
 class Device:

@@ -99,7 +99,7 @@ _record(w, 0, 100000)
 def test_sigkill_mid_session_then_lerobot_opens_it_and_resume_seals(tmp_path):
     root = tmp_path / "ds"
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
-    proc = subprocess.Popen([sys.executable, "-c", _KILLED, str(root)], env=env, cwd=Path(__file__).parents[1],
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED, str(root)], env=env, cwd=Path(__file__).parents[2],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     end = time.time() + 120
     while time.time() < end and proc.poll() is None:

@@ -12,15 +12,16 @@ import pytest
 import yaml
 
 from cdpr_gym.cli import main
-from cdpr_gym.commands.calibrate import calibrate_hand
+from cdpr_gym.config import shipped
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths
+from cdpr_gym.master.dynamixel.calibrate import calibrate_hand
 from cdpr_gym.master.dynamixel.config import DynamixelConfig, load_calibration
 from cdpr_gym.master.dynamixel.hand import DynamixelHand
 from cdpr_gym.master.dynamixel.master import DynamixelMaster
 from cdpr_gym.testbench.emulator import Emulator, EmulatorConfig, EmulatorProcess
 
-BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
+BASE = yaml.safe_load(shipped("dynamixel.yaml").read_text())
 
 
 def test_hw_scan_lists_motors(tmp_path):

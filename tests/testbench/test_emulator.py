@@ -2,7 +2,6 @@
 
 import struct
 import time
-from pathlib import Path
 
 import pytest
 from dynamixel_sdk import (
@@ -14,6 +13,7 @@ from dynamixel_sdk import (
     PortHandler,
 )
 
+from cdpr_gym.config import shipped
 from cdpr_gym.core.geometry import ConfigError
 from cdpr_gym.master.dynamixel.protocol import (
     Err,
@@ -179,7 +179,7 @@ def test_mode_switch_side_effects_and_one_turn_reset(sdk):
 
 
 def test_shipped_emulator_config_is_the_default():
-    path = Path(__file__).parent.parent / "cdpr_gym/config/dynamixel_emulator.yaml"
+    path = shipped("dynamixel_emulator.yaml")
     assert EmulatorConfig.from_yaml(path) == EmulatorConfig.default()
 
 

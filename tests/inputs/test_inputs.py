@@ -8,7 +8,17 @@ import numpy as np
 import pytest
 
 from cdpr_gym.inputs.buttons import AnyButtons, ManualButtons, ScriptedButtons
-from cdpr_gym.inputs.keyboard import KeyboardButtons, KeyReader
+from cdpr_gym.inputs.keyboard import (
+    CLUTCH_KEYS,
+    EVENT_KEYS,
+    HAND_KEYS,
+    JOG_KEYS,
+    KEY_MAP,
+    RECORD_KEYS,
+    STOP_KEYS,
+    KeyboardButtons,
+    KeyReader,
+)
 from cdpr_gym.teleop.targets import KeyboardTarget, RateLimitedTarget, ReplayTrajectory, WaypointTrajectory
 
 
@@ -41,10 +51,10 @@ def test_keyboard_buttons_from_a_pipe():
         reader = KeyReader(stream)
         assert not reader.is_tty
         keys = KeyboardButtons(reader, hold_s=0.3)
-        os.write(w, b" kx")
+        os.write(w, b" nw")
         s = keys.poll(1.0)
         assert s["clutch"] and s["keep"] and not s["stop"]
-        assert keys.unmapped == ["x"]
+        assert keys.unmapped == ["w"]  # a jog key, left for the hand
         assert keys.poll(1.5)["keep"] is False  # momentary: released after hold_s
         assert keys.poll(1.5)["clutch"] is True  # toggle: latched
         os.write(w, b" ")
@@ -97,3 +107,14 @@ def test_keyboard_target_jogs():
     x, _ = kt.sample(1.0)
     np.testing.assert_allclose(x[:3], [0.02, 0, 0.01])
     assert x[6] == pytest.approx(0.05)
+
+
+def test_one_key_map_gives_every_key_one_meaning():
+    tables = {"jog": set(JOG_KEYS), "hand": set(HAND_KEYS), "clutch": set(CLUTCH_KEYS), "events": set(EVENT_KEYS)}
+    names = list(tables)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            assert not tables[a] & tables[b], (a, b, tables[a] & tables[b])
+    assert set(STOP_KEYS) <= set(EVENT_KEYS)
+    shown = " ".join(k for k, _ in KEY_MAP + RECORD_KEYS)  # the view's and the README's key map, from the tables
+    assert all(k in shown for k in JOG_KEYS) and "n / r / x" in shown and "space" in shown

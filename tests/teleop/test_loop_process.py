@@ -8,14 +8,13 @@ import multiprocessing as mp
 import os
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 from cdpr_gym.cli import main
-from cdpr_gym.config import SIDES
+from cdpr_gym.config import SIDES, shipped
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.dynamixel.config import DynamixelConfig
 from cdpr_gym.master.dynamixel.hand import DynamixelError, DynamixelFault
@@ -28,7 +27,7 @@ from cdpr_gym.testbench.emulator import EmulatorProcess
 from cdpr_gym.testbench.hil_bench import hil_runner
 from cdpr_gym.testbench.rig import HilRig
 
-BASE = yaml.safe_load((Path(__file__).parent.parent / "cdpr_gym/config/dynamixel.yaml").read_text())
+BASE = yaml.safe_load(shipped("dynamixel.yaml").read_text())
 ONE_HAND = [{"id": i, "model": 1190} for i in range(1, 9)] + [{"id": i, "model": 1230} for i in range(9, 14)]
 DRIVER_THREADS = ("dxl-right", "dxl-watchdog", "master-loop")
 

@@ -185,6 +185,7 @@ def test_human_operator_on_the_dynamixel_master_over_the_emulator(loop):
             np.testing.assert_allclose(info["action"][[0, 1, 2, 8, 9, 10]],
                                        env.unwrapped.home_target()[[0, 1, 2, 8, 9, 10]], atol=5e-3)
             assert info["master"]["right"]["tensions"].shape == (8,)
-            assert env.get_wrapper_attr("runner").loop.__class__.__name__ == {"thread": "MasterLoop", "process": "ProcessLoop"}[loop]
+            runner = env.get_wrapper_attr("runner")
+            assert type(runner.loop).__name__ == {"thread": "MasterLoop", "process": "ProcessLoop"}[loop]
         finally:
             env.close()
