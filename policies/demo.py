@@ -28,25 +28,25 @@ def run_demo(task: str, seed: int = 0, fps: float = 25.0, size: tuple[int, int] 
     base = env.unwrapped
     every = max(1, round(1.0 / (fps * base.control_dt)))
     expert = make_expert(task, control_dt=base.control_dt)
-    rig = ScriptedTeleop(base, seed=seed)
+    scripted = ScriptedTeleop(base, seed=seed)
     frames, last, steps = [], {}, 0
     outside = {"left": 0, "right": 0}
     t0 = time.perf_counter()
     try:
-        episode = teleop_episode(env, expert, rig, seed)
+        episode = teleop_episode(env, expert, scripted, seed)
         bar = tqdm(episode, total=env.spec.max_episode_steps, desc=f"demo {task_name(task)}", unit="step")
         for steps, (obs, info) in enumerate(bar, start=1):
             last = info
-            out = rig.runner.output
+            out = scripted.runner.output
             outside["left"] += int(out is not None and not out.left.inside)
             outside["right"] += int(out is not None and not out.right.inside)
             if video and steps % every == 0:
-                master_view = rig.master.render("overview", width=w, height=h)
+                master_view = scripted.master.render("overview", width=w, height=h)
                 frames.append(np.concatenate([obs["pixels"]["head"], master_view], axis=1))
     finally:
         env.close()
     summary = {"task": task_name(task), "seed": seed, "success": bool(last.get("is_success", False)),
                "steps": steps, "sim_seconds": round(steps * base.control_dt, 3),
-               "wall_seconds": round(time.perf_counter() - t0, 2), "clutches": rig.operator.clutches,
+               "wall_seconds": round(time.perf_counter() - t0, 2), "clutches": scripted.operator.clutches,
                "steps_outside_fixture": outside}
     return summary, frames

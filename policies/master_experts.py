@@ -1,4 +1,4 @@
-"""Scripted experts run through the simulated master: each task's expert drives the teleop rig
+"""Scripted experts run through the simulated master: each task's expert drives the teleop scripted
 (cdpr_gym.teleop.scripted: scripted operator on the SimMaster handles → shared core loop → follower), and its
 success rate and the platforms' tilt are counted over seeds."""
 
@@ -26,14 +26,14 @@ def tilt_stats(tilts_rad: np.ndarray) -> dict:
     }
 
 
-def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, **rig_kwargs) -> dict:
+def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, **scripted_kwargs) -> dict:
     """Run the task's scripted expert through the simulated master for seeds seed .. seed+episodes−1.
 
     Returns {"task", "episodes", "successes", "success_rate", "clutches", "per_episode", "platform_tilt_deg",
     "tilt_below_15_fraction"} (clutches: re-centrings in all episodes; per_episode: success of each seed; tilt:
     both platforms' rotation angle at every core cycle of every episode). progress(ep, success) is called after
-    each episode. rig_kwargs go to ScriptedTeleop (control_every, delay, jitter, controller, SimMaster options such as
-    loop_latency).
+    each episode. scripted_kwargs go to ScriptedTeleop (control_every, delay, jitter, controller, SimMaster options
+    such as loop_latency).
     """
     import gymnasium as gym
 
@@ -43,17 +43,17 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
     env = gym.make(resolve_task(task), obs_type="state")
     base = env.unwrapped
     expert = make_expert(task, control_dt=base.control_dt)
-    rig = ScriptedTeleop(base, seed=seed, **rig_kwargs)
+    scripted = ScriptedTeleop(base, seed=seed, **scripted_kwargs)
     tilts: list[float] = []
-    rig.monitors.append(lambda master: tilts.extend(master.tilt(s) for s in SIDES))
+    scripted.monitors.append(lambda master: tilts.extend(master.tilt(s) for s in SIDES))
     per_episode: list[bool] = []
     clutches = 0
     try:
         for ep in range(episodes):
-            (_, info), = collections.deque(teleop_episode(env, expert, rig, seed + ep), maxlen=1)
+            (_, info), = collections.deque(teleop_episode(env, expert, scripted, seed + ep), maxlen=1)
             success = bool(info["is_success"])
             per_episode.append(success)
-            clutches += rig.operator.clutches
+            clutches += scripted.operator.clutches
             if progress is not None:
                 progress(ep, success)
     finally:
@@ -98,14 +98,14 @@ def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False,
     if direct:
         results = run_direct(task, episodes, seed, progress)
     else:
-        rig = loop_options(loop_rate, loop_latency)
+        scripted = loop_options(loop_rate, loop_latency)
         if geometry:
-            rig["geometries"] = CdprGeometry.variant(geometry)
-        g = rig["geometries"][0] if geometry else CdprGeometry.default("left")
+            scripted["geometries"] = CdprGeometry.variant(geometry)
+        g = scripted["geometries"][0] if geometry else CdprGeometry.default("left")
         mode, hold = control_mode(g, tension_mode or {"on": "measured", "off": "nominal"}.get(orientation_hold),
                                   {"on": "on", "off": None}.get(orientation_hold, FROM_GEOMETRY))
         out = run_through_master(task, episodes, seed, progress=progress,
-                                 controller={"tension_mode": mode, "orientation_hold": hold}, **rig)
+                                 controller={"tension_mode": mode, "orientation_hold": hold}, **scripted)
         results = out["per_episode"]
         master = {"geometry": geometry or "default", "loop_rate_hz": loop_rate or CORE_RATE_HZ,
                   "loop_latency_s": loop_latency, "tension_mode": mode, "orientation_hold": "on" if hold else "off",

@@ -1,6 +1,6 @@
 """`cdpr paper`: rerun the seed paper's evaluation (Cheng & Hughes) on the simulated master with the real device's
 error sources (cdpr_gym.core.errors_model.ErrorModel.paper()) and write its figures (PNG), a markdown table (the
-paper's number beside ours) and a JSON summary (cdpr_gym.studies.paper_report)."""
+paper's number beside ours) and a JSON summary (cdpr_gym.studies.evaluation)."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from cdpr_gym.core import CdprGeometry
-    from cdpr_gym.studies.paper_report import run_study, table
+    from cdpr_gym.studies.evaluation import run_study, table
     from policies.experts import make_expert
 
     geometries = None if args.geometry == "default" else CdprGeometry.variant(args.geometry)

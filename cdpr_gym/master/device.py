@@ -1,5 +1,6 @@
-"""The master device protocols: `MasterDevice` (the simulated and the real Dynamixel master) and
-`SimulatedDevice` (a device whose physics the caller steps: the sim master), with the reading/command records.
+"""The master device protocols: `MasterDevice` (the simulated and the real Dynamixel master), `SimulatedDevice` (a
+device whose physics the caller steps: the sim master) and `RealDevice` (one on the wall clock: the Dynamixel
+master), with the reading/command records.
 
 A device carries both hands; everything is ordered left, right. Units SI, angles rad.
 """
@@ -11,8 +12,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["HandReading", "add_buttons", "HandCommand", "MasterDevice", "SimulatedDevice", "GIMBAL_JOINTS",
-           "PEDAL_BUTTONS"]
+__all__ = ["HandReading", "add_buttons", "HandCommand", "MasterDevice", "SimulatedDevice", "RealDevice",
+           "GIMBAL_JOINTS", "PEDAL_BUTTONS"]
 
 GIMBAL_JOINTS = ("roll", "pitch", "yaw", "trigger", "rotation")
 PEDAL_BUTTONS = ("clutch", "keep", "rerecord", "discard", "stop")
@@ -92,3 +93,24 @@ class SimulatedDevice(MasterDevice, Protocol):
     def step(self, n: int = 1) -> None:
         """Advance the physics n steps."""
         ...
+
+
+@runtime_checkable
+class RealDevice(MasterDevice, Protocol):
+    """A MasterDevice on the wall clock (the real master, or its opener for a loop process): the period its master
+    loop runs at, the missed deadlines in a row that fault it, and the safe state the loop applies then."""
+
+    @property
+    def loop_period(self) -> float:
+        """The master loop's period, s."""
+        ...
+
+    @property
+    def loop_max_misses(self) -> int:
+        """Whole periods in a row without a write before the loop faults."""
+        ...
+
+    def safe(self) -> None:
+        """Every hand whose bus still answers to its safe state (spools at pretension or 0, gimbal 0)."""
+        ...
+

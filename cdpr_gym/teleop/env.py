@@ -129,10 +129,10 @@ class Teleop(gym.Wrapper):
         return KeyboardButtons(keys or self._reader, momentary=events)
 
     def _open_sim(self, keys, events, seed: int, scale: float, link: dict, sim_kwargs: dict) -> list:
-        """The sim master in the scripted rig (its runner in lockstep); the keyboard operator's keys and gamepad
+        """The sim master in the scripted scripted (its runner in lockstep); the keyboard operator's keys and gamepad
         press its buttons. The (left, right) geometries."""
-        self.rig = ScriptedTeleop(self.follower, seed=seed, scale=scale, **link, **sim_kwargs)
-        self.device, self.runner = self.rig.master, self.rig.runner
+        self.scripted = ScriptedTeleop(self.follower, seed=seed, scale=scale, **link, **sim_kwargs)
+        self.device, self.runner = self.scripted.master, self.scripted.runner
         if self.operator == "keyboard":
             self.keyboard = self._keyboard(keys, events or {})
             self.gamepad = find_gamepad()  # when one is present: both hands from its sticks, its buttons too
@@ -201,9 +201,9 @@ class Teleop(gym.Wrapper):
             self.runner.seed(seed)
         if self.master_kind == "sim":
             if self.operator == "scripted":
-                self.rig.start(self.follower, self.expert, seed)
+                self.scripted.start(self.follower, self.expert, seed)
             else:
-                self.rig.reset()
+                self.scripted.reset()
                 self._hands()
         else:
             self.runner.reset(home)
@@ -219,13 +219,13 @@ class Teleop(gym.Wrapper):
         the follower action (16,) float32 it produced. The follower is not stepped."""
         if self.operator == "agent":
             a = check_action(action, self.hand_names, self._low, self._high)
-            for k, (src, btn) in enumerate(zip(self.sources, self.rig.buttons, strict=True)):
+            for k, (src, btn) in enumerate(zip(self.sources, self.scripted.buttons, strict=True)):
                 src.set_goal(a[9 * k : 9 * k + 8])
                 btn.set("clutch", a[9 * k + 8] >= 0.5)
         elif action is not None:
             raise ValidationError(f"action: the {self.operator!r} operator moves the master; step(None)")
         if self.operator == "scripted":
-            self._action = self.rig.act(self.follower)
+            self._action = self.scripted.act(self.follower)
         else:
             self._action = self.runner.act()
         return self._action

@@ -219,7 +219,7 @@ class _RealRunner(MasterRunner):
 
 def _loop_settings(device, control_every: int, loop_period: float | None, max_misses: int | None):
     """A real device's loop period s and missed deadlines in a row before its fault: given, else the device's
-    `loop_period` / `loop_max_misses` (RealDevice), else control_every ms and 10."""
+    (RealDevice.loop_period / loop_max_misses), else control_every ms and 10."""
     return (loop_period or getattr(device, "loop_period", 1e-3 * control_every),
             max_misses or getattr(device, "loop_max_misses", 10))
 

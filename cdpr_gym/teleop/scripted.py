@@ -1,4 +1,4 @@
-"""The scripted teleop rig: a scripted operator driving the simulated master's handles for a follower env.
+"""The scripted teleop: a scripted operator driving the simulated master's handles for a follower env.
 
 The expert's desired follower targets become the operator's hand targets on the SimMaster handles, and the
 env action comes out of cables → encoders → FK → clutch → mapping (the shared core loop), exactly as in
@@ -155,7 +155,7 @@ class ScriptedTeleop:
         self.master.pre_step.extend(self.monitors)
 
     def start(self, env, expert, seed: int) -> None:
-        """Begin an episode of `expert` (reset to `seed`) on the freshly reset env: rig reset, a first master
+        """Begin an episode of `expert` (reset to `seed`) on the freshly reset env: scripted reset, a first master
         cycle that engages both hands at home, the expert's first target."""
         expert.reset(seed)
         self.reset()
@@ -173,15 +173,15 @@ class ScriptedTeleop:
         return self._action
 
 
-def teleop_episode(env, expert, rig: ScriptedTeleop, seed: int):
+def teleop_episode(env, expert, scripted: ScriptedTeleop, seed: int):
     """One scripted-teleop episode through the master: yields (obs, info) after every env step until the
     episode terminates or truncates. env: the gymnasium env (wrapped); expert: reset(seed), act(env)."""
     base = env.unwrapped
     env.reset(seed=seed)
-    rig.start(base, expert, seed)
+    scripted.start(base, expert, seed)
     while True:
-        obs, _, terminated, truncated, info = env.step(rig.act(base))
-        rig.runner.feedback(info)
+        obs, _, terminated, truncated, info = env.step(scripted.act(base))
+        scripted.runner.feedback(info)
         yield obs, info
         if terminated or truncated:
             return

@@ -16,7 +16,7 @@ from cdpr_gym.core.errors_model import (
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, rotation_xyz
 from cdpr_gym.master.sim.device import SimMaster
-from cdpr_gym.studies import paper
+from cdpr_gym.studies import protocol
 
 
 def _home_points(g: CdprGeometry) -> np.ndarray:
@@ -116,8 +116,8 @@ def test_tracker_noise_adds_to_the_measured_error():
 
 
 def test_spool_radius_error_grows_the_displacement_error_and_self_calibration_removes_it():
-    ideal = paper.displacement(SimMaster(seed=1), 120, seed=0, calibration_samples=40)
-    worn = paper.displacement(SimMaster(errors=ErrorModel(spool_radius_tolerance=2e-4), seed=1), 120, seed=0,
+    ideal = protocol.displacement(SimMaster(seed=1), 120, seed=0, calibration_samples=40)
+    worn = protocol.displacement(SimMaster(errors=ErrorModel(spool_radius_tolerance=2e-4), seed=1), 120, seed=0,
                               calibration_samples=40)
     p95 = lambda e: np.percentile(e, 95)  # noqa: E731
     assert p95(ideal["uncalibrated"]["true"]) < 0.5e-3
@@ -132,7 +132,7 @@ def test_spool_radius_error_grows_the_displacement_error_and_self_calibration_re
 @pytest.mark.slow  # a study (a few s a layout): `cdpr paper` measures the same goal on 9000 poses
 @pytest.mark.parametrize("layout", ["default", "twisted_wide"])
 def test_paper_error_model_self_calibrated_under_2mm_on_95_percent(layout):
-    r = paper.displacement(SimMaster(_geometries(layout), errors=ErrorModel.paper(), seed=0), 200, seed=0)
+    r = protocol.displacement(SimMaster(_geometries(layout), errors=ErrorModel.paper(), seed=0), 200, seed=0)
     assert np.mean(r["calibrated"]["true"] < 2e-3) >= 0.95
     assert np.median(r["uncalibrated"]["true"]) > np.median(r["calibrated"]["true"])
     assert np.median(r["calibrated"]["tracked"]) > np.median(r["calibrated"]["true"])  # tracker noise adds
@@ -142,7 +142,7 @@ def test_paper_error_model_self_calibrated_under_2mm_on_95_percent(layout):
 def test_paper_default_layout_self_calibrated_over_the_whole_fixture():
     """The default layout's platform barely yaws on its own, so its orientation offset trades against the anchors;
     the twisting calibration motion and the prior weighed at the residuals' level pin it (68 % < 2 mm before)."""
-    r = paper.displacement(SimMaster(_geometries("default"), errors=ErrorModel.paper(), seed=0), 4501, seed=0)
+    r = protocol.displacement(SimMaster(_geometries("default"), errors=ErrorModel.paper(), seed=0), 4501, seed=0)
     assert np.mean(r["calibrated"]["true"] < 2e-3) >= 0.95
     assert np.percentile(r["calibrated"]["true"], 95) < 1.5e-3
     yaw = np.ptp(np.concatenate([c.poses[:, 5] for c in r["calibration"].values()]))
@@ -155,7 +155,7 @@ def test_twist_pretension_turns_the_passive_platform_and_keeps_the_force():
 
     g = CdprGeometry.default("left")
     mid = 0.5 * (g.f_min + g.f_max)
-    pre = paper.twist_pretension(g, 6, np.random.default_rng(0), 4.0)
+    pre = protocol.twist_pretension(g, 6, np.random.default_rng(0), 4.0)
     assert pre.shape == (6, g.m) and 1.0 < np.abs(pre - mid).max() <= 4.0
     points = np.tile(g.home_pose[:3], (6, 1))
     f = nominal_tensions(g, points, pre)
@@ -165,7 +165,8 @@ def test_twist_pretension_turns_the_passive_platform_and_keeps_the_force():
     yaw = np.degrees(passive_rotation(g, points, f)[:, 2])
     amplitude = np.einsum("nji,ni->nj", W[:, 5:], f)[:, 0]  # the yaw moment at the level pose
     assert np.corrcoef(yaw, amplitude)[0, 1] > 0.99 and np.abs(yaw).max() > 2.0
-    np.testing.assert_array_equal(paper.twist_pretension(g, 3, np.random.default_rng(0), 0.0), np.full((3, g.m), mid))
+    flat = protocol.twist_pretension(g, 3, np.random.default_rng(0), 0.0)
+    np.testing.assert_array_equal(flat, np.full((3, g.m), mid))
 
 
 def _geometries(layout: str) -> tuple[CdprGeometry, ...]:

@@ -104,12 +104,12 @@ def test_master_rig_runs_in_lockstep_with_a_30_fps_follower():
 
     env = FollowerEnv("pick_place", obs_type="state", control_dt=1 / 30)
     env.reset(seed=0)
-    rig = ScriptedTeleop(env)
-    rig.start(env, make_expert("pick_place", control_dt=env.control_dt), seed=0)
-    lead = round(rig.master.time * 1000) - env.elapsed_physics_steps
+    scripted = ScriptedTeleop(env)
+    scripted.start(env, make_expert("pick_place", control_dt=env.control_dt), seed=0)
+    lead = round(scripted.master.time * 1000) - env.elapsed_physics_steps
     assert lead == 33
     for k in range(1, 31):
-        _, _, _, _, info = env.step(rig.act(env))
-        rig.runner.feedback(info)
+        _, _, _, _, info = env.step(scripted.act(env))
+        scripted.runner.feedback(info)
         assert env.elapsed_physics_steps == round(k * 1000 / 30)
-        assert round(rig.master.time * 1000) - env.elapsed_physics_steps == lead
+        assert round(scripted.master.time * 1000) - env.elapsed_physics_steps == lead

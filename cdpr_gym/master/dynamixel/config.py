@@ -16,6 +16,7 @@ import yaml
 
 from cdpr_gym.config import SIDES, load_yaml, shipped
 from cdpr_gym.core.geometry import CdprGeometry
+from cdpr_gym.core.statics import check_home_statics
 from cdpr_gym.errors import ConfigError
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS
 from cdpr_gym.master.dynamixel.protocol import GIMBAL_MODEL, MODELS, SPOOL_MODEL, UNITS_PER_AMP
@@ -76,7 +77,7 @@ class HandConfig:
         return f"{self.side} gimbal {name} (id {dxl_id})"
 
     def load_geometry(self) -> CdprGeometry:
-        """The hand's CdprGeometry."""
+        """The hand's CdprGeometry (one whose cables cannot hold it at home is a ConfigError naming the field)."""
         return _geometry(self.geometry)
 
 
@@ -306,8 +307,8 @@ def _hand_from_dict(side: str, data, prefix: str) -> HandConfig:
 
 
 def _geometry(name: str) -> CdprGeometry:
-    """A hand's CdprGeometry: a shipped side ('left', 'right') or a YAML path."""
-    return CdprGeometry.default(name) if name in SIDES else CdprGeometry.from_yaml(name)
+    """A hand's CdprGeometry: a shipped side ('left', 'right') or a YAML path; its cables must hold it at home."""
+    return check_home_statics(CdprGeometry.default(name) if name in SIDES else CdprGeometry.from_yaml(name))
 
 
 @dataclasses.dataclass

@@ -19,6 +19,7 @@ from cdpr_gym.config import SIDES
 from cdpr_gym.core.errors_model import ErrorModel, pulley_path_lengths, spool_angles, unstretched_lengths
 from cdpr_gym.core.geometry import CdprGeometry
 from cdpr_gym.core.kinematics import cable_lengths, euler_from_rotation, rotation_xyz
+from cdpr_gym.core.statics import check_home_statics
 from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS, HandCommand, HandReading
 from cdpr_gym.master.sim.model import HAND_AXES, GimbalSpec, build_mjcf, mat_to_quat
@@ -101,7 +102,7 @@ class SimMaster:
             geometries = (CdprGeometry.default("left"), CdprGeometry.default("right"))
         if len(geometries) != 2:
             raise ValueError(f"geometries: expected (left, right), got {len(geometries)} items")
-        self.geometry = dict(zip(SIDES, geometries, strict=False))
+        self.geometry = {side: check_home_statics(g) for side, g in zip(SIDES, geometries, strict=False)}
         self.gimbal_spec = gimbal or GimbalSpec()
         self._gimbal_range = np.array(self.gimbal_spec.ranges, dtype=float).T  # (2, 5) rad: lower, upper
         if errors is not None and anchor_error:

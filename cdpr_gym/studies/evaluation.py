@@ -1,5 +1,5 @@
 """The seed paper's evaluation (Cheng & Hughes) end to end on the simulated master with the real device's error
-sources (cdpr_gym.core.errors_model.ErrorModel.paper()): each figure's measurement (cdpr_gym.studies.paper), its
+sources (cdpr_gym.core.errors_model.ErrorModel.paper()): each figure's measurement (cdpr_gym.studies.protocol), its
 plot (cdpr_gym.studies.plots), the markdown table (the paper's number beside ours) and the summary (`cdpr paper`).
 The link-latency runs drive the scripted pick_place operator through the master with the controller defaults."""
 
@@ -21,9 +21,9 @@ from cdpr_gym.errors import ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS
 from cdpr_gym.master.sim.device import SimMaster
 from cdpr_gym.registration import resolve_task
-from cdpr_gym.studies import paper
-from cdpr_gym.studies.paper import PAPER
+from cdpr_gym.studies import protocol
 from cdpr_gym.studies.plots import plot_displacement_cdf, plot_haptic_trace, plot_orientation_estimates, plot_stiffness
+from cdpr_gym.studies.protocol import PAPER
 from cdpr_gym.teleop.scripted import ScriptedTeleop, teleop_episode
 
 __all__ = ["LATENCIES", "run_study", "latency_runs", "table"]
@@ -40,19 +40,19 @@ def _load() -> list[float]:
 def _passive(g: CdprGeometry, spacing: float, points: int, seed: int, out: Path) -> dict:
     """Fig. 5a and Table I's workspace: the seed's mode on a grid and on the fixture ellipsoid."""
     rng = np.random.default_rng(seed)
-    passive, workspace, grid = paper.passive_workspace(g, spacing, points, rng)
+    passive, workspace, grid = protocol.passive_workspace(g, spacing, points, rng)
     plot_stiffness(grid, g, spacing, str(out / "fig5a_passive_rotation.png"))
-    return {"passive_rotation": passive, "workspace": workspace, "max_force_n": round(paper.max_force(g), 2)}
+    return {"passive_rotation": passive, "workspace": workspace, "max_force_n": round(protocol.max_force(g), 2)}
 
 
 def _displacement(g: CdprGeometry, geometries, poses: int, seed: int, out: Path) -> tuple[dict, dict]:
     """Fig. 6 on the sim master with the paper's error sources: the summary and the static samples."""
     master = SimMaster(geometries, errors=ErrorModel.paper(), seed=seed)
-    disp = paper.displacement(master, poses // 2 + 1, seed=seed)
+    disp = protocol.displacement(master, poses // 2 + 1, seed=seed)
     d = {}
     for c in ("uncalibrated", "calibrated"):
-        d[c] = paper.error_summary(disp[c]["true"])
-        d[f"{c}_tracked"] = paper.error_summary(disp[c]["tracked"])
+        d[c] = protocol.error_summary(disp[c]["true"])
+        d[f"{c}_tracked"] = protocol.error_summary(disp[c]["tracked"])
     d["tipped_poses"] = int(sum(int(disp["samples"][s].tipped.sum()) for s in SIDES))
     plot_displacement_cdf({"uncalibrated vs truth": disp["uncalibrated"]["true"],
                            "uncalibrated vs tracker": disp["uncalibrated"]["tracked"],
@@ -65,7 +65,7 @@ def _displacement(g: CdprGeometry, geometries, poses: int, seed: int, out: Path)
 
 def _orientation(g: CdprGeometry, samples, n: int, out: Path) -> dict:
     """Fig. 7: FK's platform orientation from the coarse guess."""
-    orient = paper.orientation_from_coarse_guess(g, l0_from_home(g), samples["left"], n=n)
+    orient = protocol.orientation_from_coarse_guess(g, l0_from_home(g), samples["left"], n=n)
     plot_orientation_estimates(orient["error_deg"], str(out / "fig7_orientation_coarse_guess.png"),
                                f"{g.name}: FK platform orientation from the coarse guess (uncalibrated)")
     return {"samples": len(orient["error_deg"]),
@@ -76,7 +76,7 @@ def _orientation(g: CdprGeometry, samples, n: int, out: Path) -> dict:
 
 def _haptic(geometries, controller: dict | None, out: Path) -> dict:
     """The haptic pulse trace at the wall: peaks, pulses (bursts of high commanded force < 20 ms apart merged)."""
-    trace = paper.haptic_trace(controller_options=controller,
+    trace = protocol.haptic_trace(controller_options=controller,
                                master_options={"geometries": geometries} if geometries else None)
     felt = np.linalg.norm(trace["felt"], axis=1)
     cmd = np.linalg.norm(trace["commanded"], axis=1)
@@ -137,12 +137,12 @@ def latency_runs(delays, episodes: int, seed: int, geometries, controller: dict 
     out = []
     try:
         for delay in delays:
-            rig = ScriptedTeleop(base, seed=seed, delay=delay, controller=controller,
+            scripted = ScriptedTeleop(base, seed=seed, delay=delay, controller=controller,
                                  **({"geometries": geometries} if geometries else {}))
             wins, times = 0, []
             for ep in range(episodes):
                 n, success = 0, False
-                for _, info in teleop_episode(env, expert, rig, seed + ep):
+                for _, info in teleop_episode(env, expert, scripted, seed + ep):
                     n, success = n + 1, bool(info["is_success"])
                 if success:
                     wins += 1

@@ -1,4 +1,4 @@
-"""`cdpr paper` and its protocol (cdpr_gym.studies.paper): the seed's mode's passive map and volumes, the largest
+"""`cdpr paper` and its protocol (cdpr_gym.studies.protocol): the seed's mode's passive map and volumes, the largest
 renderable force, the haptic pulses at the wall, and the command's table and JSON end to end (small sizes), on the
 default layout (alternating, nominal mode, passive orientation) that `cdpr paper` runs by default."""
 
@@ -12,7 +12,7 @@ import pytest
 from cdpr_gym.cli import main
 from cdpr_gym.config import shipped
 from cdpr_gym.core.geometry import CdprGeometry
-from cdpr_gym.studies import paper
+from cdpr_gym.studies import protocol
 
 
 def _layout(name: str = "default") -> CdprGeometry:
@@ -22,18 +22,18 @@ def _layout(name: str = "default") -> CdprGeometry:
 @pytest.mark.parametrize("layout", ["default", "twisted_wide"])  # the default and the older passive preset
 def test_passive_layout_stays_under_15_degrees_and_the_crossed_layout_tips(layout):
     rng = np.random.default_rng(0)
-    passive, workspace, grid = paper.passive_workspace(_layout(layout), 0.08, 500, rng)
+    passive, workspace, grid = protocol.passive_workspace(_layout(layout), 0.08, 500, rng)
     assert passive["below_15deg_fraction"] >= 0.985 and passive["tipped_fraction"] == 0
     assert 0 < workspace["used_l"] <= workspace["fixture_l"] and workspace["overall_l"] > workspace["used_l"]
     # the seed's crossed layout (each top anchor's cable to the bottom attachment of its corner) on the same frame
     crossed_layout = CdprGeometry.from_yaml(shipped("cdpr_left_crossed.yaml"))
-    crossed, _, _ = paper.passive_workspace(crossed_layout, 0.08, 200, rng)
+    crossed, _, _ = protocol.passive_workspace(crossed_layout, 0.08, 200, rng)
     assert crossed["below_15deg_fraction"] == 0 and crossed["tipped_fraction"] == 1
 
 
 def test_max_force_is_what_the_cables_render_along_every_axis_at_home():
     g = _layout()
-    f = paper.max_force(g)
+    f = protocol.max_force(g)
     assert g.f_max < f < g.m * g.f_max
     from cdpr_gym.core.workspace import capacity_margin, wrench_set
 
@@ -42,7 +42,7 @@ def test_max_force_is_what_the_cables_render_along_every_axis_at_home():
 
 
 def test_haptic_trace_pulses_toward_the_centre_outside_the_wall():
-    tr = paper.haptic_trace()  # the default layout with its own controller settings, as `cdpr paper` runs it
+    tr = protocol.haptic_trace()  # the default layout with its own controller settings, as `cdpr paper` runs it
     out = ~tr["inside"]
     assert out.sum() > 200 and np.all(np.linalg.norm(tr["commanded"][~out], axis=1) < 1e-9)
     cmd = tr["commanded"][out]
