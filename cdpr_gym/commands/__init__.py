@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from cdpr_gym.errors import CdprError
 
-__all__ = ["count", "image_size", "positive_int", "reraise", "write_json"]
+__all__ = ["count", "image_size", "positive_int", "positive_seconds", "reraise", "seconds", "write_json"]
 
 
 def write_json(path: Path | None, data) -> None:
@@ -39,6 +40,25 @@ def _bounded_int(low: int):
 
 positive_int = _bounded_int(1)  # argparse type: an integer ≥ 1 (episodes, steps, cycles)
 count = _bounded_int(0)  # argparse type: an integer ≥ 0 (how many videos)
+
+
+def _seconds(positive: bool):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+        if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+            raise argparse.ArgumentTypeError(f"must be a finite number of seconds {'>' if positive else '>='} 0, "
+                                             f"got {text!r}")
+        return value
+
+    parse.__name__ = "seconds>0" if positive else "seconds>=0"
+    return parse
+
+
+seconds = _seconds(positive=False)  # argparse type: a finite number of seconds ≥ 0 (a latency, a reset pause)
+positive_seconds = _seconds(positive=True)  # argparse type: a finite number of seconds > 0 (a duration)
 
 
 def image_size(text: str) -> tuple[int, int]:

@@ -8,19 +8,8 @@ import argparse
 import json
 from pathlib import Path
 
-from cdpr_gym.commands import positive_int, write_json
+from cdpr_gym.commands import positive_int, seconds, write_json
 from cdpr_gym.errors import ValidationError
-
-
-def _seconds(text: str) -> float:
-    """argparse type: a finite number of seconds ≥ 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not (value >= 0 and value != float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, got {text!r}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--direct", action="store_true", help="feed the expert's targets straight to the env")
     parser.add_argument("--loop-rate", type=float, default=None, metavar="HZ",
                         help="master core loop rate, Hz; must divide the 1 kHz physics rate (default 500)")
-    parser.add_argument("--loop-latency", type=_seconds, default=0.0, metavar="S",
+    parser.add_argument("--loop-latency", type=seconds, default=0.0, metavar="S",
                         help="master delay from encoder reading to applied tension, s (default 0)")
     parser.add_argument("--orientation-hold", choices=["on", "off"], default=None,
                         help="the core's active platform orientation hold (tension mode measured; it needs a fast "

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from cdpr_gym.commands import reraise, write_json
+from cdpr_gym.commands import positive_seconds, reraise, write_json
 from cdpr_gym.errors import CdprError, ValidationError
 from cdpr_gym.teleop.operators import DEFAULT_OPERATOR, MASTERS, SELF_MOVING
 from cdpr_gym.timing import check_fps
@@ -40,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="who moves the master: keyboard (sim, default), scripted (sim: the task's expert), "
                              "human (dynamixel, default: the person at the handles)")
     parser.add_argument("--fps", type=int, default=50, help="env steps per second (real time), 1..1000")
-    parser.add_argument("--seconds", type=float, help="stop after this many wall seconds (default: until q / Esc)")
+    parser.add_argument("--seconds", type=positive_seconds,
+                        help="stop after this many wall seconds (default: until q / Esc)")
     parser.add_argument("--seed", type=int, default=0, help="the first scene's seed, +1 per new scene")
     parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
     add_view_arguments(parser)
@@ -55,6 +56,11 @@ def run(args: argparse.Namespace) -> int:
     from cdpr_gym.view import make_view
 
     operator = args.operator or DEFAULT_OPERATOR[args.master]
+    if operator not in SELF_MOVING[args.master]:
+        other = next(m for m, ops in SELF_MOVING.items() if operator in ops)
+        raise ValidationError(f"--operator {operator}: moves the {other} master, not the {args.master} one (with "
+                              f"--master {args.master} choose {' or '.join(SELF_MOVING[args.master])}; or --master "
+                              f"{other})")
     with reraise(ValidationError, ValueError):
         check_fps(args.fps, "--fps")
     kind = view_kind(args)

@@ -49,9 +49,12 @@ def check_action(action, names: Sequence[str], low: np.ndarray, high: np.ndarray
     """An action as float64, validated (shape (len(names),), finite; errors name the dimension) and clipped to
     [low, high]."""
     try:
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action)
+        if a.dtype.kind not in "biuf":  # complex parts, strings, objects are no action
+            raise TypeError(f"dtype {a.dtype}")
+        a = a.astype(np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValidationError(f"action: not a numeric array ({exc})") from None
+        raise ValidationError(f"action: not a real numeric array ({exc})") from None
     if a.shape != (len(names),):
         raise ValidationError(f"action: expected shape ({len(names)},) = {names[0]} .. {names[-1]}, got {a.shape}")
     bad = np.flatnonzero(~np.isfinite(a))

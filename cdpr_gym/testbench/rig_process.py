@@ -5,6 +5,7 @@ driver.
 from __future__ import annotations
 
 from cdpr_gym.errors import DeviceError
+from cdpr_gym.processes import end_process, portable_exception, renice, restore_exception
 from cdpr_gym.testbench.rig import hil_rig
 
 __all__ = ["RigProcess"]
@@ -36,19 +37,24 @@ class RigProcess:
         self.ports, self.config, self.geometry, self.time_scale = (
             value["ports"], value["config"], value["geometry"], value["time_scale"])
 
-    def _recv(self, timeout: float):
-        from cdpr_gym.processes import restore_exception
+    def _gone(self) -> DeviceError:
+        self.proc.join(timeout=1.0)
+        return DeviceError(f"HIL rig process exited (code {self.proc.exitcode}): both emulated buses are gone")
 
-        if not self._conn.poll(timeout):
-            raise DeviceError(f"HIL rig process: no answer within {timeout:.0f} s")
+    def _recv(self, timeout: float):
         try:
+            if not self._conn.poll(timeout):
+                raise DeviceError(f"HIL rig process: no answer within {timeout:.0f} s")
             status, value = self._conn.recv()
-        except EOFError:
-            raise DeviceError(f"HIL rig process exited (code {self.proc.exitcode})") from None
+        except (EOFError, OSError):  # the process died: its end of the pipe is closed or reset
+            raise self._gone() from None
         return status, restore_exception(value) if status == "error" else value
 
     def _call(self, kind: str, *args, timeout: float = 60.0):
-        self._conn.send((kind, *args))
+        try:
+            self._conn.send((kind, *args))
+        except OSError:  # a broken pipe: the process died
+            raise self._gone() from None
         status, value = self._recv(timeout)
         if status == "error":
             raise value
@@ -65,8 +71,6 @@ class RigProcess:
 
     def close(self) -> None:
         """Stop the buses and end the process."""
-        from cdpr_gym.processes import end_process
-
         if self.proc.is_alive():
             try:
                 self._conn.send(("stop",))
@@ -85,8 +89,6 @@ class RigProcess:
 def _serve_rig(conn, rig_kwargs: dict, nice: int = 0) -> None:
     """The rig process: build the rig, answer the measurement calls until stop (or the caller is gone)."""
     import signal
-
-    from cdpr_gym.processes import portable_exception, renice
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller ends the rig
     renice(nice)

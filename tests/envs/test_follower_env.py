@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 from cdpr_gym.cli import main
 from cdpr_gym.envs.follower_env import PHYSICS_DT, SETTLE_STEPS
-from cdpr_gym.errors import UnknownNameError
+from cdpr_gym.errors import UnknownNameError, ValidationError
 from cdpr_gym.registration import ENV_IDS, resolve_task
 from policies.experts import make_expert
 
@@ -235,3 +235,12 @@ def test_cli_experts_through_master_reports_success_and_platform_tilt(tmp_path):
     assert report["tension_mode"] == "nominal" and report["orientation_hold"] == "off"  # the default layout's
     assert 0.0 <= report["platform_tilt_deg"]["p50"] <= report["platform_tilt_deg"]["p98"] < 15.0
     assert report["tilt_below_15_fraction"] >= 0.985
+
+
+@pytest.mark.parametrize("bad", [np.zeros(16, dtype=complex) + 1j, np.array(["0.1"] * 16), [None] * 16])
+def test_an_action_that_is_not_real_numbers_is_refused(bad):
+    env = gym.make("cdpr_gym/PickPlace-v0", obs_type="state")
+    env.reset(seed=0)
+    with pytest.raises(ValidationError, match=r"^action: not a real numeric array"):
+        env.step(bad)
+    env.close()

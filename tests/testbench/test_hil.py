@@ -13,7 +13,7 @@ import yaml
 
 from cdpr_gym.cli import main
 from cdpr_gym.config import SIDES, shipped
-from cdpr_gym.errors import ConfigError
+from cdpr_gym.errors import ConfigError, DeviceError
 from cdpr_gym.master.device import HandCommand
 from cdpr_gym.master.dynamixel.config import DynamixelConfig
 from cdpr_gym.master.dynamixel.master import DynamixelMaster
@@ -23,6 +23,7 @@ from cdpr_gym.teleop.cycle import make_controller
 from cdpr_gym.teleop.targets import WaypointTrajectory
 from cdpr_gym.testbench.hil_bench import hil_runner, track
 from cdpr_gym.testbench.rig import HilRig
+from cdpr_gym.testbench.rig_process import RigProcess
 
 BASE = yaml.safe_load(shipped("dynamixel.yaml").read_text())
 # The physics runs at a tenth of real time: on a shared CPU the driver loop's latency is 5-30 ms, which in real time
@@ -200,3 +201,13 @@ def test_hw_hil_unknown_geometry_is_one_line(capsys):
 def test_hw_hil_bad_time_scale_is_one_line(capsys):
     assert main(["hw", "hil", "--seconds", "1", "--time-scale", "0"]) == 2
     assert capsys.readouterr().err.strip() == "cdpr hw: time_scale: must be > 0, got 0.0"
+
+
+def test_a_rig_process_that_dies_is_a_device_error_naming_the_rig():
+    with RigProcess(time_scale=TIME_SCALE) as rig:
+        assert rig.sim_time() >= 0.0
+        rig.proc.kill()
+        rig.proc.join(timeout=10)
+        for _ in range(2):  # the first call may find the pipe reset, the next one broken
+            with pytest.raises(DeviceError, match=r"^HIL rig process exited \(code -9\): both emulated buses are gone"):
+                rig.sim_time()
