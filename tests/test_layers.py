@@ -207,3 +207,8 @@ def test_the_tests_mirror_the_tree_and_only_the_cli_tests_import_commands():
     bad = [f"{p.relative_to(ROOT)}: {', '.join(sorted(n for n in imports(p) if _within(n, ('cdpr_gym.commands',))))}"
            for p in tests if "commands" not in p.parts and any(_within(n, ("cdpr_gym.commands",)) for n in imports(p))]
     assert bad == []
+
+
+def test_every_folder_with_modules_is_a_package_setuptools_finds():
+    folders = {p.parent for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")}
+    assert sorted(str(f.relative_to(ROOT)) for f in folders if not (f / "__init__.py").exists()) == []
