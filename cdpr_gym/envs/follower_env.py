@@ -62,7 +62,7 @@ def check_action(action, names: Sequence[str], low: np.ndarray, high: np.ndarray
 
 
 class FollowerEnv(gym.Env):
-    """Bimanual follower env for one task (`pick_place`, `tube_sorting` or `handover`).
+    """Bimanual follower env for one task (`pick_place`, `tube_sorting`, `handover` or `pen_uncap`).
 
     Each step runs whole 1 ms physics steps: control_dt / PHYSICS_DT of them, or, when control_dt is no multiple
     of 1 ms (30 fps), alternately fewer and more (33, 34, 33 ms, ...) so that k steps after reset the sim time
@@ -134,8 +134,14 @@ class FollowerEnv(gym.Env):
         )
         self._gripper_idx = np.array([7, 15])
         self._finger_qadr = np.array([arm.finger_qadr for arm in self.arms])
-        self._obj_qadr = {o: self.model.jnt_qposadr[self.model.joint(o).id] for o in self.task_def.objects}
-        self._obj_dofadr = {o: self.model.jnt_dofadr[self.model.joint(o).id] for o in self.task_def.objects}
+        # an object is a free body (a free joint named after it) or a part of one, a body on its own joint named
+        # after it (a pen's cap on its slide); a part's pose comes from the kinematics of its parent and joint
+        m = self.model
+        joints = {o: m.joint(o).id for o in self.task_def.objects}
+        self._obj_qadr = {o: int(m.jnt_qposadr[j]) for o, j in joints.items()}
+        self._obj_dofadr = {o: int(m.jnt_dofadr[j]) for o, j in joints.items()}
+        self._obj_body = {o: int(m.jnt_bodyid[j]) for o, j in joints.items()}
+        self._parts = frozenset(o for o, j in joints.items() if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE)
         self._zone_mocap = {z: self.model.body_mocapid[self.model.body(z).id] for z in self.task_def.zones}
 
         # agent state: joint readings, then each gripper site's pose in the action's frame and names (a policy
@@ -213,10 +219,28 @@ class FollowerEnv(gym.Env):
     # ----------------------------------------------------------------- helpers for tasks and experts
     def set_object(self, name: str, pos: Sequence[float], yaw: float) -> None:
         """Place a free object at a position (m) with a yaw (rad) about world z, at rest."""
-        a = self._obj_qadr[name]
-        self.data.qpos[a : a + 3] = pos
-        self.data.qpos[a + 3 : a + 7] = yaw_to_quat_wxyz(yaw)
-        self.data.qvel[self._obj_dofadr[name] : self._obj_dofadr[name] + 6] = 0.0
+        self.set_object_pose(name, [*pos, *yaw_to_quat_wxyz(yaw)])
+
+    def set_object_pose(self, name: str, pose: Sequence[float]) -> None:
+        """Place an object at a pose [x, y, z, qw, qx, qy, qz] (m; as in the environment state), at rest. A free
+        object takes it whole; a part on a slide joint takes the joint position that brings it nearest to `pose`'s
+        position along the joint's axis (its parent placed first)."""
+        pose = np.asarray(pose, dtype=np.float64)
+        a, v = self._obj_qadr[name], self._obj_dofadr[name]
+        if name not in self._parts:
+            self.data.qpos[a : a + 3] = pose[:3]
+            self.data.qpos[a + 3 : a + 7] = pose[3:7]
+            self.data.qvel[v : v + 6] = 0.0
+            return
+        joint = self.model.joint(name).id
+        if self.model.jnt_type[joint] != mujoco.mjtJoint.mjJNT_SLIDE:
+            raise ValueError(f"set_object_pose: {name!r} is a part on a hinge; only free objects and slide parts "
+                             "can be placed")
+        self.data.qpos[a] = 0.0
+        mujoco.mj_kinematics(self.model, self.data)
+        offset = pose[:3] - self.data.xpos[self._obj_body[name]]
+        self.data.qpos[a] = float(offset @ self.data.xaxis[joint])
+        self.data.qvel[v] = 0.0
 
     def set_zone(self, name: str, xy: Sequence[float]) -> None:
         """Move a target zone to (x, y) (m) on the table."""
@@ -224,13 +248,27 @@ class FollowerEnv(gym.Env):
 
     def object_pos(self, name: str) -> np.ndarray:
         """Object position (m, world)."""
-        a = self._obj_qadr[name]
-        return self.data.qpos[a : a + 3].copy()
+        return self.object_pose(name)[:3]
 
     def object_quat(self, name: str) -> np.ndarray:
         """Object orientation quaternion (w, x, y, z)."""
-        a = self._obj_qadr[name]
-        return self.data.qpos[a + 3 : a + 7].copy()
+        return self.object_pose(name)[3:]
+
+    def object_pose(self, name: str) -> np.ndarray:
+        """Object pose [x, y, z, qw, qx, qy, qz] (m) at the current qpos: a free object's from its joint, a
+        part's from the kinematics of its parent and its own joint."""
+        if name not in self._parts:
+            a = self._obj_qadr[name]
+            return self.data.qpos[a : a + 7].copy()
+        mujoco.mj_kinematics(self.model, self.data)
+        b = self._obj_body[name]
+        return np.concatenate([self.data.xpos[b], self.data.xquat[b]])
+
+    def part_joint(self, name: str) -> float:
+        """Position of a part's own joint (m for a slide, rad for a hinge): a pen cap's travel off its barrel."""
+        if name not in self._parts:
+            raise ValueError(f"part_joint: {name!r} is a free object, not a part on a joint")
+        return float(self.data.qpos[self._obj_qadr[name]])
 
     def object_axis(self, name: str) -> np.ndarray:
         """World direction of the object's local z axis."""
@@ -238,9 +276,17 @@ class FollowerEnv(gym.Env):
         return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
 
     def object_vel(self, name: str) -> np.ndarray:
-        """Object linear velocity (m/s, world)."""
-        a = self._obj_dofadr[name]
-        return self.data.qvel[a : a + 3].copy()
+        """Object linear velocity (m/s, world) of its body frame's origin."""
+        if name not in self._parts:
+            a = self._obj_dofadr[name]
+            return self.data.qvel[a : a + 3].copy()
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        vel = np.zeros(6)  # rotational, linear
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, self._obj_body[name], vel, 0)
+        return vel[3:]
 
     def zone_pos(self, name: str) -> np.ndarray:
         """Target zone centre (x, y) (m)."""
@@ -394,7 +440,7 @@ class FollowerEnv(gym.Env):
     def environment_state(self) -> np.ndarray:
         """Object poses (x, y, z m; qw, qx, qy, qz), zone centres (x, y m), then each object's position and each
         zone's xy minus each gripper site's (m), as in `environment_state_names`."""
-        objects = [self.data.qpos[a : a + 7] for a in self._obj_qadr.values()]
+        objects = [self.object_pose(o) for o in self._obj_qadr]
         zones = [self.data.mocap_pos[i, :2] for i in self._zone_mocap.values()]
         grippers = [self.data.site_xpos[arm.site] for arm in self.arms]
         rel = [o[:3] - g for o in objects for g in grippers] + [z - g[:2] for z in zones for g in grippers]
