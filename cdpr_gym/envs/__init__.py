@@ -1,5 +1,5 @@
 """The bimanual follower's Gymnasium envs (ids in cdpr_gym.registration): follower_env.FollowerEnv and the
-tasks it runs (tasks.TASKS: pick_place, tube_sorting, handover), at 50 Hz control on 1 kHz physics.
+tasks it runs (tasks.TASKS: pick_place, tube_sorting, handover, pen_uncap), at 50 Hz control on 1 kHz physics.
 
     env = gym.make("cdpr_gym/PickPlace-v0", obs_type="pixels_agent_pos", cameras=("head", "left_wrist"),
                    image_size=(480, 640), control_dt=0.02, head_tracking=True, render_mode="rgb_array")

@@ -269,4 +269,61 @@ class Handover(Task):
         return best / 5.0, stage == 5, [best]
 
 
-TASKS: Mapping[str, type[Task]] = MappingProxyType({t.name: t for t in (PickPlace, TubeSorting, Handover)})
+class PenUncap(Task):
+    """Both arms take the pen lying across the table, one by the barrel and the other by the cap (each end by the
+    arm nearer to it), lift it and pull the cap off along the pen's axis: the coordinated bimanual task, both arms
+    acting on one object at once.
+
+    The pen's cap is a part on a slide joint along the barrel's axis (its travel, `FollowerEnv.part_joint`), held
+    on by the joint's friction. Stages of the one unit, the pen: 1 each part touched by a different arm, 2 each
+    part grasped by a different arm, 3 held so with the barrel lifted and the cap drawn `pulled` off, 4 the cap
+    `off` off the barrel with the barrel lifted (success).
+    """
+
+    name = "pen_uncap"
+    scene = "pen_uncap"
+    instruction = (
+        "Pick up the pen with both arms, one holding the blue barrel and the other the red cap, and pull the cap off."
+    )
+    max_episode_steps = 300
+    objects = ("pen_barrel", "pen_cap")
+    units = ("pen",)
+    phases = ("reach", "grasp", "pull", "separate")
+    shift_axes = ("x", "y")  # the pen anywhere within reach: everything the task depends on moves with it
+    radius = 0.009  # barrel radius (m): its centre's height resting on the table
+    cap_offset = 0.064  # cap centre from the barrel centre along the pen axis with the cap on (m)
+    centre_offset = 0.015  # pen midpoint from the barrel centre along the axis (m)
+    lifted = 0.03  # barrel centre above its resting height that counts as lifted off the table (m)
+    pulled = 0.01  # cap travel that counts as pulling under way (m)
+    off = 0.03  # cap travel that counts as off the barrel (m)
+    spread = np.pi / 3  # the pen axis within this of world y (rad), the cap toward either arm
+
+    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+        yaw = np.pi / 2 + rng.uniform(-self.spread, self.spread) + (np.pi if rng.random() < 0.5 else 0.0)
+        yaw = float((yaw + np.pi) % (2 * np.pi) - np.pi)
+        centre = np.array([rng.uniform(0.0, 0.12), rng.uniform(-0.04, 0.04)])
+        origin = centre - self.centre_offset * np.array([np.cos(yaw), np.sin(yaw)])
+        env.set_object("pen_barrel", (*origin, self.radius + 0.0005), yaw)  # resting on the cap, 0.5 mm wider
+
+    def is_lifted(self, env: FollowerEnv) -> bool:
+        """Barrel centre at least `lifted` above its resting height."""
+        return env.object_pos("pen_barrel")[2] >= self.radius + self.lifted
+
+    @staticmethod
+    def held_apart(env: FollowerEnv, contact) -> bool:
+        """Whether one arm has the barrel and the other the cap by `contact` (env.touching or env.grasping)."""
+        return any(contact(a, "pen_barrel") and contact(b, "pen_cap") for a, b in (SIDES, SIDES[::-1]))
+
+    def stages(self, env: FollowerEnv) -> list[int]:
+        travel = env.part_joint("pen_cap")
+        lifted = self.is_lifted(env)
+        if travel >= self.off and lifted:
+            return [4]
+        if self.held_apart(env, env.grasping):
+            return [3 if lifted and travel >= self.pulled else 2]
+        return [1 if self.held_apart(env, env.touching) else 0]
+
+
+TASKS: Mapping[str, type[Task]] = MappingProxyType(
+    {t.name: t for t in (PickPlace, TubeSorting, Handover, PenUncap)}
+)

@@ -8,7 +8,7 @@ from pathlib import Path
 import mujoco
 
 ASSETS = Path(__file__).resolve().parent / "assets"
-SCENES = ("pick_place", "tube_sorting", "handover")
+SCENES = ("pick_place", "tube_sorting", "handover", "pen_uncap")
 
 
 def load_scene(name: str) -> tuple[mujoco.MjModel, str]:
