@@ -312,8 +312,53 @@ class HandoverExpert(ScriptedExpert):
         ]
 
 
+def half_turn(yaw: float) -> float:
+    """Angle (rad) equivalent to `yaw` modulo pi, in [-pi/2, pi/2) (a parallel gripper across a round part)."""
+    return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
+
+
+class PenUncapExpert(ScriptedExpert):
+    """Each end of the pen to the arm nearer it (from the pen's yaw: the left arm takes the end with the larger
+    y), both arms in step: over the grasp points, down, close across the pen, lift it level together, then pull
+    apart along the pen's axis, each arm `pull` outward, until the cap comes off."""
+
+    task = "pen_uncap"
+    barrel_grasp = -0.012  # barrel grasp point from the barrel centre along the pen axis (m): the free barrel's middle
+    grasp_z = 0.027  # gripper-site height at grasp (m): pads 2 mm above the table, across the pen's middle
+    above_z = 0.10  # approach height over the grasp points (m)
+    lift_z = 0.10  # site height the pen is lifted to (m)
+    pull = 0.025  # each arm's outward travel along the pen axis (m): 5 cm apart in all
+
+    def plan(self, scene):
+        barrel, cap = scene["pen_barrel"], scene["pen_cap"]
+        theta = quat_yaw(barrel[3:7])
+        axis = np.array([np.cos(theta), np.sin(theta)])  # pen axis in the table plane, toward the cap
+        at = {"pen_barrel": barrel[:2] + self.barrel_grasp * axis, "pen_cap": cap[:2]}
+        out = {"pen_barrel": -axis, "pen_cap": axis}  # each part's pull direction
+        cap_side = "left" if at["pen_cap"][1] > at["pen_barrel"][1] else "right"
+        part = {cap_side: "pen_cap", ("right" if cap_side == "left" else "left"): "pen_barrel"}
+        yaw = half_turn(theta)  # fingers close across the pen axis
+        lift = self.lift_z + self.carry_lift
+        per_arm = []
+        for side in SIDES:
+            p, d = at[part[side]], out[part[side]]
+            rail = rail_for(side, p[1])
+            pulled = p + self.pull * d
+            per_arm.append(
+                [
+                    goal((*p, self.above_z), yaw, GRIPPER_OPEN, rail),
+                    goal((*p, self.grasp_z), yaw, GRIPPER_OPEN, rail),
+                    goal((*p, self.grasp_z), yaw, GRIPPER_CLOSED, rail),
+                    goal((*p, lift), yaw, GRIPPER_CLOSED, rail),
+                    goal((*pulled, lift), yaw, GRIPPER_CLOSED, rail),
+                ]
+            )
+        holds = [0, 5, 10, 3, 20]
+        return [Phase(left, right, h) for left, right, h in zip(*per_arm, holds, strict=True)]
+
+
 EXPERTS: Mapping[str, type[ScriptedExpert]] = MappingProxyType(
-    {e.task: e for e in (PickPlaceExpert, TubeSortingExpert, HandoverExpert)}
+    {e.task: e for e in (PickPlaceExpert, TubeSortingExpert, HandoverExpert, PenUncapExpert)}
 )
 
 
