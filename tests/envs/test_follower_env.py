@@ -193,7 +193,10 @@ def test_head_tracks_and_can_be_commanded():
     np.testing.assert_allclose(obs["agent_pos"][16:18], [0.3, 0.5], atol=0.02)
 
 
-@pytest.mark.parametrize(("task", "seeds"), [("pick_place", (0, 11)), ("tube_sorting", (5, 22)), ("handover", (1, 30))])
+@pytest.mark.parametrize(
+    ("task", "seeds"),
+    [("pick_place", (0, 11)), ("tube_sorting", (5, 22)), ("handover", (1, 30)), ("pen_uncap", (1, 7))],
+)
 def test_expert_direct_succeeds(task, seeds):
     env = make(task, obs_type="state")
     expert = make_expert(task)
