@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from cdpr_gym.config import SIDES
-from cdpr_gym.envs import PenUncap
-from cdpr_gym.master.teleop import MasterRig, teleop_episode
+from cdpr_gym.envs.tasks import PenUncap
+from cdpr_gym.teleop.scripted import ScriptedTeleop, teleop_episode
 from policies.experts import PenUncapExpert, make_expert
 
 
@@ -206,7 +206,7 @@ def test_expert_through_the_master_has_each_arm_on_its_nearer_end_at_once_and_su
     env = _env()
     u = env.unwrapped
     expert = make_expert("pen_uncap", control_dt=u.control_dt)
-    rig = MasterRig(u, seed=0)
+    rig = ScriptedTeleop(u, seed=0)
     both = collections.Counter()
     infos = []
     for _, info in teleop_episode(env, expert, rig, seed):
