@@ -13,7 +13,7 @@ from cdpr_gym.errors import ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
     parser.add_argument("--episodes", type=positive_int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed")
     parser.add_argument("--direct", action="store_true", help="feed the expert's targets straight to the env")

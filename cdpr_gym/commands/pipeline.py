@@ -14,7 +14,7 @@ KEYS = ("demos", "train_steps", "train_minutes", "eval_episodes", "success_rate"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
     parser.add_argument("--demos", type=positive_int, default=50,
                         help="scripted demonstrations to record (seeds 0..N-1)")
     parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="training preset (see cdpr train)")

@@ -12,7 +12,7 @@ from cdpr_gym.errors import CdprError, UnknownNameError, ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
     parser.add_argument("--episodes", type=positive_int, default=10, help="episodes to keep (added to the dataset)")
     parser.add_argument("--root", type=Path, required=True, help="dataset directory (created; --resume appends)")
     parser.add_argument("--master", default="sim", choices=("sim", "dynamixel", "none"),

@@ -34,7 +34,7 @@ def view_kind(args: argparse.Namespace) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover, or a full env id")
+    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
     parser.add_argument("--master", default="sim", choices=MASTERS, help="the simulated or real master")
     parser.add_argument("--operator", choices=sorted({o for ops in SELF_MOVING.values() for o in ops}),
                         help="who moves the master: keyboard (sim, default), scripted (sim: the task's expert), "
