@@ -14,7 +14,8 @@ from pathlib import Path
 
 from cdpr_gym.errors import CdprError
 
-__all__ = ["count", "image_size", "positive_int", "positive_seconds", "reraise", "seconds", "write_json"]
+__all__ = ["add_task_argument", "count", "image_size", "positive_int", "positive_seconds", "reraise", "seconds",
+           "write_json"]
 
 
 def write_json(path: Path | None, data) -> None:
@@ -82,3 +83,10 @@ def reraise(error: type[CdprError], *types: type[Exception]) -> Iterator[None]:
         raise
     except types as exc:
         raise error(str(exc)) from exc
+
+
+def add_task_argument(parser: argparse.ArgumentParser, **kwargs) -> None:
+    """`--task`: a task's short name (the registered tasks) or its full env id; kwargs go to add_argument."""
+    from cdpr_gym.envs.tasks import TASKS
+
+    parser.add_argument("--task", help=f"{' | '.join(TASKS)}, or a full env id", **kwargs)

@@ -10,11 +10,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from cdpr_gym.commands import image_size, positive_int, write_json
+from cdpr_gym.commands import add_task_argument, image_size, positive_int, write_json
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover | pen_uncap (or an env id)")
+    add_task_argument(parser, default="pick_place")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for demo.mp4 and summary.json")
     parser.add_argument("--fps", type=positive_int, default=25, help="video frames per second (env runs at 50 Hz)")

@@ -7,7 +7,7 @@ import argparse
 import os
 from pathlib import Path
 
-from cdpr_gym.commands import count, positive_int, reraise, write_json
+from cdpr_gym.commands import add_task_argument, count, positive_int, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
 
@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         required=True,
         help="checkpoint (pretrained_model, step dir or run dir), a dataset root to replay, or 'expert'",
     )
-    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
+    add_task_argument(parser, required=True)
     parser.add_argument("--episodes", type=positive_int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (replay: the dataset's seeds)")
     parser.add_argument("--videos", type=count, default=0,

@@ -8,12 +8,12 @@ import argparse
 import json
 from pathlib import Path
 
-from cdpr_gym.commands import positive_int, seconds, write_json
+from cdpr_gym.commands import add_task_argument, positive_int, seconds, write_json
 from cdpr_gym.errors import ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
+    add_task_argument(parser, required=True)
     parser.add_argument("--episodes", type=positive_int, default=50, help="number of episodes (seeds seed .. seed+N-1)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed")
     parser.add_argument("--direct", action="store_true", help="feed the expert's targets straight to the env")

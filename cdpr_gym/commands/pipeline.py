@@ -7,14 +7,14 @@ import json
 import os
 from pathlib import Path
 
-from cdpr_gym.commands import count, positive_int, reraise, write_json
+from cdpr_gym.commands import add_task_argument, count, positive_int, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
 KEYS = ("demos", "train_steps", "train_minutes", "eval_episodes", "success_rate")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
+    add_task_argument(parser, default="pick_place")
     parser.add_argument("--demos", type=positive_int, default=50,
                         help="scripted demonstrations to record (seeds 0..N-1)")
     parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="training preset (see cdpr train)")

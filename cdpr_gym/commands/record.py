@@ -6,13 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from cdpr_gym.commands import image_size, positive_int, reraise, write_json
+from cdpr_gym.commands import add_task_argument, image_size, positive_int, reraise, write_json
 from cdpr_gym.commands.teleop import add_view_arguments, view_kind, view_summary
 from cdpr_gym.errors import CdprError, UnknownNameError, ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
+    add_task_argument(parser, required=True)
     parser.add_argument("--episodes", type=positive_int, default=10, help="episodes to keep (added to the dataset)")
     parser.add_argument("--root", type=Path, required=True, help="dataset directory (created; --resume appends)")
     parser.add_argument("--master", default="sim", choices=("sim", "dynamixel", "none"),

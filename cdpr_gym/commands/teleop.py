@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from cdpr_gym.commands import positive_seconds, reraise, write_json
+from cdpr_gym.commands import add_task_argument, positive_seconds, reraise, write_json
 from cdpr_gym.errors import CdprError, ValidationError
 from cdpr_gym.teleop.operators import DEFAULT_OPERATOR, MASTERS, SELF_MOVING
 from cdpr_gym.timing import check_fps
@@ -34,7 +34,7 @@ def view_kind(args: argparse.Namespace) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", default="pick_place", help="pick_place | tube_sorting | handover | pen_uncap, or a full env id")
+    add_task_argument(parser, default="pick_place")
     parser.add_argument("--master", default="sim", choices=MASTERS, help="the simulated or real master")
     parser.add_argument("--operator", choices=sorted({o for ops in SELF_MOVING.values() for o in ops}),
                         help="who moves the master: keyboard (sim, default), scripted (sim: the task's expert), "

@@ -51,6 +51,9 @@ class TaskEnv(Protocol):
     def touched_by_any(self, obj: str) -> bool:
         """Whether either arm touches the object."""
 
+    def part_joint(self, name: str) -> float:
+        """The position of a part on its own joint (a pen's cap on its slide), m or rad."""
+
 
 class Task:
     """Base task: `scene` names the MJCF under follower/assets, `objects` the free bodies reported in the
@@ -298,23 +301,23 @@ class PenUncap(Task):
     off = 0.03  # cap travel that counts as off the barrel (m)
     spread = np.pi / 3  # the pen axis within this of world y (rad), the cap toward either arm
 
-    def reset(self, env: FollowerEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
         yaw = np.pi / 2 + rng.uniform(-self.spread, self.spread) + (np.pi if rng.random() < 0.5 else 0.0)
         yaw = float((yaw + np.pi) % (2 * np.pi) - np.pi)
         centre = np.array([rng.uniform(0.0, 0.12), rng.uniform(-0.04, 0.04)])
         origin = centre - self.centre_offset * np.array([np.cos(yaw), np.sin(yaw)])
         env.set_object("pen_barrel", (*origin, self.radius + 0.0005), yaw)  # resting on the cap, 0.5 mm wider
 
-    def is_lifted(self, env: FollowerEnv) -> bool:
+    def is_lifted(self, env: TaskEnv) -> bool:
         """Barrel centre at least `lifted` above its resting height."""
         return env.object_pos("pen_barrel")[2] >= self.radius + self.lifted
 
     @staticmethod
-    def held_apart(env: FollowerEnv, contact) -> bool:
+    def held_apart(env: TaskEnv, contact) -> bool:
         """Whether one arm has the barrel and the other the cap by `contact` (env.touching or env.grasping)."""
         return any(contact(a, "pen_barrel") and contact(b, "pen_cap") for a, b in (SIDES, SIDES[::-1]))
 
-    def stages(self, env: FollowerEnv) -> list[int]:
+    def stages(self, env: TaskEnv) -> list[int]:
         travel = env.part_joint("pen_cap")
         lifted = self.is_lifted(env)
         if travel >= self.off and lifted:
