@@ -4,15 +4,16 @@ A control step of `control_dt` s runs whole physics steps of `physics_dt` s; whe
 physics_dt the count alternates (30 fps on the 1 ms physics: 33, 34, 33 ms, ...) so that after k control steps
 exactly round(k · control_dt / physics_dt) physics steps have run (ties round up). The count of the next step
 follows from the physics steps elapsed so far alone, so a restored simulation state (its time) picks up the
-same schedule.
+same schedule. RealTime paces a loop to the wall clock instead (a person watching or driving the sim).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from fractions import Fraction
 
-__all__ = ["MIN_FPS", "MAX_FPS", "StepClock", "check_fps"]
+__all__ = ["MIN_FPS", "MAX_FPS", "RealTime", "StepClock", "check_fps"]
 
 MIN_FPS, MAX_FPS = 1, 1000  # control rates (Hz) on the 1 kHz physics: at most one control step per physics step
 
@@ -56,3 +57,19 @@ class StepClock:
     def exact(self) -> bool:
         """Whether every control step runs the same number of physics steps."""
         return self._q == 1
+
+
+class RealTime:
+    """Paces a loop to the wall clock, `period` s per tick (a person watching or driving a sim): a tick waits
+    until its slot; late ticks (a busy machine oversleeps) run at once until the loop has caught up, unless it
+    fell more than `slack` s behind (then it starts again from now)."""
+
+    def __init__(self, period: float, slack: float = 0.25) -> None:
+        self.period, self.slack = float(period), float(slack)
+        self._next: float | None = None
+
+    def wait(self) -> None:
+        now = time.perf_counter()
+        self._next = now if self._next is None or now - self._next > self.slack else self._next + self.period
+        if self._next > now:
+            time.sleep(self._next - now)

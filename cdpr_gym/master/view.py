@@ -33,6 +33,7 @@ from cdpr_gym.config import SIDES
 from cdpr_gym.core.kinematics import rotation_xyz
 from cdpr_gym.errors import DeviceError, ValidationError
 from cdpr_gym.master.inputs import KeyFeed, add_key_feed, remove_key_feed
+from cdpr_gym.timing import RealTime  # the operator's clock lives with StepClock; re-exported for the commands
 
 __all__ = ["VIEWS", "KEY_MAP", "MujocoView", "NoView", "RealTime", "RerunView", "default_view", "make_view",
            "overlay_lines"]
@@ -60,22 +61,6 @@ def describe(kind: str, asked: bool) -> str:
     where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     why = "asked" if asked else (f"default: display {where}" if where else "default: no display")
     return f"view: {kind} ({why}; --view mujoco|rerun|none)"
-
-
-class RealTime:
-    """Paces a loop to the wall clock, `period` s per tick (a person watching or driving a sim): a tick waits
-    until its slot; late ticks (a busy machine oversleeps) run at once until the loop has caught up, unless it
-    fell more than `slack` s behind (then it starts again from now)."""
-
-    def __init__(self, period: float, slack: float = 0.25) -> None:
-        self.period, self.slack = float(period), float(slack)
-        self._next: float | None = None
-
-    def wait(self) -> None:
-        now = time.perf_counter()
-        self._next = now if self._next is None or now - self._next > self.slack else self._next + self.period
-        if self._next > now:
-            time.sleep(self._next - now)
 
 
 @dataclasses.dataclass
