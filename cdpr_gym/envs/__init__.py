@@ -48,6 +48,14 @@ def task_name(env_id: str) -> str:
     return next(k for k, v in ENV_IDS.items() if v == env_id)
 
 
+TASK_CONTROL_DT = 0.02  # s: the control step the tasks' max_episode_steps count (50 Hz)
+
+
+def episode_steps(task: str, fps: int) -> int:
+    """A task's episode limit in steps at `fps`: its max_episode_steps (counted at 50 Hz) over the same sim time."""
+    return round(TASKS[task_name(task)].max_episode_steps * TASK_CONTROL_DT * fps)
+
+
 def register_tasks(ids, entry_point: str) -> None:
     """Register one gym id per task (short name → id) with a string entry point (nothing is imported) and the
     task's step limit; ids already registered are left alone."""
@@ -79,7 +87,9 @@ __all__ = [
     "Handover",
     "PickPlace",
     "Task",
+    "TASK_CONTROL_DT",
     "TubeSorting",
+    "episode_steps",
     "register_tasks",
     "resolve_task",
     "task_name",

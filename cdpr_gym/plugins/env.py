@@ -19,7 +19,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
-from cdpr_gym.envs import ENV_IDS, TASKS, resolve_task, task_name
+from cdpr_gym.envs import ENV_IDS, TASKS, episode_steps, resolve_task, task_name
 from cdpr_gym.timing import check_fps
 
 STATE_DIM = 30  # per arm rail, j1..j6, gripper; head pan, tilt; per arm gripper x..yaw (FollowerEnv.state_names)
@@ -71,7 +71,7 @@ class CdprEnv(EnvConfig):
             raise ValueError(f"env.obs_type: {self.obs_type!r} is not one of state, pixels_agent_pos")
         spec = TASKS[task_name(self.gym_id)]
         if self.episode_length <= 0:
-            self.episode_length = round(spec.max_episode_steps * 0.02 * self.fps)
+            self.episode_length = episode_steps(self.gym_id, self.fps)
         n_env = len(spec.environment_state_names())
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,)),

@@ -23,7 +23,7 @@ import numpy as np
 from lerobot.cameras import CameraConfig
 from lerobot.robots import Robot, RobotConfig
 
-from cdpr_gym.envs import TASKS, resolve_task, task_name
+from cdpr_gym.envs import episode_steps, resolve_task, task_name
 from cdpr_gym.errors import DeviceError
 from cdpr_gym.timing import check_fps
 
@@ -82,7 +82,7 @@ class CdprFollowerSim(Robot):
             "obs_type": "state"}
         self.env = gym.make(resolve_task(self.task), image_size=size, control_dt=1.0 / config.fps,
                             disable_env_checker=True, max_episode_steps=None, **obs).unwrapped
-        self.max_steps = config.max_steps or round(TASKS[self.task].max_episode_steps * 0.02 * config.fps)
+        self.max_steps = config.max_steps or episode_steps(self.task, config.fps)
         self.scene = -1  # scenes reset so far - 1; the scene's seed is config.seed + scene
         self.steps = 0
         self.last_info: dict | None = None  # the last step's info (is_success, contact_force, follower_halted)
