@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from recorder.dataset import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE, episode_seeds, open_dataset, open_metadata
+from recorder.dataset import episode_seeds, open_dataset, open_metadata
+from recorder.schema import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE
 
 ENV_NAMES = {STATE: "state_names", ENV_STATE: "environment_state_names", ACTION: "action_names"}
 

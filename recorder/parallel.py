@@ -3,9 +3,13 @@
 A shard is an ordinary crash-safe recording (`RecordConfig.shard = (I, N)`: seeds seed + I + N·k), so a shard
 killed mid-run keeps every saved episode and `--resume` continues it. `merge(out, shards)` joins finished shards
 into one dataset with lerobot's `aggregate_datasets` (the engine behind `lerobot-edit-dataset merge`): data,
-videos, episode metadata and stats are copied once, O(total frames); the per-frame `replay.*` columns travel with
-the data, and the recorder's session notes are concatenated after them. The merge writes `OUT.merging` and
-renames it to OUT at the end, so a crash mid-merge leaves the shards untouched and no half dataset at OUT.
+videos, episode metadata and stats are copied once, O(total frames); the per-frame fact columns (replay.*,
+next.success) travel with the data, and the recorder's session notes are concatenated after them. Each shard is
+locked and recovered first, as `--resume` does (a killed shard's committed episodes are sealed into its packs,
+its uncommitted one dropped; a damaged shard is refused untouched), shards of different tasks or features are
+refused naming them, and the output is checked and opened with lerobot before it is reported. The merge writes
+`OUT.merging` and renames it to OUT at the end, so a crash mid-merge leaves no half dataset at OUT (a rerun
+starts it again).
 
 `record_parallel(cfg, workers)`: K recorder processes on one machine (shard I·K + j of N·K for shard I/N), their
 shards in `ROOT.shards/`, merged into ROOT and removed once merged. The workers fork from a single-threaded
@@ -25,13 +29,18 @@ import shutil
 import signal
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
 
-from recorder.dataset import REPO_ID, episode_seeds
+from recorder import RecorderError
+from recorder.dataset import dataset_tasks, episode_seeds, open_dataset
+from recorder.files import EPISODES_JSONL, check_dataset, load_info, read_episode_metadata, recover
+from recorder.lerobot_compat import aggregate, check_version, same_features
+from recorder.lock import RootLock
+from recorder.schema import REPO_ID
 from recorder.session import RecordConfig, record
-from recorder.writer import EPISODES_JSONL, RecorderError, check_dataset, read_episode_metadata
 
 __all__ = ["merge", "parse_shard", "record_parallel", "shard_roots"]
 
@@ -53,41 +62,75 @@ def shard_roots(root: Path, workers: int) -> list[Path]:
     return [base / f"shard-{j:03d}-of-{workers:03d}" for j in range(workers)]
 
 
+def _check_one_kind(shards: list[Path]) -> None:
+    """RecorderError naming two shards and their tasks unless every shard has the first one's fps, robot type and
+    features (what lerobot's merge requires)."""
+    first = load_info(shards[0])
+    for s in shards[1:]:
+        info = load_info(s)
+        what = ("fps" if info["fps"] != first["fps"] else "robot type" if info.get("robot_type") !=
+                first.get("robot_type") else None if same_features(first["features"], info["features"]) else
+                "features")
+        if what is not None:
+            a, b = ", ".join(dataset_tasks(shards[0])) or "?", ", ".join(dataset_tasks(s)) or "?"
+            kind = "tasks" if a != b else what
+            raise RecorderError(f"merge: {shards[0]} ({a}) and {s} ({b}) record different {kind}; merge shards of "
+                                f"one task and one recording setup; nothing was written")
+
+
 def merge(out: str | Path, shards: list[str | Path]) -> dict:
     """Merge recorded datasets (shards) into a new dataset at `out` with lerobot's aggregate_datasets; returns
-    {episodes, frames, shards, merge_s}. Each shard is checked first (damage refused, nothing written); shards
-    with no episode are skipped; a scene seed in two shards (the same shard given twice) is refused."""
-    from lerobot.datasets.aggregate import aggregate_datasets
-
+    {episodes, frames, shards, merge_s}, counted in the merged dataset (which lerobot opened). Each shard is
+    locked and recovered first (as --resume does: a killed shard's committed episodes are kept, a damaged shard is
+    refused untouched); shards with no episode are skipped; a scene seed in two shards (the same shard given
+    twice) and shards of different tasks are refused, nothing written."""
     t0 = time.perf_counter()
     out, shards = Path(out), [Path(s) for s in shards]
     if not shards:
         raise RecorderError("merge: no shards given")
+    if out.exists() and not out.is_dir():
+        raise RecorderError(f"{out}: is a file, not a folder for the merged dataset")
     if out.exists() and any(out.iterdir()):
         raise RecorderError(f"{out}: exists and is not empty (merge writes a new dataset)")
-    totals = {s: int(check_dataset(s)["total_episodes"]) for s in shards}
-    shards = [s for s in shards if totals[s] > 0]
-    if not shards:
-        raise RecorderError("merge: no shard holds an episode")
-    owner: dict[int, int] = {}
-    for i, s in enumerate(shards):
-        for seed in episode_seeds(s):
-            if owner.setdefault(seed, i) != i:
-                raise RecorderError(f"merge: scene seed {seed} is in both {shards[owner[seed]]} and {s} (the same "
-                                    f"shard twice, or shards of different --shard N); nothing was written")
-    tmp = out.with_name(out.name + ".merging")
-    shutil.rmtree(tmp, ignore_errors=True)
-    aggregate_datasets(repo_ids=[REPO_ID] * len(shards), aggr_repo_id=REPO_ID, roots=shards, aggr_root=tmp)
-    notes = [read_episode_metadata(s) for s in shards]
-    if all(len(n) == totals[s] for n, s in zip(notes, shards, strict=True)):  # renumbered in merge order
-        lines = [json.dumps({**m, "episode_index": i}) for i, m in enumerate(m for n in notes for m in n)]
-        (tmp / EPISODES_JSONL).write_text("".join(line + "\n" for line in lines))
-    info = json.loads((tmp / "meta/info.json").read_text())
+    check_version()
+    with ExitStack() as locks:
+        for s in dict.fromkeys(shards):
+            load_info(s)  # a file, a folder without a dataset, a damaged info.json: named before anything is locked
+            locks.enter_context(RootLock(s, create=False))
+        totals = {s: recover(s) for s in dict.fromkeys(shards)}
+        shards = [s for s in shards if totals[s] > 0]
+        if not shards:
+            raise RecorderError("merge: no shard holds an episode")
+        owner: dict[int, int] = {}
+        for i, s in enumerate(shards):
+            for seed in episode_seeds(s):
+                if owner.setdefault(seed, i) != i:
+                    raise RecorderError(f"merge: scene seed {seed} is in both {shards[owner[seed]]} and {s} (the "
+                                        f"same shard twice, or shards of different --shard N); nothing was written")
+        _check_one_kind(shards)
+        tmp = out.with_name(out.name + ".merging")
+        shutil.rmtree(tmp, ignore_errors=True)  # a merge killed before
+        aggregate(shards, tmp, REPO_ID)
+        notes = [read_episode_metadata(s) for s in shards]
+        if all(len(n) == totals[s] for n, s in zip(notes, shards, strict=True)):  # renumbered in merge order
+            lines = [json.dumps({**m, "episode_index": i}) for i, m in enumerate(m for n in notes for m in n)]
+            (tmp / EPISODES_JSONL).write_text("".join(line + "\n" for line in lines))
+    episodes, frames = _verify(tmp, sum(totals.values()))
     if out.exists():
         out.rmdir()
     os.replace(tmp, out)
-    return {"episodes": int(info["total_episodes"]), "frames": int(info["total_frames"]), "shards": len(shards),
-            "merge_s": time.perf_counter() - t0}
+    return {"episodes": episodes, "frames": frames, "shards": len(shards), "merge_s": time.perf_counter() - t0}
+
+
+def _verify(root: Path, episodes: int) -> tuple[int, int]:
+    """(episodes, frames) of a merged dataset, counted by lerobot opening it; RecorderError if they are not the
+    shards' (the merged copy is left at `root` for a look, the shards are untouched)."""
+    info = check_dataset(root)
+    ds = open_dataset(root, check=False)
+    if not (ds.num_episodes == info["total_episodes"] == episodes and len(ds) == info["total_frames"]):
+        raise RecorderError(f"merge: {root} holds {ds.num_episodes} episodes and {len(ds)} frames, the shards "
+                            f"{episodes} episodes; the shards are untouched")
+    return ds.num_episodes, len(ds)
 
 
 def _split(episodes: int, workers: int) -> list[int]:

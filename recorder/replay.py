@@ -8,7 +8,9 @@
   (bit-exact) or from the recorded states.
 
 Either can write an mp4: the recorded video (when the episode has one) side by side with the replay's render.
-Datasets are opened through recorder.dataset (feature keys, metadata, an explicit video backend).
+Datasets are opened through recorder.dataset (checked first: a damaged dataset is refused in one line), episodes'
+facts read from the columns of recorder.schema. `dataset_success` gives each episode's success: as recorded, or
+by replaying it.
 """
 
 from __future__ import annotations
@@ -19,35 +21,27 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 
-from recorder.dataset import (
-    ACTION,
-    ENV_STATE,
-    IMAGES,
-    REPLAY_MODEL,
-    REPLAY_SEED,
-    REPLAY_STATE,
-    REPLAY_TASK,
-    STATE,
-    open_dataset,
-    open_metadata,
-    read_episode_metadata,
-)
-from recorder.session import make_env
-from recorder.writer import RecorderError
+from recorder import RecorderError
+from recorder.dataset import episode_notes, open_dataset, recorded_success
+from recorder.env import make_env
+from recorder.files import check_dataset
+from recorder.lerobot_compat import write_video
+from recorder.schema import ACTION, DEFAULT_KEYS, ENV_STATE, IMAGES, REPLAY_SEED, STATE, SUCCESS, decode_facts
+from recorder.writer import EpisodeWriter
 
-__all__ = ["load_episode", "replay_actions", "replay_states", "rerender"]
+__all__ = ["dataset_success", "load_episode", "replay_actions", "replay_states", "rerender"]
 
 
 def load_episode(root: str | Path, episode: int):
     """(lerobot dataset of that episode, its replay metadata dict, {feature: (T, ...) numpy array}) of episode k.
-    Task, seed, initial state and model hash come from the episode's `replay.*` columns (kept by lerobot's
-    dataset tools), task text and fps from lerobot's metadata; the session notes (success, versions, ...) are
-    added when the dataset still has this recorder's notes for every episode."""
+    Task, seed, initial state, model hash, MuJoCo version and success come from the episode's fact columns (kept
+    by lerobot's dataset tools), task text and fps from lerobot's metadata; the session notes (attempt, geometry,
+    ...) are added where they are this dataset's. A damaged or inconsistent dataset is refused in one line."""
     root = Path(root)
-    total = open_metadata(root).total_episodes
+    total = int(check_dataset(root)["total_episodes"])
     if not 0 <= episode < total:
         raise RecorderError(f"{root}: no episode {episode} (episodes: 0..{total - 1})")
-    ds = open_dataset(root, episodes=[episode])
+    ds = open_dataset(root, episodes=[episode], check=False)
     if REPLAY_SEED not in ds.features:
         raise RecorderError(f"{root}: no {REPLAY_SEED} column (not recorded by cdpr record)")
     cols = [k for k, f in ds.features.items() if f["dtype"] not in ("video", "image", "string")]
@@ -55,16 +49,16 @@ def load_episode(root: str | Path, episode: int):
     data = {c: _column(rows[c]) for c in cols}  # exact dtypes (float64 initial state)
     mask = data["episode_index"] == episode
     data = {c: v[mask] for c, v in data.items()}
-    notes = read_episode_metadata(root)
-    meta = {"success": None, "mujoco_version": None, **(notes[episode] if len(notes) == total else {})}
+    meta = {"success": None, "mujoco_version": None, **episode_notes(root).get(episode, {})}
+    facts = decode_facts({k: v[0] for k, v in data.items()})
+    if facts["mujoco_version"] is None:
+        facts["mujoco_version"] = meta["mujoco_version"]
     text = ds.meta.tasks.index[int(data["task_index"][0])]
     videos = [k for k in ds.meta.video_keys if k.startswith(IMAGES)]
+    meta.update(facts)
     meta.update({
         "episode_index": episode, "length": len(data[ACTION]), "fps": ds.fps, "task_text": text,
-        "task": bytes(data[REPLAY_TASK][0].astype(np.uint8)).rstrip(b"\0").decode("ascii"),
-        "seed": int(data[REPLAY_SEED][0]),
-        "initial_sim_state": data[REPLAY_STATE][0],
-        "model_hash": bytes(data[REPLAY_MODEL][0].astype(np.uint8)).hex(),
+        "success": bool(data[SUCCESS].any()) if SUCCESS in data else meta["success"],
         "cameras": [k[len(IMAGES):] for k in videos],
         "image_size": list(ds.features[videos[0]]["shape"][:2]) if videos else meta.get("image_size", [240, 320]),
     })
@@ -89,8 +83,6 @@ def _recorded_frames(ds, camera: str | None, length: int) -> list[np.ndarray] | 
 
 def _write_video(path: Path, fps: int, left: list[np.ndarray] | None, right: list[np.ndarray]) -> None:
     """mp4 of the recorded frames (if any) beside the replayed ones, h264 (lerobot's video writer)."""
-    from lerobot.utils.io_utils import write_video
-
     frames = right if left is None else [np.concatenate([a, b], axis=1) for a, b in zip(left, right, strict=True)]
     path.parent.mkdir(parents=True, exist_ok=True)
     write_video(path, frames, fps)
@@ -134,7 +126,7 @@ def replay_actions(root: str | Path, episode: int, video: str | Path | None = No
         "max_divergence": max(divergence),
         "divergence": divergence,
         "bit_exact": max(divergence) == 0.0,
-        "recorded_success": bool(meta["success"]),
+        "recorded_success": meta["success"],
         "replayed_success": sim["success"],
         "mujoco_version_match": meta["mujoco_version"] in (None, mujoco.__version__),
         "model_hash_match": meta["model_hash"] == sim["model_hash"],
@@ -188,47 +180,57 @@ def replay_states(root: str | Path, episode: int, cameras: tuple[str, ...] = ("h
             "video": str(video) if video else None}
 
 
-def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_size: tuple[int, int],
-             mode: str = "actions") -> dict:
-    """A copy of the dataset at `root` written to `out` with new camera videos (any cameras, H×W), e.g. from a
-    state-only recording. mode 'actions' re-simulates each episode (bit-exact: the images a live recording
-    would have had; the replay must not diverge), 'states' renders the recorded states kinematically.
-    Every other feature and the replay metadata are carried over."""
-    from recorder.writer import EpisodeWriter
+def _json_ready(meta: dict) -> dict:
+    return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in meta.items()}
 
+
+def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_size: tuple[int, int] | None = None,
+             mode: str = "actions") -> dict:
+    """A copy of the dataset at `root` written to `out` (a new dataset) with new camera videos (any cameras, H×W;
+    None: the recording's size), e.g. from a state-only recording. mode 'actions' re-simulates each episode
+    (bit-exact: the images a live recording would have had; the replay must not diverge), 'states' renders the
+    recorded states kinematically. Every other feature and the fact columns are carried over."""
     if mode not in ("actions", "states"):
         raise ValueError(f"mode: {mode!r} is not one of actions, states")
-    metas = read_episode_metadata(root)
-    if not metas:
+    total = int(check_dataset(root)["total_episodes"])
+    if total == 0:
         raise RecorderError(f"{root}: no recorded episodes")
-    writer = None
+    writer, size = None, image_size
     try:
-        for meta in metas:
-            ds, _, data = load_episode(root, meta["episode_index"])
+        for episode in range(total):
+            ds, meta, data = load_episode(root, episode)
             if writer is None:
-                features = {k: f for k, f in ds.features.items() if f["dtype"] != "video" and k not in
-                            ("timestamp", "frame_index", "episode_index", "index", "task_index")}
-                h, w = image_size
-                features.update({IMAGES + c: {"dtype": "video", "shape": (h, w, 3),
+                size = tuple(size or meta["image_size"])
+                features = {k: f for k, f in ds.features.items() if f["dtype"] != "video" and k not in DEFAULT_KEYS}
+                features.update({IMAGES + c: {"dtype": "video", "shape": (*size, 3),
                                               "names": ["height", "width", "channels"]} for c in cameras})
-                writer = EpisodeWriter(out, meta["fps"], features)
+                writer = EpisodeWriter(out, meta["fps"], features,
+                                       exists_hint="--out writes a new dataset: give a new folder")
             if mode == "actions":
-                sim = _simulate(meta, data, tuple(cameras), image_size)
+                sim = _simulate(meta, data, tuple(cameras), size)
                 if max(sim["divergence"]) > 1e-9:
-                    raise RecorderError(f"{root}: episode {meta['episode_index']} diverges on replay by "
+                    raise RecorderError(f"{root}: episode {episode} diverges on replay by "
                                         f"{max(sim['divergence']):.3g}; use mode='states'")
                 frames = sim["frames"]
             else:
-                frames = _render_states(meta, data, tuple(cameras), image_size)
+                frames = _render_states(meta, data, tuple(cameras), size)
             keys = [k for k in features if not k.startswith(IMAGES)]
             for t in range(meta["length"]):
                 frame = {k: np.asarray(data[k][t]).reshape(features[k]["shape"]) for k in keys}
                 frame.update({IMAGES + c: frames[c][t] for c in cameras})
                 writer.add_frame({**frame, "task": meta["task_text"]})
-            writer.save_episode({**{k: v for k, v in meta.items() if k != "episode_index"}, "cameras": list(cameras),
-                                 "image_size": list(image_size), "rendered_from": str(root), "render_mode": mode})
+            notes = {k: v for k, v in meta.items() if k != "episode_index"}
+            writer.save_episode(_json_ready({**notes, "cameras": list(cameras), "image_size": list(size),
+                                             "rendered_from": str(root), "render_mode": mode}))
     finally:
         if writer is not None:
             writer.close()
-    return {"root": str(root), "out": str(out), "episodes": len(metas), "cameras": list(cameras),
-            "image_size": list(image_size), "mode": mode}
+    return {"root": str(root), "out": str(out), "episodes": total, "cameras": list(cameras),
+            "image_size": list(size), "mode": mode}
+
+
+def dataset_success(root: str | Path) -> list[bool]:
+    """Per-episode success of a dataset: as recorded (its `next.success` column, else the recorder's notes), else
+    by a bit-exact replay of the episode's actions."""
+    recorded = recorded_success(root)
+    return [bool(replay_actions(root, e)["replayed_success"]) if ok is None else ok for e, ok in enumerate(recorded)]

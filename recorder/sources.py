@@ -13,15 +13,17 @@ The scripted expert reaches the recorder as a factory, `expert_factory(task, con
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
 
 from cdpr_gym.config import SIDES
-from cdpr_gym.errors import ValidationError
+from cdpr_gym.errors import ConfigError, ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS, PEDAL_BUTTONS
 from cdpr_gym.master.teleop_env import Teleop
+from recorder.schema import MASTER
 
 ExpertFactory = Callable[..., object]  # (task, control_dt=s) -> expert with reset(seed) and act(env) -> (16,)
 EVENTS = tuple(b for b in PEDAL_BUTTONS if b != "clutch")  # episode events: keep, rerecord, discard, stop
@@ -30,7 +32,8 @@ FLAGS = ("clutch", "engaged", "inside", "halted")
 #: the recorder's --operator per --master: who produces the actions headless or from a person
 OPERATORS = {"none": ("scripted",), "sim": ("scripted", "keyboard"), "dynamixel": ("keyboard", "human")}
 
-__all__ = ["EVENTS", "EVENT_KEYS", "DirectExpert", "Source", "make_source", "make_teleop_env"]
+__all__ = ["EVENTS", "EVENT_KEYS", "OPERATORS", "DirectExpert", "Source", "check_operator", "load_dynamixel_config",
+           "make_source", "make_teleop_env"]
 
 
 def _vec(names: list[str]) -> dict:
@@ -77,11 +80,11 @@ class Source:
             return {}
         m = [g.m for g in self._geometries()]
         return {
-            "master.cable_lengths": _vec([f"{s}_cable{i}" for s, n in zip(SIDES, m, strict=True) for i in range(n)]),
-            "master.gimbal": _vec([f"{s}_{j}" for s in SIDES for j in GIMBAL_JOINTS]),
-            "master.pose": _vec([f"{s}_{c}" for s in SIDES for c in ("x", "y", "z", "rx", "ry", "rz")]),
-            "master.flags": _vec([f"{s}_{f}" for s in SIDES for f in FLAGS]),
-            "master.tensions": _vec([f"{s}_tension{i}" for s, n in zip(SIDES, m, strict=True) for i in range(n)]),
+            MASTER + "cable_lengths": _vec([f"{s}_cable{i}" for s, n in zip(SIDES, m, strict=True) for i in range(n)]),
+            MASTER + "gimbal": _vec([f"{s}_{j}" for s in SIDES for j in GIMBAL_JOINTS]),
+            MASTER + "pose": _vec([f"{s}_{c}" for s in SIDES for c in ("x", "y", "z", "rx", "ry", "rz")]),
+            MASTER + "flags": _vec([f"{s}_{f}" for s in SIDES for f in FLAGS]),
+            MASTER + "tensions": _vec([f"{s}_tension{i}" for s, n in zip(SIDES, m, strict=True) for i in range(n)]),
         }
 
     def metadata(self) -> dict:
@@ -107,12 +110,12 @@ class Source:
         hands = ((rl, out.left, c.left.l0), (rr, out.right, c.right.l0))
         f32 = np.float32
         return {
-            "master.cable_lengths": np.concatenate([l0 + r.delta_l for r, _, l0 in hands]).astype(f32),
-            "master.gimbal": np.concatenate([r.gimbal for r, _, _ in hands]).astype(f32),
-            "master.pose": np.concatenate([o.pose for _, o, _ in hands]).astype(f32),
-            "master.flags": np.array([v for r, o, _ in hands for v in (
+            MASTER + "cable_lengths": np.concatenate([l0 + r.delta_l for r, _, l0 in hands]).astype(f32),
+            MASTER + "gimbal": np.concatenate([r.gimbal for r, _, _ in hands]).astype(f32),
+            MASTER + "pose": np.concatenate([o.pose for _, o, _ in hands]).astype(f32),
+            MASTER + "flags": np.array([v for r, o, _ in hands for v in (
                 r.buttons.get("clutch", False), o.engaged, o.inside, o.halted)], dtype=f32),
-            "master.tensions": np.concatenate([o.tensions for _, o, _ in hands]).astype(f32),
+            MASTER + "tensions": np.concatenate([o.tensions for _, o, _ in hands]).astype(f32),
         }
 
     def events(self) -> set[str]:
@@ -147,39 +150,68 @@ class Source:
         self.env.close()
 
 
+def load_dynamixel_config(config=None, ports: tuple[str, ...] = (), loop_mode: str | None = None):
+    """The real master's DynamixelConfig: `config` (a DynamixelConfig, a driver YAML path, or None for the shipped
+    one) with `ports` (left, right) and `loop_mode` (thread | process) overriding it. A YAML syntax error is one
+    ConfigError naming the file, line and column."""
+    from cdpr_gym.master.dynamixel import DynamixelConfig
+
+    if isinstance(config, DynamixelConfig):
+        cfg = config
+    elif config:
+        try:
+            cfg = DynamixelConfig.from_yaml(config)
+        except ConfigError as exc:  # load_yaml's message carries the YAML parser's several lines
+            mark = getattr(exc.__context__, "problem_mark", None)
+            if mark is None:
+                raise
+            raise ConfigError(f"{config}: not valid YAML at line {mark.line + 1}, column {mark.column + 1} "
+                              f"({exc.__context__.problem})") from None
+    else:
+        cfg = DynamixelConfig.default()
+    if loop_mode is not None:
+        cfg = dataclasses.replace(cfg, loop_mode=loop_mode)
+    return cfg.with_ports(**dict(zip(SIDES, ports, strict=False)))
+
+
+def check_operator(master: str, operator: str) -> None:
+    """ValidationError unless `operator` records with `master` (OPERATORS), naming the ones that do."""
+    if master not in OPERATORS:
+        raise ValidationError(f"master: {master!r} is not one of {', '.join(OPERATORS)}")
+    if operator not in OPERATORS[master]:
+        raise ValidationError(f"operator: {operator!r} does not record with --master {master} (choose from "
+                              f"{', '.join(OPERATORS[master])})")
+
+
 def make_teleop_env(follower, master: str = "sim", operator: str = "scripted", dynamixel_config=None,
-                    ports: tuple[str, ...] = (), expert_factory: ExpertFactory | None = None) -> Teleop:
+                    ports: tuple[str, ...] = (), expert_factory: ExpertFactory | None = None,
+                    loop_mode: str | None = None) -> Teleop:
     """The teleop env around a follower env for a recorder's --master sim|dynamixel and --operator: scripted
     (the expert moves the sim master's hands), keyboard (a person: the sim master's right hand from the keys,
     or the real master's handles with keys beside its pedals) or human (the real master); the recorder's
     event keys (EVENT_KEYS) for a person. dynamixel_config: driver YAML or DynamixelConfig (default the shipped
-    one; its loop_mode says where the master loop runs); ports: (left, right) serial ports overriding it."""
-    if master not in ("sim", "dynamixel") or operator not in OPERATORS[master]:
-        raise ValidationError(f"operator: {operator!r} does not record with --master {master} (choose from "
-                              f"{', '.join(OPERATORS.get(master, ()))})")
+    one; its loop_mode says where the master loop runs, `loop_mode` overrides it); ports: (left, right) serial
+    ports overriding it."""
+    if master not in ("sim", "dynamixel"):
+        raise ValidationError(f"master: {master!r} is not one of sim, dynamixel")
+    check_operator(master, operator)
     if master == "sim":
         return Teleop(follower, "sim", operator, expert_factory=expert_factory,
                       events=EVENT_KEYS if operator == "keyboard" else None)
-    from cdpr_gym.master.dynamixel import DynamixelConfig
-
-    config = dynamixel_config if isinstance(dynamixel_config, DynamixelConfig) else (
-        DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default())
-    config = config.with_ports(**dict(zip(SIDES, ports, strict=False)))
+    config = load_dynamixel_config(dynamixel_config, ports, loop_mode)
     return Teleop(follower, "dynamixel", "human", dynamixel_config=config, events=EVENT_KEYS)
 
 
 def make_source(follower, master: str = "sim", operator: str = "scripted", dynamixel_config=None,
-                ports: tuple[str, ...] = (), expert_factory: ExpertFactory | None = None) -> Source:
+                ports: tuple[str, ...] = (), expert_factory: ExpertFactory | None = None,
+                loop_mode: str | None = None) -> Source:
     """The recorder's source for `cdpr record --master none|sim|dynamixel --operator ...` on a follower env
     (see make_teleop_env); expert_factory makes the scripted operator's expert (needed for operator
     'scripted')."""
-    if master not in OPERATORS:
-        raise ValidationError(f"master: {master!r} is not one of {', '.join(OPERATORS)}")
+    check_operator(master, operator)
     if operator == "scripted" and expert_factory is None:
         raise ValidationError("expert_factory: the scripted operator needs one (e.g. policies.experts.make_expert)")
     if master == "none":
-        if operator != "scripted":
-            raise ValidationError("operator: --master none records the scripted expert only")
         return Source(DirectExpert(follower, expert_factory), "none", "scripted")
-    env = make_teleop_env(follower, master, operator, dynamixel_config, ports, expert_factory)
+    env = make_teleop_env(follower, master, operator, dynamixel_config, ports, expert_factory, loop_mode)
     return Source(env, master, env.operator)

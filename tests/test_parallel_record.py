@@ -12,11 +12,11 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from cdpr_gym.cli import main
 from policies.experts import make_expert
-from recorder.dataset import dataset_success, episode_seeds, open_dataset
+from recorder import RecorderError
+from recorder.dataset import episode_seeds, open_dataset, read_episode_metadata
 from recorder.parallel import shard_roots
-from recorder.replay import replay_actions
+from recorder.replay import dataset_success, replay_actions
 from recorder.session import RecordConfig, record
-from recorder.writer import RecorderError, read_episode_metadata
 
 STEPS = 8
 

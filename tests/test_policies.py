@@ -15,7 +15,8 @@ from policies.agents import PolicyAgent, ReplayAgent, check_env_features
 from policies.evaluate import evaluate, wilson_interval
 from policies.experts import make_expert
 from policies.train import make_config, read_curve, train
-from recorder.dataset import dataset_success, read_episode_metadata
+from recorder.dataset import read_episode_metadata
+from recorder.replay import dataset_success
 from recorder.session import RecordConfig, record
 
 TASK = "pick_place"

@@ -18,9 +18,11 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from cdpr_gym.envs import resolve_task
 from policies.experts import make_expert
+from recorder import RecorderError
+from recorder.env import make_env
+from recorder.files import STAGING, read_episode_metadata, recover, video_frame_count
 from recorder.replay import replay_actions, replay_states, rerender
-from recorder.session import RecordConfig, make_env, record
-from recorder.writer import STAGING, RecorderError, read_episode_metadata, recover, video_frame_count
+from recorder.session import RecordConfig, record
 
 SIZE = (48, 64)
 STEPS = 10

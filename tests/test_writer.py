@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from recorder.writer import STAGING, EpisodeWriter, RecorderError, check_dataset, read_episode_metadata
+from recorder import RecorderError
+from recorder.files import STAGING, check_dataset, read_episode_metadata
+from recorder.writer import EpisodeWriter
 
 FPS, T = 50, 3
 FEATURES = {"action": {"dtype": "float32", "shape": (4,), "names": ["a0", "a1", "a2", "a3"]},

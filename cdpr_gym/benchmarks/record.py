@@ -42,7 +42,9 @@ from pathlib import Path
 import numpy as np
 
 from policies.experts import make_expert
-from recorder.session import RecordConfig, build_features, make_env, record
+from recorder.env import make_env
+from recorder.schema import ACTION, ENV_STATE, IMAGES, STATE, build_features
+from recorder.session import RecordConfig, record
 
 CAMERAS = ("head", "left_wrist")
 SIZE = (240, 320)
@@ -72,11 +74,10 @@ def _loop(dataset=None) -> dict:
             action = expert.act(env)
             if dataset is not None:
                 t0 = time.perf_counter()
-                frame = {"action": action, "observation.state": obs["agent_pos"].astype(np.float32),
-                         "observation.environment_state": env.environment_state().astype(np.float32),
-                         "task": "bench"}
+                frame = {ACTION: action, STATE: obs["agent_pos"].astype(np.float32),
+                         ENV_STATE: env.environment_state().astype(np.float32), "task": "bench"}
                 for cam in CAMERAS:
-                    frame[f"observation.images.{cam}"] = obs["pixels"][cam]
+                    frame[IMAGES + cam] = obs["pixels"][cam]
                 dataset.add_frame(frame)
                 add_s += time.perf_counter() - t0
             obs, *_ = env.step(action)

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from cdpr_gym.commands import reraise, write_json
-from cdpr_gym.errors import ValidationError
+from cdpr_gym.errors import DatasetError, ValidationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,7 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from recorder.parallel import merge
 
-    with reraise(ValidationError, ValueError):
+    with reraise(ValidationError, ValueError), reraise(DatasetError, OSError):
         summary = merge(args.out, args.shards)
     print(f"merged {summary['shards']} shards into {args.out}: {summary['episodes']} episodes, "
           f"{summary['frames']} frames in {summary['merge_s']:.1f} s")

@@ -18,9 +18,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--master", default="sim", choices=("sim", "dynamixel", "none"),
                         help="action source: the simulated master, the real Dynamixel master, or none (the "
                              "scripted expert straight to the follower)")
-    parser.add_argument("--operator", default="scripted", choices=("scripted", "keyboard"),
-                        help="who moves the sim master's hands (a real master: the person at the handles, "
-                             "keyboard for keep/rerecord/stop)")
+    parser.add_argument("--operator", default="scripted", choices=("scripted", "keyboard", "human"),
+                        help="who moves the master: scripted or keyboard on the sim master; keyboard or human on a "
+                             "real one (the person at the handles; keys for keep/rerecord/stop either way)")
     parser.add_argument("--resume", action="store_true", help="append to an existing dataset")
     parser.add_argument("--cameras", default="head",
                         help="comma-separated cameras (head, left_wrist, ...; a wrong name lists them) or 'none' "
@@ -65,92 +65,95 @@ def _cameras(text: str) -> tuple[str, ...]:
 
 
 class _ViewOpener:
-    """Opens the operator's view on the env the recorder steps (record's `view`), and keeps it for the summary."""
+    """Opens the operator's view on the env the recorder steps (record's `view`, called once start-up has
+    succeeded: only then is the view's line printed), and keeps it for the summary."""
 
-    def __init__(self, kind: str, keys: tuple, screenshot, rerun_save) -> None:
-        self.kind, self.keys, self.screenshot, self.rerun_save = kind, keys, screenshot, rerun_save
+    def __init__(self, args: argparse.Namespace, keys: tuple) -> None:
+        self.args, self.keys = args, keys
         self.view = None
 
     def __call__(self, env):
         from cdpr_gym.master.view import make_view
 
-        self.view = make_view(self.kind, env, keys=self.keys, rerun_save=self.rerun_save, screenshot=self.screenshot)
+        kind = view_kind(self.args)
+        if kind == "none":
+            return None
+        self.view = make_view(kind, env, keys=self.keys, rerun_save=self.args.rerun_save,
+                              screenshot=self.args.screenshot)
         return self.view
 
 
 def _view_opener(args: argparse.Namespace, cfg) -> _ViewOpener | None:
-    """The view the recording shows (--view; parallel workers record headless), None for none."""
+    """The view the recording shows (--view; parallel workers record headless)."""
     from cdpr_gym.master.view import KEY_MAP, RECORD_KEYS
 
     if args.workers > 1:
         if args.view not in (None, "none") or args.screenshot is not None:
             raise ValidationError("view: parallel workers record headless; use --view none or --workers 1")
         return None
-    kind = view_kind(args)
-    if kind == "none":
-        return None
-    keys = (KEY_MAP if cfg.master == "sim" and cfg.operator == "keyboard" else ()) + RECORD_KEYS
-    return _ViewOpener(kind, keys, args.screenshot, args.rerun_save)
+    return _ViewOpener(args, (KEY_MAP if cfg.master == "sim" and cfg.operator == "keyboard" else ()) + RECORD_KEYS)
+
+
+class _Progress:
+    """The progress bar (and, for a person, the key line), shown once the recorder has started."""
+
+    def __init__(self, cfg) -> None:
+        self.cfg, self.bar, self.wins = cfg, None, [0, 0]
+
+    def __call__(self, ev: dict) -> None:
+        from tqdm import tqdm
+
+        if ev["kind"] == "start" or self.bar is None:
+            if self.bar is None:
+                if self.cfg.operator != "scripted":
+                    print("keys: n = keep (save now), r = re-record, x = discard, q / Esc = stop"
+                          + (", space = clutch; Tab / 1 / 2 pick the jogged hand: w/s a/d e/c move, u/j i/k o/l "
+                             "rotate, t/g trigger, y/h rotation" if self.cfg.master == "sim" else ""), file=sys.stderr)
+                self.bar = tqdm(total=self.cfg.episodes, desc=f"record {self.cfg.task}", unit="ep")
+            if ev["kind"] == "start":
+                return
+        ok = f"{self.wins[0]}/{self.wins[1]}"
+        if ev["kind"] == "frame":
+            if ev["step"] % 25 == 0:
+                self.bar.set_postfix(step=ev["step"], ok=ok)
+        elif ev["kind"] == "saved":
+            self.wins[0] += int(ev["success"])
+            self.wins[1] += 1
+            self.bar.set_postfix(ok=f"{self.wins[0]}/{self.wins[1]}")
+            self.bar.update(1)
+        else:
+            self.bar.set_postfix(ok=ok, note="discarded")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from cdpr_gym.envs import resolve_task, task_name
     from policies.experts import make_expert
     from recorder.parallel import parse_shard, record_parallel
     from recorder.session import RecordConfig, parse_events, record
 
-    cameras = _cameras(args.cameras)
-    dynamixel_config = args.dynamixel_config
-    if args.master_loop is not None:
-        if args.master != "dynamixel":
-            raise ValidationError("master-loop: the real master's loop (--master dynamixel); the sim master runs in "
-                                  "lockstep")
-        import dataclasses
-
-        from cdpr_gym.master.dynamixel import DynamixelConfig
-
-        config = DynamixelConfig.from_yaml(dynamixel_config) if dynamixel_config else DynamixelConfig.default()
-        dynamixel_config = dataclasses.replace(config, loop_mode=args.master_loop)
     with reraise(ValidationError, ValueError):
         cfg = RecordConfig(
-            task=task_name(resolve_task(args.task)), root=args.root, episodes=args.episodes, master=args.master,
-            operator=args.operator, fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
+            task=args.task, root=args.root, episodes=args.episodes, master=args.master, operator=args.operator,
+            fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
             success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
-            scripted_events=parse_events(args.events), dynamixel_config=dynamixel_config,
-            ports=tuple(p for p in (args.port or "").split(",") if p), cameras=cameras, image_size=args.image_size,
-            expert_factory=make_expert, shard=parse_shard(args.shard) if args.shard else (0, 1))
-        if args.workers > 1 and (cfg.operator == "keyboard" or cfg.master == "dynamixel"):
+            scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
+            ports=tuple(p for p in (args.port or "").split(",") if p), cameras=_cameras(args.cameras),
+            image_size=args.image_size, expert_factory=make_expert, master_loop=args.master_loop,
+            shard=parse_shard(args.shard) if args.shard else (0, 1))
+        if args.workers > 1 and (cfg.operator != "scripted" or cfg.master == "dynamixel"):
             raise ValidationError("workers: parallel recording is for headless sessions (--master none|sim "
                                   "--operator scripted)")
-    if cfg.operator == "keyboard" or cfg.master == "dynamixel":
-        print("keys: n = keep (save now), r = re-record, x = discard, q / Esc = stop"
-              + (", space = clutch; Tab / 1 / 2 pick the jogged hand: w/s a/d e/c move, u/j i/k o/l rotate, "
-                 "t/g trigger, y/h rotation"
-                 if cfg.master == "sim" else ""), file=sys.stderr)
     open_view = _view_opener(args, cfg)
-    bar = tqdm(total=cfg.episodes, desc=f"record {cfg.task}", unit="ep")
-    wins = [0, 0]
-
-    def progress(ev: dict) -> None:
-        if ev["kind"] == "frame":
-            if ev["step"] % 25 == 0:
-                bar.set_postfix(step=ev["step"], ok=f"{wins[0]}/{wins[1]}")
-        elif ev["kind"] == "saved":
-            wins[0] += int(ev["success"])
-            wins[1] += 1
-            bar.set_postfix(ok=f"{wins[0]}/{wins[1]}")
-            bar.update(1)
-        else:
-            bar.set_postfix(ok=f"{wins[0]}/{wins[1]}", note="discarded")
-
+    progress = _Progress(cfg)
     try:
         with reraise(ValidationError, ValueError), reraise(CdprError, OSError):
             summary = record_parallel(cfg, args.workers, progress) if args.workers > 1 else record(
                 cfg, progress, view=open_view)
     finally:
-        bar.close()
+        progress.close()
     print(f"episodes {summary['episodes']} (dataset total {summary['total_episodes']}), frames {summary['frames']}, "
           f"success rate {summary['success_rate']:.0%}, dropped frames {summary['dropped_frames']}, "
           f"discarded attempts {summary['discarded']}, "
@@ -159,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
           + (f", {summary['workers']} workers: {summary['episodes_per_s']:.2f} episodes/s, merge "
              f"{summary['merge_s']:.1f} s" if "workers" in summary else "")
           + (" (interrupted)" if summary["interrupted"] else ""))
-    if open_view is not None:
+    if open_view is not None and open_view.view is not None:
         summary.update(view_summary(open_view.view, summary["record_s"], args.screenshot))
     write_json(args.json, summary)
     if args.push_to_hub and not summary["interrupted"]:

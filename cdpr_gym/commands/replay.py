@@ -27,15 +27,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from recorder.dataset import read_episode_metadata
     from recorder.replay import replay_actions, replay_states, rerender
 
     cameras = tuple(c for c in args.cameras.split(",") if c)
     size = args.image_size
     with reraise(DatasetError, FileNotFoundError, IndexError), reraise(ValidationError, ValueError):
         if args.out is not None:
-            size = size or tuple(read_episode_metadata(args.root)[0]["image_size"])
             report = rerender(args.root, args.out, cameras, size, args.mode)
+            size = report["image_size"]
         elif args.mode == "actions":
             report = replay_actions(args.root, args.episode, args.video)
         else:
