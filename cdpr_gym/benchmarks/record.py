@@ -39,11 +39,12 @@ import tempfile
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from policies.experts import make_expert
 from recorder.env import make_env
-from recorder.schema import ACTION, ENV_STATE, IMAGES, STATE, build_features
+from recorder.schema import ACTION, ENV_STATE, IMAGES, STATE, SUCCESS, build_features, episode_facts
 from recorder.session import RecordConfig, record
 
 CAMERAS = ("head", "left_wrist")
@@ -69,18 +70,21 @@ def _loop(dataset=None) -> dict:
     for ep in range(EPISODES):
         obs, _ = env.reset(seed=ep)
         expert.reset(ep)
+        facts = episode_facts(TASK, ep, env.get_sim_state(), env.model_hash(), mujoco.__version__)
         waits.append(time.perf_counter() - t_wait)
         for _ in range(STEPS):
             action = expert.act(env)
-            if dataset is not None:
+            env_state = env.environment_state().astype(np.float32)
+            obs_next, _, _, _, info = env.step(action)
+            if dataset is not None:  # the frame the recorder writes: the same features, fact columns included
                 t0 = time.perf_counter()
-                frame = {ACTION: action, STATE: obs["agent_pos"].astype(np.float32),
-                         ENV_STATE: env.environment_state().astype(np.float32), "task": "bench"}
+                frame = {ACTION: action, STATE: obs["agent_pos"].astype(np.float32), ENV_STATE: env_state,
+                         SUCCESS: np.array([bool(info["is_success"])]), "task": "bench", **facts}
                 for cam in CAMERAS:
                     frame[IMAGES + cam] = obs["pixels"][cam]
                 dataset.add_frame(frame)
                 add_s += time.perf_counter() - t0
-            obs, *_ = env.step(action)
+            obs = obs_next
             frames += 1
         t_wait = time.perf_counter()
         if dataset is not None:
