@@ -118,3 +118,23 @@ def test_recorded_facts_survive_aggregate_datasets_and_cdpr_merge(outcomes, tmp_
     assert _facts(tmp_path / "g") == ([10, 0, 1], [True, True, False])
     assert main(["merge", str(tmp_path / "c"), str(a), str(b)]) == 0
     assert _facts(tmp_path / "c") == ([0, 1, 10], [True, False, True])
+
+
+def test_resume_of_a_dataset_recorded_before_the_success_column(outcomes, tmp_path):
+    """A recording without next.success and replay.mujoco_version (removed by lerobot's own remove_feature, as
+    a dataset from before those columns lacks them) resumes with its own features and still replays."""
+    old = tmp_path / "old"
+    _edit("--repo_id", "local/a", "--root", str(outcomes / "a"), "--new_repo_id", "local/old", "--new_root",
+          str(old), "--operation.type", "remove_feature", "--operation.feature_names",
+          "['next.success', 'replay.mujoco_version']")
+    features = set(LeRobotDataset("local/t", root=old).features)
+    assert "next.success" not in features
+    record(RecordConfig(task="pick_place", root=old, episodes=1, master="none", cameras=(), fps=10, resume=True,
+                        expert_factory=make_expert))
+    ds = LeRobotDataset("local/t", root=old)
+    assert set(ds.features) == features and ds.num_episodes == 3
+    assert episode_seeds(old) == [0, 1, 2]
+    report = replay_actions(old, 2)
+    assert report["bit_exact"] and report["mujoco_version_match"]
+    # lerobot keeps the removed column's per-episode stats, and the session's notes hold the new episode's
+    assert recorded_success(old) == [True, False, report["replayed_success"]]

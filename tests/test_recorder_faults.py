@@ -365,3 +365,21 @@ def test_a_merge_killed_midway_leaves_no_dataset_and_the_rerun_merges(copy, tmp_
     assert "4 episodes, 32 frames" in capsys.readouterr().out
     assert LeRobotDataset("local/t", root=out).num_episodes == 4 and not (tmp_path / "out.merging").exists()
     assert episode_seeds(out) == [0, 1, 2, 100]
+
+
+def test_the_root_lock_names_its_holder_and_is_free_once_released(tmp_path):
+    from recorder import RecorderError
+    from recorder.lock import RootLock
+
+    root = tmp_path / "ds"
+    with RootLock(root) as held:
+        with pytest.raises(RecorderError, match=rf"{root}: in use by .* \(pid {os.getpid()}\)"):
+            RootLock(root)
+        assert (root / LOCK_FILE).read_text().strip() == str(os.getpid())
+    assert not held.path.exists()
+    RootLock(root).release()
+    (tmp_path / "f").write_text("")
+    with pytest.raises(RecorderError, match="is a file"):
+        RootLock(tmp_path / "f")
+    with pytest.raises(RecorderError, match="no such dataset folder"):
+        RootLock(tmp_path / "missing", create=False)
