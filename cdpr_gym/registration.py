@@ -13,7 +13,7 @@ import gymnasium as gym
 from cdpr_gym.envs.tasks import TASKS
 from cdpr_gym.errors import UnknownNameError
 
-__all__ = ["ENV_IDS", "TELEOP_IDS", "register", "resolve_task", "task_name"]
+__all__ = ["ENV_IDS", "TASK_CONTROL_DT", "TELEOP_IDS", "episode_steps", "register", "resolve_task", "task_name"]
 
 FOLLOWER_ENTRY_POINT = "cdpr_gym.envs.follower_env:FollowerEnv"
 TELEOP_ENTRY_POINT = "cdpr_gym.teleop.env:make_teleop"
@@ -43,6 +43,14 @@ def task_name(env_id: str) -> str:
     """Short task name of a registered follower env id or short name."""
     env_id = resolve_task(env_id)
     return next(k for k, v in ENV_IDS.items() if v == env_id)
+
+
+TASK_CONTROL_DT = 0.02  # s: the control step the tasks' max_episode_steps count (50 Hz)
+
+
+def episode_steps(task: str, fps: int) -> int:
+    """A task's episode limit in steps at `fps`: its max_episode_steps (counted at 50 Hz) over the same sim time."""
+    return round(TASKS[task_name(task)].max_episode_steps * TASK_CONTROL_DT * fps)
 
 
 def register() -> None:

@@ -7,7 +7,7 @@ person at the keyboard (and a gamepad); "human" (dynamixel): the person at the r
 
 from __future__ import annotations
 
-__all__ = ["MASTERS", "OPERATORS", "SELF_MOVING", "DEFAULT_OPERATOR"]
+__all__ = ["MASTERS", "OPERATORS", "SELF_MOVING", "DEFAULT_OPERATOR", "RECORDING_OPERATORS"]
 
 MASTERS = ("sim", "dynamixel")
 OPERATORS = {"sim": ("agent", "scripted", "keyboard"), "dynamixel": ("human",)}
@@ -15,3 +15,6 @@ OPERATORS = {"sim": ("agent", "scripted", "keyboard"), "dynamixel": ("human",)}
 SELF_MOVING = {master: tuple(o for o in ops if o != "agent") for master, ops in OPERATORS.items()}
 #: the operator a person at each master is
 DEFAULT_OPERATOR = {"sim": "keyboard", "dynamixel": "human"}
+#: who a recorder's --operator may be per --master: "none" steps the follower with the scripted expert's targets;
+#: "keyboard" at the real master is the person at its handles with the recorder's keys beside its pedals
+RECORDING_OPERATORS = {"none": ("scripted",), "sim": SELF_MOVING["sim"], "dynamixel": ("keyboard", "human")}

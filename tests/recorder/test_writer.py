@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from recorder.writer import STAGING, EpisodeWriter, RecorderError, check_dataset, read_episode_metadata
+from recorder import RecorderError
+from recorder.files import STAGING, check_dataset, read_episode_metadata
+from recorder.writer import EpisodeWriter
 
 FPS, T = 50, 3
 FEATURES = {"action": {"dtype": "float32", "shape": (4,), "names": ["a0", "a1", "a2", "a3"]},
@@ -90,7 +92,7 @@ def test_resume_appends_into_new_files(packed, tmp_path):
 _KILLED = """
 import sys, numpy as np
 from recorder.writer import EpisodeWriter
-from tests.test_writer import FEATURES, FPS, PACK_MB, _record
+from tests.recorder.test_writer import FEATURES, FPS, PACK_MB, _record
 w = EpisodeWriter(sys.argv[1], FPS, FEATURES, data_files_size_in_mb=PACK_MB)
 _record(w, 0, 100000)
 """
