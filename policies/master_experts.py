@@ -11,7 +11,7 @@ import numpy as np
 from cdpr_gym.config import SIDES
 from cdpr_gym.teleop.scripted import ScriptedTeleop, teleop_episode
 
-__all__ = ["run_through_master", "tilt_stats", "loop_options", "expert_report"]
+__all__ = ["run_through_master", "tilt_stats", "loop_options", "master_setup", "expert_report"]
 
 
 def tilt_stats(tilts_rad: np.ndarray) -> dict:
@@ -81,35 +81,43 @@ def loop_options(loop_rate: float | None, loop_latency: float = 0.0, timestep: f
     return out
 
 
+def master_setup(loop_rate: float | None = None, loop_latency: float = 0.0, orientation_hold: str | None = None,
+                 tension_mode: str | None = None, geometry: str | None = None) -> tuple[dict, dict]:
+    """The sim master's ScriptedTeleop options for these settings and what the report says of them (geometry,
+    loop rate, latency, tension mode, hold), each validated (a ValidationError / ConfigError naming it)."""
+    from cdpr_gym.core.controller import FROM_GEOMETRY, control_mode
+    from cdpr_gym.core.geometry import CdprGeometry
+    from cdpr_gym.teleop.cycle import CORE_RATE_HZ
+
+    scripted = loop_options(loop_rate, loop_latency)
+    if geometry:
+        scripted["geometries"] = CdprGeometry.variant(geometry)
+    g = scripted["geometries"][0] if geometry else CdprGeometry.default("left")
+    mode, hold = control_mode(g, tension_mode or {"on": "measured", "off": "nominal"}.get(orientation_hold),
+                              {"on": "on", "off": None}.get(orientation_hold, FROM_GEOMETRY))
+    scripted["controller"] = {"tension_mode": mode, "orientation_hold": hold}
+    return scripted, {"geometry": geometry or "default", "loop_rate_hz": loop_rate or CORE_RATE_HZ,
+                      "loop_latency_s": loop_latency, "tension_mode": mode, "orientation_hold": "on" if hold else "off"}
+
+
 def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False, loop_rate: float | None = None,
                   loop_latency: float = 0.0, orientation_hold: str | None = None, tension_mode: str | None = None,
                   geometry: str | None = None, progress=None) -> dict:
     """A task's scripted expert over seeds seed .. seed+episodes−1, fed straight to the env (direct) or through
-    the simulated master: {task, episodes, successes, success_rate} and, through the master, the geometry
-    variant, loop_rate_hz (default the core's), loop_latency_s, the tension mode and hold the core ran and the
-    platforms' tilt over every core cycle. orientation_hold: "on" (asks for the measured mode), "off" (the nominal
-    one) or None (the geometry's own); geometry: a shipped variant name (default: the default layout)."""
-    from cdpr_gym.core.controller import FROM_GEOMETRY, control_mode
-    from cdpr_gym.core.geometry import CdprGeometry
-    from cdpr_gym.teleop.cycle import CORE_RATE_HZ
+    the simulated master: {task, episodes, successes, success_rate} and, through the master, the settings of
+    master_setup and the platforms' tilt over every core cycle. orientation_hold: "on" (asks for the measured
+    mode), "off" (the nominal one) or None (the geometry's own); geometry: a shipped variant name (default: the
+    default layout)."""
     from policies.experts import run_direct
 
     master: dict = {}
     if direct:
         results = run_direct(task, episodes, seed, progress)
     else:
-        scripted = loop_options(loop_rate, loop_latency)
-        if geometry:
-            scripted["geometries"] = CdprGeometry.variant(geometry)
-        g = scripted["geometries"][0] if geometry else CdprGeometry.default("left")
-        mode, hold = control_mode(g, tension_mode or {"on": "measured", "off": "nominal"}.get(orientation_hold),
-                                  {"on": "on", "off": None}.get(orientation_hold, FROM_GEOMETRY))
-        out = run_through_master(task, episodes, seed, progress=progress,
-                                 controller={"tension_mode": mode, "orientation_hold": hold}, **scripted)
+        scripted, master = master_setup(loop_rate, loop_latency, orientation_hold, tension_mode, geometry)
+        out = run_through_master(task, episodes, seed, progress=progress, **scripted)
         results = out["per_episode"]
-        master = {"geometry": geometry or "default", "loop_rate_hz": loop_rate or CORE_RATE_HZ,
-                  "loop_latency_s": loop_latency, "tension_mode": mode, "orientation_hold": "on" if hold else "off",
-                  "platform_tilt_deg": out["platform_tilt_deg"],
+        master = {**master, "platform_tilt_deg": out["platform_tilt_deg"],
                   "tilt_below_15_fraction": out["tilt_below_15_fraction"]}
     successes = int(sum(bool(r) for r in results))
     return {"task": task, "episodes": len(results), "successes": successes, "success_rate": successes / len(results),

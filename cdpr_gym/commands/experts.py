@@ -47,7 +47,10 @@ def run(args: argparse.Namespace) -> int:
                               "master options: drop --direct")
     from tqdm import tqdm
 
-    from policies.master_experts import expert_report
+    from policies.master_experts import expert_report, master_setup
+
+    if not args.direct:
+        master_setup(args.loop_rate, args.loop_latency, args.orientation_hold, args.tension_mode, args.geometry)
 
     how = "direct" if args.direct else "through master"
     with tqdm(total=args.episodes, desc=f"{task} ({how})", unit="ep") as bar:

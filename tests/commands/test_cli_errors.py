@@ -43,3 +43,13 @@ def test_debug_shows_the_error_itself(tmp_path):
         main(["--debug", "replay", "--root", "/nonexistent", "--episode", "0"])
     with pytest.raises(UnknownNameError):
         main(["record", "--task", "bogus", "--root", str(tmp_path / "ds"), "--debug"])
+
+
+def test_experts_loop_options_are_validated(capsys):
+    experts = ["experts", "--task", "pick_place"]
+    assert "loop rate" in one_line_error(capsys, [*experts, "--episodes", "1", "--loop-rate", "300"])
+    assert "drop --direct" in one_line_error(capsys, [*experts, "--direct", "--loop-rate", "100"])
+    assert "needs --tension-mode measured" in one_line_error(
+        capsys, ["experts", "--task", "pick_place", "--orientation-hold", "on", "--tension-mode", "nominal"])
+    assert "seconds" in one_line_error(capsys, ["experts", "--task", "pick_place", "--loop-latency", "-1"])
+    assert "twisty" in one_line_error(capsys, ["experts", "--task", "pick_place", "--geometry", "twisty"])

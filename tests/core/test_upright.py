@@ -142,27 +142,6 @@ def test_sim_master_delays_the_tensions_by_the_loop_latency():
         SimMaster(loop_latency=-0.01)
 
 
-def _cli_error(capsys, argv):
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
-    return err
-
-
-def test_experts_loop_options_are_validated(capsys):
-    assert "loop rate" in _cli_error(capsys, ["experts", "--task", "pick_place", "--episodes", "1",
-                                              "--loop-rate", "300"])
-    assert "drop --direct" in _cli_error(capsys, ["experts", "--task", "pick_place", "--direct", "--loop-rate", "100"])
-    assert "needs --tension-mode measured" in _cli_error(
-        capsys, ["experts", "--task", "pick_place", "--orientation-hold", "on", "--tension-mode", "nominal"])
-    assert "seconds" in _cli_error(capsys, ["experts", "--task", "pick_place", "--loop-latency", "-1"])
-    assert "twisty" in _cli_error(capsys, ["experts", "--task", "pick_place", "--geometry", "twisty"])
-
-
 def test_slow_loop_pick_place_through_the_master_stays_upright(tmp_path, capsys):
     """100 Hz core loop, 10 ms from reading to tension: the default master (radial layout, nominal tension mode, no
     orientation hold) as it comes, no options."""

@@ -146,7 +146,7 @@ def test_faults_cross_the_process_boundary_as_themselves():
 
 def test_record_master_loop_is_for_the_real_master(capsys, tmp_path):
     assert main(["record", "--task", "pick_place", "--root", str(tmp_path / "ds"), "--master-loop", "process"]) == 2
-    assert "master-loop: the real master's loop (--master dynamixel)" in capsys.readouterr().err
+    assert "master_loop: the real master's loop (--master dynamixel)" in capsys.readouterr().err
 
 
 def test_loop_mode_is_a_validated_driver_config_field():
