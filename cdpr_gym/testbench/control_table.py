@@ -57,7 +57,7 @@ class EmulatedMotor:
         self.set("id", dxl_id)
         self.turn_offset = 0  # pulses added to the plant position (one-turn resets)
         self.offset = 0  # homing offset + turn offset at the last physics step, pulses
-        self.watchdog_ms = 0.0  # time since the last packet addressed to this motor
+        self.heard_at = 0.0  # perf_counter s by which the last packet addressed to this motor had arrived
 
     @property
     def id(self) -> int:
@@ -127,8 +127,6 @@ class EmulatedMotor:
             self.set("goal_pwm", self.get("pwm_limit"))
         if torque_on and self.get("operating_mode") == MODE_ONE_TURN:
             self.one_turn_reset()
-        if "bus_watchdog" in touched:
-            self.watchdog_ms = 0.0
         return 0
 
     def one_turn_reset(self) -> None:

@@ -4,7 +4,7 @@ Each motor's control table is an EmulatedMotor (cdpr_gym.testbench.control_table
 emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
 Served: PING (incl. broadcast), READ, WRITE, SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ,
 BULK_WRITE, REBOOT, CLEAR; status return level, return delay time, EEPROM lock while torque is
-on, error bits (alert on hardware error), bus watchdog, mode-switch side effects, fault injection.
+on, error bits (alert on hardware error), bus watchdog (judged by when bytes arrive), mode-switch side effects, fault injection.
 
 The motors' physics is a pluggable `Plant` (cdpr_gym.testbench.motor; default `MotorPlant`). Run the bus in-process
 on a thread (`Emulator(config).start_thread()` → pty path) or as a process (`cdpr hw emulate --config PATH`, or
@@ -168,7 +168,9 @@ class Emulator:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._last = time.perf_counter()
+        self._last = self._heard = self._tripped_check = time.perf_counter()  # _heard: when the bytes being served had arrived by
+        for m in self.motors.values():
+            m.heard_at = self._heard
         self._inputs: list = []  # per plant motor: its goals as last read from its table (see _step_physics)
         self._step_physics()
 
@@ -206,11 +208,7 @@ class Emulator:
                                 m.get("bus_watchdog"), tripped and mk != MODE_CURRENT)
                 if c[8]:  # holds the present position, which the step changes: read again next time
                     cache[k] = None
-            _, _, mode[k], torque[k], goal_current[k], goal_pos[k], m.offset, wd, _ = c
-            if wd > 0 and torque[k]:
-                m.watchdog_ms += dt * 1000.0
-                if m.watchdog_ms > wd * 20:
-                    m.set("bus_watchdog", -1)
+            _, _, mode[k], torque[k], goal_current[k], goal_pos[k], m.offset, _, _ = c
         pos, vel, cur = self.plant.step(dt, goal_current, mode, goal_pos, torque)
         tick = int(now * 1000) % 32768
         offsets = np.array([0 if m is None else m.offset for m in ms], dtype=np.int64)
@@ -224,6 +222,34 @@ class Emulator:
             tick_pack.pack_into(m.table, tick_addr, tick, int(abs(v) > m.get("moving_threshold")))
             present_pack.pack_into(m.table, present_addr, c, v & 0xFFFFFFFF, p)
 
+    def _trip_silent(self, quiet: float) -> None:
+        """Bus Watchdog, judged by when bytes arrive: at `quiet` (perf_counter s) the pty held no unread byte, so
+        a motor last heard at `heard_at` had been silent at least quiet − heard_at; past Bus Watchdog × 20 ms with
+        torque on, its watchdog trips (−1: goals refused until it is written 0). The serving thread's own
+        scheduling never counts as silence: bytes that waited while it was starved were sent before it looked.
+        Looked at every 5 ms at most (the firmware's watchdog counts in 20 ms units)."""
+        if quiet - self._tripped_check < 0.005:
+            return
+        self._tripped_check = quiet
+        for m in self.motors.values():
+            wd = m.get("bus_watchdog")
+            if wd > 0 and quiet - m.heard_at > wd * 0.020 and m.get("torque_enable"):
+                m.set("bus_watchdog", -1)
+
+    def _drain(self) -> tuple[bytes, float]:
+        """Every byte waiting on the pty, and the instant (perf_counter s) just before the read that found it
+        empty: every byte that arrived before then has been read."""
+        chunks = []
+        while True:
+            quiet = time.perf_counter()
+            try:
+                chunk = os.read(self.master_fd, 65536)
+            except OSError:  # BlockingIOError (nothing more) or EIO (no client has the pty open)
+                chunk = b""
+            if not chunk:
+                return b"".join(chunks), quiet
+            chunks.append(chunk)
+
     def _hardware_error(self, dxl_id: int, bits: int) -> None:
         m = self.motors[dxl_id]
         m.set("hardware_error_status", bits)
@@ -236,7 +262,7 @@ class Emulator:
         m = self.motors.get(dxl_id)
         if m is None or dxl_id in self.config.missing:
             return None
-        m.watchdog_ms = 0.0
+        m.heard_at = self._heard
         return m
 
     def _status(self, m: EmulatedMotor, error: int, params: bytes = b"") -> bytes:
@@ -431,14 +457,12 @@ class Emulator:
         while not self._stop.is_set():
             ready, _, _ = select.select(fds, [], [], self.config.physics_dt)
             with self._lock:
+                data, quiet = self._drain()
                 self._step_physics()
-                if self.master_fd in ready:
-                    try:
-                        data = os.read(self.master_fd, 4096)
-                    except OSError:  # BlockingIOError (spurious wake-up) or EIO
-                        data = b""
-                    for pkt in self.parser.feed(data):
-                        self.handle(pkt)
+                self._heard = time.perf_counter()  # these bytes arrived by now (and after the last quiet instant)
+                for pkt in self.parser.feed(data):
+                    self.handle(pkt)
+                self._trip_silent(quiet)
             if control_fd is not None and control_fd in ready:
                 chunk = os.read(control_fd, 65536)
                 if not chunk:

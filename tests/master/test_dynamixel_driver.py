@@ -62,6 +62,23 @@ def motors(emu) -> dict[int, dict]:
     return {int(k): v for k, v in emu.control("state")["motors"].items()}
 
 
+def wait_for(condition, timeout: float = 5.0) -> bool:
+    """Poll `condition` until it holds or `timeout` s pass (a bound on waiting, not a timing assertion)."""
+    t_end = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > t_end:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def stall_host(hand, seconds: float = 0.3) -> None:
+    """The whole host goes silent (no loop, no host watchdog thread) for longer than the Bus Watchdog (100 ms)."""
+    hand._stop.set()
+    hand._watchdog.join()
+    time.sleep(seconds)
+
+
 def test_startup_sequence(emu):
     hand = started(emu.port)
     try:
@@ -133,11 +150,14 @@ def test_sign_decoding(emu):
         assert r.delta_l[4] - r0.delta_l[4] == pytest.approx(-r_spool * math.pi)
         assert r.gimbal[[0, 1, 2, 4]] == pytest.approx([math.pi / 2, -math.pi / 2, -0.25, -math.pi])
         # a pulling tension gives a negative goal current on a direction +1 spool: the spool reels in
-        t_end = time.monotonic() + 0.1
-        while time.monotonic() < t_end:  # keep writing: a pause > 50 ms would trip the host watchdog
+        def reeling():  # keep writing (a pause > 50 ms puts the host watchdog's safe state in between)
+            nonlocal r2
             hand.write(HandCommand(tensions=np.array([10.0] + [0.0] * 7)))
             r2 = hand.read()
-        assert hand.currents[0] < -0.3 and hand.velocities[0] < 0
+            return hand.currents[0] < -0.3 and hand.velocities[0] < 0
+
+        r2 = None
+        assert wait_for(reeling, 5.0)
         assert r2.delta_l[0] < r.delta_l[0]
         assert motors(emu)[1]["goal_current"] == pytest.approx(-ma(10.0), abs=1)
     finally:
@@ -288,10 +308,15 @@ def live_hand():
 @given(st.lists(st.floats(min_value=-1e6, max_value=1e6), min_size=8, max_size=8))
 def test_emulated_goal_current_never_above_limit(live_hand, tensions):
     emu, hand = live_hand
-    hand.write(HandCommand(tensions=np.array(tensions)))
-    hand.read()
-    state = emu.control("state")
-    assert state["stats"]["rejected_writes"] == 0
+    cmd = HandCommand(tensions=np.array(tensions))
+    with hand._lock:  # the host watchdog's safe state must not land between the write and the look
+        hand.write(cmd)
+        state = emu.control("state")
+    goal = hand.command_currents(cmd)[0]
+    # every goal is on the bus: a write refused by a tripped Bus Watchdog (a host stalled > 100 ms between
+    # examples) was re-armed and sent again by the driver, never passed silently
+    assert [state["motors"][str(i)]["goal_current"] for i in SPOOLS] == goal[:8]
+    assert state["stats"]["rejected_writes"] == 0 or hand.counters["goals_refused"] > 0
     assert all(state["max_goal_current"][str(i)] <= 1470 for i in SPOOLS)
 
 
@@ -300,9 +325,9 @@ def test_non_finite_tensions_reach_the_bus_by_the_core_rule(live_hand):
     emulated motors' Goal Current."""
     emu, hand = live_hand
     tensions = np.array([np.nan, np.inf, -np.inf, 5.0, 0.0, -3.0, 1e6, 2.0])
-    hand.write(HandCommand(tensions=tensions))
-    hand.read()
-    goal = {int(k): v["goal_current"] for k, v in emu.control("state")["motors"].items()}
+    with hand._lock:  # the host watchdog's safe state must not land between the write and the look
+        hand.write(HandCommand(tensions=tensions))
+        goal = {int(k): v["goal_current"] for k, v in emu.control("state")["motors"].items()}
     want = [ma(1.0), ma(25.0), ma(1.0), ma(5.0), 0, 0, 1470, ma(2.0)]
     for dxl_id, d, w in zip(SPOOLS, BASE["hands"]["left"]["spools"]["directions"], want, strict=True):
         assert goal[dxl_id] == pytest.approx(-d * w, abs=1), dxl_id
@@ -311,25 +336,71 @@ def test_non_finite_tensions_reach_the_bus_by_the_core_rule(live_hand):
 def test_host_watchdog_and_bus_watchdog(emu):
     hand = started(emu.port, safe_state="pretension")
     try:
-        hand.write(HandCommand(tensions=np.full(8, 20.0)))
-        assert abs(motors(emu)[1]["goal_current"]) == pytest.approx(ma(20.0), abs=1)
+        with hand._lock:  # the host watchdog waits while the test looks
+            hand.write(HandCommand(tensions=np.full(8, 20.0)))
+            assert abs(motors(emu)[1]["goal_current"]) == pytest.approx(ma(20.0), abs=1)
         time.sleep(0.25)  # the control loop stalls: more than host_watchdog_ms and the bus watchdog (100 ms)
-        state = motors(emu)
         pre = ma(1.0)
-        assert [abs(state[i]["goal_current"]) for i in SPOOLS] == pytest.approx([pre] * 8, abs=1)
-        assert all(state[i]["bus_watchdog"] == 5 for i in SPOOLS)  # kept fed: not tripped
-        assert hand.counters["watchdog_trips"] == 1 and hand.safe
-        hand.write(HandCommand(tensions=np.full(8, 20.0)))
-        assert abs(motors(emu)[1]["goal_current"]) > pre and not hand.safe
+
+        def safe_and_armed():  # the host watchdog's safe state, and the spools' watchdog fed (or re-armed by it)
+            state = motors(emu)
+            return (all(abs(abs(state[i]["goal_current"]) - pre) <= 1 for i in SPOOLS)
+                    and all(state[i]["bus_watchdog"] == 5 for i in SPOOLS))
+
+        assert wait_for(safe_and_armed)
+        assert hand.counters["watchdog_trips"] >= 1 and hand.safe
+        with hand._lock:
+            hand.write(HandCommand(tensions=np.full(8, 20.0)))
+            assert abs(motors(emu)[1]["goal_current"]) > pre and not hand.safe
         # the host goes silent altogether (watchdog thread gone): the spools' bus watchdog trips
         hand._stop.set()
         hand._watchdog.join()
-        time.sleep(0.25)
-        assert all(m["bus_watchdog"] == -1 for i, m in motors(emu).items() if i in SPOOLS)
+        assert wait_for(lambda: all(m["bus_watchdog"] == -1 for i, m in motors(emu).items() if i in SPOOLS))
         hand.config = dataclasses.replace(hand.config, status_every=1)
-        hand.read()
-        assert hand.counters["bus_watchdog_rearmed"] == 8
-        assert all(motors(emu)[i]["bus_watchdog"] == 5 for i in SPOOLS)
+        rearmed = hand.counters["bus_watchdog_rearmed"]
+        hand.read()  # the status read finds them tripped: re-armed, the last goal sent again
+        assert hand.counters["bus_watchdog_rearmed"] - rearmed == 8
+        state = motors(emu)
+        assert all(state[i]["bus_watchdog"] == 5 for i in SPOOLS)
+        assert [state[i]["goal_current"] for i in SPOOLS] == list(hand._last_goal[0][:8])
+    finally:
+        hand.close()
+
+
+@pytest.mark.parametrize("read_first", [False, True])
+def test_a_goal_after_a_host_stall_longer_than_the_bus_watchdog_is_rearmed_and_resent(emu, read_first):
+    """A stall of the whole host (GIL, scheduler) past the Bus Watchdog trips the spools; the sync write after it
+    has no status packet, so the driver looks, re-arms and sends the goal again: it reaches the bus in that cycle."""
+    hand = started(emu.port)
+    try:
+        hand.write(HandCommand(tensions=np.full(8, 20.0)))
+        stall_host(hand)
+        assert wait_for(lambda: all(motors(emu)[i]["bus_watchdog"] == -1 for i in SPOOLS))
+        if read_first:  # the loop's order: read, then write
+            assert hand.read().ok
+        hand.write(HandCommand(tensions=np.full(8, 10.0)))
+        state = motors(emu)
+        assert [abs(state[i]["goal_current"]) for i in SPOOLS] == pytest.approx([ma(10.0)] * 8, abs=1)
+        assert all(state[i]["bus_watchdog"] == 5 for i in SPOOLS)
+        assert hand.counters["goals_refused"] >= 1 and hand.counters["bus_watchdog_rearmed"] >= 8
+        assert emu.control("state")["stats"]["rejected_writes"] >= 8  # the first send was refused, not lost
+    finally:
+        hand.close()
+
+
+def test_a_spool_that_cannot_be_rearmed_is_a_fault_naming_it(emu):
+    hand = started(emu.port, safe_state="pretension")
+    try:
+        hand.write(HandCommand(tensions=np.full(8, 20.0)))
+        stall_host(hand)
+        assert wait_for(lambda: all(motors(emu)[i]["bus_watchdog"] == -1 for i in SPOOLS))
+        hand.guard.rearm(hand, [])  # nothing to re-arm: no fault
+        emu.control("fault", id=6, missing=True)
+        with pytest.raises(DynamixelFault, match=r"left spool 6 \(id 6\)"):
+            hand.guard.rearm(hand, [6])
+        assert hand.fault is not None and hand.safe
+        with pytest.raises(DynamixelFault):
+            hand.write(HandCommand(tensions=np.full(8, 20.0)))
     finally:
         hand.close()
 

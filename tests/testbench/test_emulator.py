@@ -1,5 +1,7 @@
 """Protocol 2.0 codec (CRC vectors, stuffing, parsing) and the emulator driven by the unmodified dynamixel-sdk."""
 
+import os
+import signal
 import struct
 import time
 
@@ -9,6 +11,7 @@ from dynamixel_sdk import (
     GroupBulkRead,
     GroupBulkWrite,
     GroupSyncRead,
+    GroupSyncWrite,
     PacketHandler,
     PortHandler,
 )
@@ -195,3 +198,43 @@ def test_emulator_in_process_thread():
     finally:
         port.closePort()
         emu.stop()
+
+
+def test_bus_watchdog_judges_silence_by_when_bytes_arrive():
+    """A motor's Bus Watchdog trips when no packet arrived for Bus Watchdog × 20 ms, as the firmware counts: the
+    emulator process stopped (starved) while the host keeps writing trips nothing, and every goal written meanwhile
+    lands; the host silent trips it (goals refused, Data Range Error, until it is written 0)."""
+    with EmulatorProcess({"motors": [{"id": 1, "model": 1190}]}) as emu:
+        port = PortHandler(emu.port)
+        assert port.openPort() and port.setBaudRate(4_000_000)
+        ph = PacketHandler(2.0)
+        try:
+            assert ph.write1ByteTxRx(port, 1, 64, 1) == (COMM_SUCCESS, 0)  # current mode, torque on
+            assert ph.write1ByteTxRx(port, 1, 98, 5) == (COMM_SUCCESS, 0)  # 100 ms
+            writer = GroupSyncWrite(port, ph, 102, 2)
+            writer.addParam(1, [0, 0])
+            gaps, t_prev = [], time.monotonic()
+            os.kill(emu.proc.pid, signal.SIGSTOP)  # the emulator starved for ~0.3 s
+            try:
+                for k in range(1, 31):
+                    writer.changeParam(1, [k, 0])
+                    writer.txPacket()
+                    now = time.monotonic()
+                    gaps.append(now - t_prev)
+                    t_prev = now
+                    time.sleep(0.01)
+            finally:
+                os.kill(emu.proc.pid, signal.SIGCONT)
+            state = emu.control("state")
+            if max(gaps) < 0.08:  # the host itself kept within the period (it does unless starved for 80 ms)
+                assert state["motors"]["1"]["bus_watchdog"] == 5 and state["stats"]["rejected_writes"] == 0
+                assert state["motors"]["1"]["goal_current"] == 30
+            t_end = time.monotonic() + 5.0  # the host silent: the watchdog trips
+            while emu.control("state")["motors"]["1"]["bus_watchdog"] != -1:
+                assert time.monotonic() < t_end, "the Bus Watchdog never tripped"
+                time.sleep(0.05)
+            assert ph.write2ByteTxRx(port, 1, 102, 7) == (COMM_SUCCESS, Err.DATA_RANGE)
+            assert ph.write1ByteTxRx(port, 1, 98, 0) == (COMM_SUCCESS, 0)
+            assert ph.write2ByteTxRx(port, 1, 102, 7) == (COMM_SUCCESS, 0)
+        finally:
+            port.closePort()

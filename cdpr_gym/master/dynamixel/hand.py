@@ -22,6 +22,7 @@ from cdpr_gym.core.tension import tensions_to_currents
 from cdpr_gym.errors import DeviceError, ValidationError
 from cdpr_gym.master.device import GIMBAL_JOINTS, HandCommand, HandReading
 from cdpr_gym.master.dynamixel.config import DynamixelConfig, HandConfig
+from cdpr_gym.master.dynamixel.guard import WatchdogGuard
 from cdpr_gym.master.dynamixel.port import Port
 from cdpr_gym.master.dynamixel.protocol import (
     GIMBAL_MODEL,
@@ -87,7 +88,7 @@ class DynamixelHand:
         self.hardware_errors: dict[int, list[str]] = {}
         self.counters = {"cycles": 0, "read_ok": 0, "read_failures": 0, "retries": 0, "writes": 0,
                          "port_busy_cleared": 0, "stray_replies": 0, "watchdog_trips": 0,
-                         "bus_watchdog_rearmed": 0, "mode_switches": 0}
+                         "bus_watchdog_rearmed": 0, "goals_refused": 0, "watchdog_looks": 0, "mode_switches": 0}
         self.fault: DynamixelFault | None = None
         self.safe = False
         self._lock = threading.RLock()
@@ -96,6 +97,8 @@ class DynamixelHand:
         self._stop = threading.Event()
         self._watchdog: threading.Thread | None = None
         self._last: HandReading | None = None
+        self.guard: WatchdogGuard | None = None  # the spools' Bus Watchdog, once armed (see guard.py)
+        self._last_goal: tuple | None = None  # (goal currents, goal positions) last sent
 
     # ------------------------------------------------------------------ low level
     def _clear_busy(self) -> None:
@@ -104,16 +107,27 @@ class DynamixelHand:
             self.port.is_using = False
             self.counters["port_busy_cleared"] += 1
 
+    @contextlib.contextmanager
+    def _patience(self, attempt: int):
+        """Try `attempt` (0, 1, ...) of a one-motor transaction outside the cycle: each retry waits longer for its
+        reply (+20 ms, +100 ms), so a reply late on a loaded host is read, not taken for a lost motor."""
+        self.port.slack_ms = (0.0, 20.0, 100.0)[min(attempt, 2)]
+        try:
+            yield
+        finally:
+            self.port.slack_ms = 0.0
+
     def _write_item(self, dxl_id: int, name: str, value: int, tries: int = 3) -> None:
         """Write one control-table item with status; DynamixelError naming the motor on failure."""
         it = ITEMS[name]
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}[it.size]
-        for _ in range(tries):
+        for attempt in range(tries):
             self._clear_busy()
-            result, error = fn(self.port, dxl_id, it.addr, int(value) & ((1 << (8 * it.size)) - 1))
+            with self._patience(attempt):
+                result, error = fn(self.port, dxl_id, it.addr, int(value) & ((1 << (8 * it.size)) - 1))
             if result == COMM_SUCCESS and not (error & 0x7F):
                 return
-            time.sleep(0.002)
+            time.sleep(0.002 * (attempt + 1))
         why = self.ph.getTxRxResult(result) if result != COMM_SUCCESS else self.ph.getRxPacketError(error)
         raise DynamixelError(f"{self.hand.role(dxl_id)}: writing {name} = {value} failed: {why}")
 
@@ -124,23 +138,26 @@ class DynamixelHand:
         """
         it = ITEMS[name]
         why = "no valid reply"
-        for _ in range(tries):
+        for attempt in range(tries):
             self._clear_busy()
             tx = [0] * 14
             tx[4], tx[5], tx[7] = dxl_id, 7, INST_READ
             tx[8:12] = [it.addr & 0xFF, it.addr >> 8, it.size, 0]
-            rx, result, error = self.ph.txRxPacket(self.port, tx)
+            with self._patience(attempt):
+                rx, result, error = self.ph.txRxPacket(self.port, tx)
             if result == COMM_SUCCESS and (rx[5] | (rx[6] << 8)) == it.size + 4 and not (error & 0x7F):
                 return int.from_bytes(bytes(rx[9 : 9 + it.size]), "little", signed=it.signed)
-            why = self.ph.getTxRxResult(result) if result != COMM_SUCCESS else self.ph.getRxPacketError(error)
-            time.sleep(0.002)  # let a late reply arrive; the next transmit flushes it
+            why = (self.ph.getTxRxResult(result) if result != COMM_SUCCESS else self.ph.getRxPacketError(error)
+                   or "a reply of the wrong length (a late reply to an earlier read)")
+            time.sleep(0.002 * (attempt + 1))  # let a late reply arrive; the next transmit flushes it
         raise DynamixelError(f"{self.hand.role(dxl_id)}: reading {name} failed: {why}")
 
     def _ping(self, dxl_id: int, tries: int = 2) -> int | None:
         """Model number, or None when the motor does not answer."""
-        for _ in range(tries):
+        for attempt in range(tries):
             self._clear_busy()
-            model, result, _ = self.ph.ping(self.port, dxl_id)
+            with self._patience(attempt):
+                model, result, _ = self.ph.ping(self.port, dxl_id)
             if result == COMM_SUCCESS:
                 return model
         return None
@@ -160,7 +177,7 @@ class DynamixelHand:
                 if not opened:
                     self._close_port()
                     raise DynamixelError(f"{hand.side}: cannot open {hand.port} at {self.config.baudrate} baud")
-            self.fault, self.safe, self._failures = None, False, 0
+            self.fault, self.safe, self._failures, self.guard = None, False, 0, None
             for dxl_id in self.ids:
                 model = self._ping(dxl_id, tries=3)
                 want = SPOOL_MODEL if dxl_id in hand.spool_ids else GIMBAL_MODEL
@@ -189,7 +206,7 @@ class DynamixelHand:
             if self.gimbal_mode == "position":
                 pos = [self._read_item(j.id, "present_position") for j in hand.joints]
                 goal[self.n_spool:] = self._gimbal_position_current()
-            self._sync_write(goal, pos)
+            self._send_goals(goal, pos)
             for dxl_id in self.ids:
                 self._write_item(dxl_id, "torque_enable", 1)
                 expect[dxl_id]["torque_enable"] = 1
@@ -214,6 +231,9 @@ class DynamixelHand:
                 self._write_item(dxl_id, "bus_watchdog", self.config.bus_watchdog)
                 if self._read_item(dxl_id, "bus_watchdog") != self.config.bus_watchdog:
                     raise DynamixelError(f"{hand.role(dxl_id)}: bus_watchdog does not read back")
+            if self.config.bus_watchdog:
+                self.guard = WatchdogGuard(self.port, self.ph, hand.spool_ids, self.config.bus_watchdog)
+                self.guard.suspect = True  # the arming writes fed one spool at a time: look at the first goal
             self._last_write = time.monotonic()
         if self._watchdog is None:
             self._stop.clear()
@@ -253,6 +273,7 @@ class DynamixelHand:
         wrong length; the SDK then raises IndexError or returns short data. Both count as a failed read.
         """
         self._clear_busy()
+        t0 = time.monotonic()
         try:
             result = group.fastSyncRead() if fast else group.txRxPacket()
         except IndexError:
@@ -265,6 +286,8 @@ class DynamixelHand:
         if any(len(c) != length for c in chunks):
             self.counters["stray_replies"] += 1
             return None
+        if self.guard is not None:  # every motor answered: the spools heard the host after t0
+            self.guard.heard(t0, time.monotonic())
         return chunks
 
     def _read_raw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -322,14 +345,17 @@ class DynamixelHand:
         chunks = self._group_read(self.status_reader, STATUS_LEN)
         if chunks is None:
             return  # the state read already counts bus failures
-        errors = {}
+        errors, tripped = {}, []
         for k, (dxl_id, data) in enumerate(zip(self.ids, chunks, strict=True)):
             if data[0]:
                 errors[dxl_id] = decode_hw_error(data[0]) or [f"0x{data[0]:02x}"]
             if k < self.n_spool and self.config.bus_watchdog and struct.unpack("b", data[28:29])[0] == -1:
-                self._write_item(dxl_id, "bus_watchdog", 0)
-                self._write_item(dxl_id, "bus_watchdog", self.config.bus_watchdog)
-                self.counters["bus_watchdog_rearmed"] += 1
+                tripped.append(dxl_id)
+        if tripped and not errors:  # the last goal met a tripped watchdog: re-arm, send it again, look
+            self.counters["goals_refused"] += 1
+            self.guard.rearm(self, tripped)
+            if self._last_goal is not None:
+                self._send_goals(*self._last_goal)
         self.hardware_errors = errors
         if errors:
             text = "; ".join(f"{self.hand.role(i)}: {', '.join(b)}" for i, b in errors.items())
@@ -367,7 +393,7 @@ class DynamixelHand:
 
     def _fail(self, why: str) -> None:
         """Safe state, ping every motor to name the missing ones, raise DynamixelFault."""
-        self._apply_safe()
+        self._apply_safe(verify=False)
         missing = [i for i in self.ids if self._ping(i, tries=4) is None]  # a loaded host can miss one reply
         names = ", ".join(self.hand.role(i) for i in missing)
         where = f"; not answering ping: {names}" if missing else "; every motor answers ping"
@@ -402,8 +428,18 @@ class DynamixelHand:
                 self.position_writer.changeParam(j.id, list(struct.pack("<i", int(p))))
             self.position_writer.txPacket()
 
-    def _apply_safe(self) -> None:
-        self._sync_write(self._safe_goals())
+    def _send_goals(self, goal, goal_pos: list[int] | None = None, verify: bool = True) -> None:
+        """Sync write the goals; when they may have met a tripped Bus Watchdog, WatchdogGuard.confirm looks,
+        re-arms and sends them again (a refused goal never passes silently: guard.py)."""
+        self._sync_write(goal, goal_pos)
+        self._last_goal = (goal, goal_pos)
+        if self.guard is not None:
+            self.guard.sent(time.monotonic())
+            if verify and self.fault is None:
+                self.guard.confirm(self, goal, goal_pos)
+
+    def _apply_safe(self, verify: bool = True) -> None:
+        self._send_goals(self._safe_goals(), verify=verify)
         self.safe = True
 
     def command_currents(self, cmd: HandCommand) -> tuple[list[int], list[int] | None]:
@@ -455,7 +491,7 @@ class DynamixelHand:
         with self._lock, self._bus():
             if cmd.gimbal_mode != self.gimbal_mode:
                 self._switch_gimbal_mode(cmd.gimbal_mode)
-            self._sync_write(goal, pos)
+            self._send_goals(goal, pos)
             self.counters["writes"] += 1
             self._last_write = time.monotonic()
             self.safe = False
@@ -499,6 +535,8 @@ class DynamixelHand:
                         except BUS_ERRORS as exc:  # the bus is gone: the fault is kept, the watchdog ends
                             self._lost(exc)
                             return
+                        except DynamixelFault:  # kept in `fault` (write() raises it); the safe state goes on
+                            pass
                         self._safe_sent = time.monotonic()
                         if not stalled:
                             self.counters["watchdog_trips"] += 1
@@ -550,7 +588,7 @@ class DynamixelHand:
         with self._lock:
             try:
                 if self.current_writer is not None:  # start() got far enough to have goal writers
-                    self._apply_safe()
+                    self._apply_safe(verify=False)
                 enabled = self._torque_off(rounds)
             except BUS_ERRORS as exc:
                 self._lost(exc)

@@ -82,6 +82,8 @@ class DynamixelMaster:
                         hand._apply_safe()
                     except BUS_ERRORS as exc:  # this bus went too: its fault names it
                         hand._lost(exc)
+                    except DynamixelFault:  # its goals refused past re-arming: kept in hand.fault
+                        pass
 
     def read(self) -> tuple[HandReading, HandReading]:
         """(left, right) readings; a fault on one hand puts the other safe too and raises DynamixelFault."""

@@ -21,6 +21,7 @@ class Port(PortHandler):
     def __init__(self, port_name: str, latency_ms: float):
         super().__init__(port_name)
         self.latency_ms = latency_ms
+        self.slack_ms = 0.0  # added to the packet timeout (a one-motor transaction's retry, outside the cycle)
         self.wait_s = 0.0
 
     def setupPort(self, cflag_baud):
@@ -37,7 +38,7 @@ class Port(PortHandler):
 
     def setPacketTimeout(self, packet_length):
         self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0 + self.slack_ms
 
     def readPort(self, length):
         data = self.ser.read(length)
