@@ -21,6 +21,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "hil": ("cdpr_gym.benchmarks.hw:run_hil", "master loop (thread and own process) over the driver against the HIL "
             "rig in its own process at real time, recording against it, bus-disconnect fault latency, vs the "
             "issue-11 targets"),
+    "view": ("cdpr_gym.benchmarks.view:run", "the operator's MuJoCo view beside two CPU hogs: first frame, longest "
+             "gap, frames/s, env steps/s with vs without it"),
 }
 
 

@@ -122,5 +122,8 @@ def view_summary(view, wall: float, screenshot) -> dict:
     n = int(getattr(view, "frames_drawn", 0))
     return {"view": view.kind, "view_frames": n, "view_fps": n / wall if wall > 0 else 0.0,
             "view_draw_ms": getattr(view, "draw_s", 0.0) / n * 1e3 if n else 0.0,
+            "view_draw_cpu_ms": getattr(view, "draw_cpu_s", 0.0) / n * 1e3 if n else 0.0,
+            "view_first_frame_s": getattr(view, "first_frame_s", None),
+            "view_max_gap_s": getattr(view, "max_gap_s", None),
             "overlay": [f"{a}: {b}" for a, b in view.last_overlay],
             "screenshot": None if screenshot is None else str(screenshot), "load_average": list(os.getloadavg())}

@@ -147,7 +147,14 @@ class NoView:
 
 class ThreadedView:
     """update() on the loop's thread takes a snapshot; a daemon thread draws the latest at most max_fps a
-    second (subclasses: _open(), _draw(snapshot), _close(), all on that thread)."""
+    second (subclasses: _open(), _warm(), _draw(snapshot), _close(), all on that thread).
+
+    The thread keeps the process's priority (a niced thread on a busy machine drew no frame at all) and yields by
+    its CPU time instead: after a frame that cost c s of its own CPU it sleeps at least 2c, so it takes at most a
+    third of a core from the loop whatever the load, and a frame late because the machine is busy does not make
+    it wait longer. _warm() draws once before the first step (a software GL compiles its shaders on the first
+    frame), so the first snapshot is on screen soon after the first step. `first_frame_s`: wall s from the first
+    update() to its frame drawn; `max_gap_s`: the longest wall s between two drawn frames after it."""
 
     kind = "?"
 
@@ -155,7 +162,11 @@ class ThreadedView:
         self.model, self.geometries, self.keys = model, geometries, tuple(keys)
         self.period = 1.0 / min(float(max_fps), 30.0)
         self.last_overlay: list[tuple[str, str]] = []
-        self.frames_drawn, self.draw_s = 0, 0.0  # frames drawn, wall s spent drawing them
+        self.frames_drawn, self.draw_s, self.draw_cpu_s = 0, 0.0, 0.0  # frames drawn, wall / own CPU s drawing them
+        self.first_frame_s: float | None = None
+        self.max_gap_s = 0.0
+        self._first_update: float | None = None
+        self._drawn: Snapshot | None = None  # the last snapshot drawn
         self._latest: Snapshot | None = None
         self._frame = 0
         self._rate = (None, 0, 0.0)  # (wall s, cycles, Hz) of the last rate sample
@@ -188,6 +199,8 @@ class ThreadedView:
         info = info or {}
         pixels = (obs or {}).get("pixels") if isinstance(obs, dict) else None
         hand_keys = wrapper_attr(env, "hand_keys")
+        if self._first_update is None:
+            self._first_update = time.perf_counter()
         self._frame += 1
         self._latest = Snapshot(
             frame=self._frame, t=float(d.time), qpos=d.qpos.copy(), mocap_pos=d.mocap_pos.copy(),
@@ -200,36 +213,43 @@ class ThreadedView:
 
     # ------------------------------------------------------------ the view's thread
     def _run(self) -> None:
-        try:  # the view's thread (and the GL threads it starts) yield the CPU to the loop: nice 19 on Linux
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
-        except (AttributeError, OSError):
-            pass
         try:
             self._open()
+            self._warm()
         except BaseException as exc:  # reported by __init__ on the caller's thread
             self._error = exc
             self._ready.set()
             return
         self._ready.set()
-        drawn = None
+        drawn, last = None, None
         try:
             while not self._stop.is_set():
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 snap = self._latest
                 if snap is not None and snap is not drawn:
                     self.last_overlay = overlay_lines(snap, self.keys)
                     self._draw(snap)
+                    now = time.perf_counter()
                     self.frames_drawn += 1
-                    self.draw_s += time.perf_counter() - t0
-                    drawn = snap
+                    self.draw_s += now - t0
+                    self.draw_cpu_s += time.thread_time() - c0
+                    if last is None:
+                        self.first_frame_s = now - (self._first_update or t0)
+                    else:
+                        self.max_gap_s = max(self.max_gap_s, now - last)
+                    drawn, last = snap, now
+                    self._drawn = snap
                 self._idle()
-                busy = time.perf_counter() - t0  # a slow (software) renderer draws at most 1/3 of the time
-                time.sleep(max(self.period - busy, 2.0 * busy, 0.001))
+                busy, cpu = time.perf_counter() - t0, time.thread_time() - c0  # at most 1/3 of a core
+                time.sleep(max(self.period - busy, 2.0 * cpu, 0.001))
         finally:
             self._close()
 
     def _idle(self) -> None:
         """Between frames (window events)."""
+
+    def _warm(self) -> None:
+        """Once, after _open(), before the first step: draw what a first frame needs compiled."""
 
     def close(self) -> None:
         """Draw the last snapshot (a MujocoView with `screenshot_path` writes it as a PNG there), stop the thread
@@ -237,8 +257,10 @@ class ThreadedView:
         path = getattr(self, "screenshot_path", None)
         if path is not None and self._thread.is_alive():
             self.screenshot(path)
+        t_end = time.monotonic() + 10.0  # let the last snapshot be drawn (a busy machine draws late, not never)
+        while self._thread.is_alive() and self._drawn is not self._latest and time.monotonic() < t_end:
+            time.sleep(0.01)
         if self._thread.is_alive():
-            time.sleep(2 * self.period)  # let the last snapshot be drawn
             self._stop.set()
             self._thread.join(10.0)
 

@@ -72,6 +72,14 @@ class MujocoView(ThreadedView):
         glfw.set_cursor_pos_callback(self.window, self._on_move)
         glfw.set_scroll_callback(self.window, self._on_scroll)
 
+    def _warm(self) -> None:
+        """Draw the model at its reference pose once: the GL (a software one above all) compiles its shaders here,
+        before the first step, not on the operator's first frame."""
+        d = self.data
+        self._draw(Snapshot(frame=0, t=0.0, qpos=self.model.qpos0.copy(), mocap_pos=d.mocap_pos.copy(),
+                            mocap_quat=d.mocap_quat.copy(), hands=None, follower_halted=np.zeros(2, bool),
+                            rate_hz=0.0, status={}, active_hand=None, action=None, image=None))
+
     # window events (on the view's thread, from glfw.poll_events)
     def _on_key(self, window, key, scancode, action, mods) -> None:
         if action == self._glfw.RELEASE:
