@@ -4,7 +4,8 @@ Each motor's control table is an EmulatedMotor (cdpr_gym.testbench.control_table
 emulated: a client opens `Emulator.port` with the real dynamixel-sdk/pyserial.
 Served: PING (incl. broadcast), READ, WRITE, SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ,
 BULK_WRITE, REBOOT, CLEAR; status return level, return delay time, EEPROM lock while torque is
-on, error bits (alert on hardware error), bus watchdog (judged by when bytes arrive), mode-switch side effects, fault injection.
+on, error bits (alert on hardware error), bus watchdog (judged by when bytes arrive), mode-switch side effects,
+fault injection.
 
 The motors' physics is a pluggable `Plant` (cdpr_gym.testbench.motor; default `MotorPlant`). Run the bus in-process
 on a thread (`Emulator(config).start_thread()` → pty path) or as a process (`cdpr hw emulate --config PATH`, or
@@ -168,7 +169,8 @@ class Emulator:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._last = self._heard = self._tripped_check = time.perf_counter()  # _heard: when the bytes being served had arrived by
+        # _heard: the instant by which the bytes being served had arrived
+        self._last = self._heard = self._tripped_check = time.perf_counter()
         for m in self.motors.values():
             m.heard_at = self._heard
         self._inputs: list = []  # per plant motor: its goals as last read from its table (see _step_physics)

@@ -27,10 +27,16 @@ GIMBAL = list(range(9, 14))
 ONE_HAND = [{"id": i, "model": 1190} for i in SPOOLS] + [{"id": i, "model": 1230} for i in GIMBAL]
 
 
+#: The emulator answers from a Python process that shares the CPU: on a loaded machine (a load of 4 and more on
+#: 2 cores) its reply can come 10-20 ms late. The tests give the packet timeout that slack (wire time + 2·10 ms +
+#: 2 ms) and the cycle a retry budget of 200 ms; the shipped values are for a real U2D2 (latency timer 1 ms).
+MARGIN = {"latency_timer_ms": 10, "cycle_budget_ms": 200.0}
+
+
 def config(port: str, right_port: str | None = None, **overrides) -> DynamixelConfig:
     """The shipped config on emulator ports, with top-level overrides (safe_state zero: motors at rest)."""
     data = copy.deepcopy(BASE)
-    data.update({"safe_state": "zero", "latency_timer_ms": 3, **overrides})
+    data.update({"safe_state": "zero", **MARGIN, **overrides})
     data["hands"]["left"]["port"] = port
     data["hands"]["right"]["port"] = right_port or port
     return DynamixelConfig.from_dict(data)
@@ -130,7 +136,7 @@ def test_sign_decoding(emu):
     data = copy.deepcopy(BASE)
     data["hands"]["left"]["gimbal"]["joints"]["pitch"]["sign"] = -1
     data["hands"]["left"]["gimbal"]["joints"]["yaw"]["offset"] = 0.25
-    data.update(safe_state="zero", latency_timer_ms=3)
+    data.update(safe_state="zero", **MARGIN)
     data["hands"]["left"]["port"] = data["hands"]["right"]["port"] = emu.port
     cfg = DynamixelConfig.from_dict(data)
     hand = DynamixelHand(cfg.hands["left"], cfg)
@@ -230,17 +236,17 @@ def test_missing_motor_ends_in_safe_state_naming_it(emu):
 
 
 def test_reply_latency_within_and_beyond_the_timeout(emu):
-    # packet timeout: wire time + 2·3 ms + 2 ms. The retry runs only while the cycle budget lasts, and on a loaded
-    # box one timed-out read alone can outlast the shipped 10 ms, so this test allows the retry a wide budget
+    # packet timeout: wire time + 2·10 ms + 2 ms (MARGIN). The retry runs only while the cycle budget lasts, and on
+    # a loaded box one timed-out read alone can outlast the shipped 10 ms, so this test allows the retry a wide budget
     hand = started(emu.port, cycle_budget_ms=200.0)
     try:
         emu.control("fault", latency_ms=2.0)
         assert all(hand.read().ok for _ in range(5))
-        emu.control("fault", latency_ms=30.0)  # beyond the timeout: the read and its retry both time out
+        emu.control("fault", latency_ms=70.0)  # beyond the timeout: the read and its retry both time out
         r = hand.read()
         assert not r.ok and hand.counters["read_failures"] == 1 and hand.counters["retries"] == 1
         emu.control("fault", latency_ms=0.0)
-        time.sleep(0.1)  # late replies arrive; the next transmit flushes them
+        time.sleep(0.3)  # late replies arrive; the next transmit flushes them
         assert hand.read().ok
     finally:
         emu.control("fault", latency_ms=0.0)
@@ -447,7 +453,7 @@ def test_stuck_port_in_use_flag_cleared(emu):
 def test_master_device_two_hands_and_pedal():
     with emulator() as left, emulator() as right:
         data = copy.deepcopy(BASE)
-        data.update(safe_state="zero", latency_timer_ms=3)
+        data.update(safe_state="zero", **MARGIN)
         data["hands"]["left"]["port"], data["hands"]["right"]["port"] = left.port, right.port
         data["hands"]["right"]["pedal"]["clutch"] = {"joint": "trigger", "above": 0.5}
         master = DynamixelMaster(DynamixelConfig.from_dict(data))

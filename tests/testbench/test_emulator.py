@@ -5,6 +5,7 @@ import signal
 import struct
 import time
 
+import dynamixel_sdk.port_handler
 import pytest
 from dynamixel_sdk import (
     COMM_SUCCESS,
@@ -88,6 +89,13 @@ def test_emulator_config_names_field():
         EmulatorConfig.from_dict({"motors": [{"id": 1, "model": 1190}, {"id": 2, "model": "XM430"}]})
     with pytest.raises(ConfigError, match=r"emulator.faults.drop_rate"):
         EmulatorConfig.from_dict({"motors": [{"id": 1, "model": 1190}], "faults": {"drop_rate": 2}})
+
+
+@pytest.fixture(autouse=True)
+def patient_sdk(monkeypatch):
+    """The SDK's own packet-timeout knob (LATENCY_TIMER, ms; timeout = 2·it + 2 ms + wire) at 40 ms instead of 16:
+    the emulator answers from a Python process sharing the CPU, late by tens of ms on a loaded machine."""
+    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 40)
 
 
 @pytest.fixture(scope="module")

@@ -106,8 +106,10 @@ def test_gimbal_position_goals_outside_the_ranges_are_refused_before_any_write(g
             assert hand.gimbal_mode == "current" and hand.counters["mode_switches"] == 0
             assert emu.control("log")["log"] == []  # no mode switch, no write
             state = emu.control("state")
-            assert state["stats"]["sync_writes"] <= sync_writes + 1  # at most a watchdog safe-state resend
+            # what reached the bus since is the host watchdog's safe state (zero), never the refused goals
+            assert state["stats"]["sync_writes"] >= sync_writes
             assert all(state["motors"][str(i)]["operating_mode"] == 0 for i in range(9, 14))
+            assert all(state["motors"][str(i)]["goal_current"] == 0 for i in range(1, 14))
         finally:
             hand.close()
 

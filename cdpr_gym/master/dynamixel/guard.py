@@ -31,13 +31,13 @@ class WatchdogGuard:
     refused. `looks`: Bus Watchdog reads made.
     """
 
-    def __init__(self, port, ph, spool_ids: list[int], bus_watchdog: int):
+    def __init__(self, port, ph, spool_ids: list[int], bus_watchdog: int, suspect: bool = False):
         self.ids = list(spool_ids)
         self.limit = bus_watchdog * 0.020 / 2.0  # s: half the period, the margin for bytes late on the wire
         self.reader = GroupSyncRead(port, ph, ITEMS["bus_watchdog"].addr, 1)
         for dxl_id in self.ids:
             self.reader.addParam(dxl_id)
-        self.suspect = False
+        self.suspect = suspect
         self.looks = 0
         self._heard = time.monotonic()  # the spools heard the host at some instant after this
 
@@ -88,7 +88,6 @@ class WatchdogGuard:
                 return
             if not tripped:
                 return
-            hand.counters["goals_refused"] += 1
             self.rearm(hand, tripped)
             hand._sync_write(goal, goal_pos)
             self.sent(time.monotonic())
@@ -98,7 +97,8 @@ class WatchdogGuard:
 
     def rearm(self, hand, ids: list[int]) -> None:
         """Re-arm tripped Bus Watchdogs of `hand` (write 0, then the armed value, each acknowledged); a spool that
-        does not take it is the hand's DynamixelFault naming it."""
+        does not take it is the hand's DynamixelFault naming it. Counts a refused goal (goals_refused)."""
+        hand.counters["goals_refused"] += bool(ids)
         for dxl_id in ids:
             try:
                 hand._write_item(dxl_id, "bus_watchdog", 0)

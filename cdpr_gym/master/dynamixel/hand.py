@@ -3,8 +3,7 @@
 Per hand: 8 XL330-M077 spools in current mode (cable length from multi-turn encoders, tension as goal current)
 and 5 XC330-M181 gimbal joints (current mode, or current-based position mode 5). Per cycle: one sync read of
 Present Current/Velocity/Position (address 126, 10 bytes; fast sync read when the motors support it) and one sync
-write of Goal Current (+ Goal Position for gimbal joints in position mode). Units: m, rad, N, A.
-"""
+write of Goal Current (+ Goal Position for gimbal joints in position mode). Units: m, rad, N, A."""
 
 from __future__ import annotations
 
@@ -109,8 +108,7 @@ class DynamixelHand:
 
     @contextlib.contextmanager
     def _patience(self, attempt: int):
-        """Try `attempt` (0, 1, ...) of a one-motor transaction outside the cycle: each retry waits longer for its
-        reply (+20 ms, +100 ms), so a reply late on a loaded host is read, not taken for a lost motor."""
+        """Retry `attempt` of a one-motor transaction outside the cycle waits longer (+20, +100 ms) for a late reply."""
         self.port.slack_ms = (0.0, 20.0, 100.0)[min(attempt, 2)]
         try:
             yield
@@ -231,9 +229,8 @@ class DynamixelHand:
                 self._write_item(dxl_id, "bus_watchdog", self.config.bus_watchdog)
                 if self._read_item(dxl_id, "bus_watchdog") != self.config.bus_watchdog:
                     raise DynamixelError(f"{hand.role(dxl_id)}: bus_watchdog does not read back")
-            if self.config.bus_watchdog:
-                self.guard = WatchdogGuard(self.port, self.ph, hand.spool_ids, self.config.bus_watchdog)
-                self.guard.suspect = True  # the arming writes fed one spool at a time: look at the first goal
+            if self.config.bus_watchdog:  # suspect: the arming writes fed one spool at a time, look at the first goal
+                self.guard = WatchdogGuard(self.port, self.ph, hand.spool_ids, self.config.bus_watchdog, suspect=True)
             self._last_write = time.monotonic()
         if self._watchdog is None:
             self._stop.clear()
@@ -320,6 +317,8 @@ class DynamixelHand:
         t0 = time.perf_counter()
         budget = self.config.cycle_budget_ms / 1000.0
         with self._lock, self._bus():
+            if self.fault is not None:  # the watchdog thread lost the bus meanwhile
+                raise self.fault
             self.counters["cycles"] += 1
             raw = self._read_raw()
             tries = 0
@@ -352,7 +351,6 @@ class DynamixelHand:
             if k < self.n_spool and self.config.bus_watchdog and struct.unpack("b", data[28:29])[0] == -1:
                 tripped.append(dxl_id)
         if tripped and not errors:  # the last goal met a tripped watchdog: re-arm, send it again, look
-            self.counters["goals_refused"] += 1
             self.guard.rearm(self, tripped)
             if self._last_goal is not None:
                 self._send_goals(*self._last_goal)
@@ -489,6 +487,8 @@ class DynamixelHand:
                                   f"got {cmd.gimbal_mode!r}")
         goal, pos = self.command_currents(cmd)
         with self._lock, self._bus():
+            if self.fault is not None:  # the watchdog thread lost the bus meanwhile
+                raise self.fault
             if cmd.gimbal_mode != self.gimbal_mode:
                 self._switch_gimbal_mode(cmd.gimbal_mode)
             self._send_goals(goal, pos)
