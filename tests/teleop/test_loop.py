@@ -79,12 +79,14 @@ def test_deadline_accounting_counts_overruns_and_periods():
     def cycle(t):
         calls.append(t)
         if len(calls) % 2 == 0 and len(calls) <= 10:
-            time.sleep(0.03)  # every other cycle overruns the 20 ms period; the next one catches up
+            time.sleep(0.3)  # every other cycle overruns the 200 ms period; the next one catches up
         if len(calls) == 10:
             done.set()
 
     device = Device()
-    loop = MasterLoop(cycle, device, period=0.02, max_misses=2, warmup=0)
+    # a period of 200 ms: the cycles that do not sleep keep it even when a loaded CPU (a load of 4 and more on 2
+    # cores) delays a thread by tens of ms, so only the sleeping ones overrun
+    loop = MasterLoop(cycle, device, period=0.2, max_misses=2, warmup=0)
     loop.start()
     assert done.wait(10.0)
     loop.stop()
@@ -92,7 +94,7 @@ def test_deadline_accounting_counts_overruns_and_periods():
     assert loop.overruns == 5 and loop.max_misses_in_row == 1
     stats = loop.stats()
     assert stats["cycles"] == len(calls) >= 10 and stats["overruns"] == 5
-    assert stats["period_ms"]["p99"] >= 30.0  # an overrunning cycle's period is its own duration
+    assert stats["period_ms"]["p99"] >= 300.0  # an overrunning cycle's period is its own duration
     assert stats["rate_hz"]["p1"] == pytest.approx(1e3 / stats["period_ms"]["p99"])
     assert all(b > a for a, b in zip(calls, calls[1:], strict=False))  # t: s since the loop's start
 
