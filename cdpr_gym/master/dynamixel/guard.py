@@ -71,8 +71,8 @@ class WatchdogGuard:
     def confirm(self, hand, goal, goal_pos) -> None:
         """After `hand` (a DynamixelHand) sync wrote `goal` (+ `goal_pos`): while suspect, look; re-arm the tripped
         spools and send the goal again, until an answered look finds every spool armed. A spool that trips again
-        at once, three times, is a DynamixelFault naming it; a look without an answer counts as a failed read
-        (max_failures in a row: the hand's fault naming the missing motors), the goal staying suspect."""
+        at once, three times, is a DynamixelFault naming it; a look without an answer counts toward the failed reads
+        in a row (max_failures: the hand's fault naming the missing motors), the goal staying suspect."""
         tripped: list[int] = []
         for _ in range(3):
             if not self.suspect:
@@ -81,7 +81,7 @@ class WatchdogGuard:
             tripped = self.look()
             hand.counters["watchdog_looks"] += 1
             if tripped is None:
-                hand.counters["read_failures"] += 1
+                hand.counters["watchdog_look_failures"] += 1
                 hand._failures += 1
                 if hand._failures >= hand.config.max_failures:
                     hand._fail(f"{hand._failures} consecutive failed reads (Bus Watchdog of the spools)")

@@ -85,9 +85,9 @@ class DynamixelHand:
         self.fast = False
         self.firmware: dict[int, int] = {}
         self.hardware_errors: dict[int, list[str]] = {}
-        self.counters = {"cycles": 0, "read_ok": 0, "read_failures": 0, "retries": 0, "writes": 0,
-                         "port_busy_cleared": 0, "stray_replies": 0, "watchdog_trips": 0,
-                         "bus_watchdog_rearmed": 0, "goals_refused": 0, "watchdog_looks": 0, "mode_switches": 0}
+        self.counters = {"cycles": 0, "read_ok": 0, "read_failures": 0, "retries": 0, "writes": 0, "stray_replies": 0,
+                         "port_busy_cleared": 0, "watchdog_trips": 0, "bus_watchdog_rearmed": 0, "goals_refused": 0,
+                         "watchdog_looks": 0, "watchdog_look_failures": 0, "mode_switches": 0}
         self.fault: DynamixelFault | None = None
         self.safe = False
         self._lock = threading.RLock()
