@@ -51,14 +51,22 @@ PRESETS: dict[str, dict] = {
         # one torch thread: on a shared 2-core box two threads spin on each other (50x slower under any other
         # load) while one thread is about as fast when the box is quiet
         "threads": 1,
-        "steps": 20_000,
-        "batch_size": 32,
+        # the step cost, measured (300-step runs on 3 tube_sorting demos, in one process, load 11.6-13; step/s:
+        # the earlier preset, batch 32 with dropout, 3.05; dropout 0: 3.46; dropout 0 + batch 16: 5.30; dropout 0 +
+        # dim_model 64: 4.41): 8000 steps of batch 16 without dropout take 0.23x the wall time of the earlier 20k
+        "steps": 8000,
+        "batch_size": 16,
         "num_workers": 0,
-        "save_freq": 5000,
+        "save_freq": 2000,
         "log_freq": 50,
         # the policy's own AdamW, its lr annealed (cosine) to 0 over the run after this many warmup steps
-        "cosine_warmup": 500,
-        "shift": 0.04,  # m, scene translation augmentation (see `shift_matrix`) for tasks that allow it
+        "cosine_warmup": 300,
+        # m, training-time translation of what the arms act on, along the task's `shift_axes` (tasks that allow it):
+        # "objects" moves each resting object and zone by its own offset and the arm targets near them with it, never
+        # the robot or a fixed fixture (policies.scene_shift); "arms" moves each arm's part of the scene with its
+        # gripper and carriage (`shift_matrix`, issue 13's pick_place recipe)
+        "shift": 0.04,
+        "shift_mode": "objects",
         "act": {
             "chunk_size": 20,
             "n_action_steps": 1,
@@ -69,6 +77,7 @@ PRESETS: dict[str, dict] = {
             "n_encoder_layers": 2,
             "n_decoder_layers": 1,
             "use_vae": False,  # scripted demos are unimodal; the VAE encoder would double the step cost
+            "dropout": 0.0,  # 12 % of a step; 50 demos of a scripted expert, shifted per item, are the regulariser
             # a small state-based transformer: 1e-3 reaches in 2000 steps the loss 1e-4 reaches in ~5000
             "optimizer_lr": 1e-3,
             "optimizer_lr_backbone": 1e-3,
@@ -292,26 +301,28 @@ def shift_matrix(meta) -> tuple[list[tuple[str, str]], dict[str, np.ndarray]]:
 
 
 class FrameCache:
-    """A state-only LeRobotDataset served from memory: its columns are read once into tensors, and an item is
+    """A state-only LeRobotDataset served from memory: its columns are read once into arrays, and an item is
     what lerobot's own `dataset[i]` returns (the frame's values, each `delta_indices` window clamped to the
     episode with its `<key>_is_pad` mask, the task text), cut from them. lerobot reads an item through the
-    Hugging Face dataset, which costs more CPU than the optimizer step of a small state-based policy.
+    Hugging Face dataset, which costs more CPU than the optimizer step of a small state-based policy. A batch
+    (`__getitems__`, what torch's DataLoader asks for) is cut from the arrays at once.
 
     shift (m): scene translation augmentation. Each item (its frame and its whole action chunk) moves by offsets
-    drawn uniformly in ±shift (torch's RNG, seeded by the training run), one per arm and axis on pick_place
-    (`shift_matrix`): an arm's gripper, carriage, cube, zone and targets together. With 50 demonstrations a
+    drawn uniformly in ±shift (torch's RNG, seeded by the training run). mode "objects": each resting object and
+    zone of the task by its own offset, the arm targets near them with it (`policies.scene_shift.ObjectShift`);
+    mode "arms": one offset per arm and axis on pick_place (`shift_matrix`), an arm's gripper, carriage, cube,
+    zone and targets together. With 50 demonstrations a
     state policy otherwise keys its targets on an episode's absolute coordinates: on pick_place it set cubes
     down within 5 mm on training layouts and 2-8 cm short of the zone, toward where it picked the cube up, on
     unseen ones."""
 
-    def __init__(self, dataset, shift: float = 0.0):
-        import torch
+    def __init__(self, dataset, shift: float = 0.0, mode: str = "arms"):
         from lerobot.datasets.feature_utils import get_delta_indices
 
         self.dataset = dataset
         self.shift = float(shift)
-        self.offsets, matrices = shift_matrix(dataset.meta) if shift > 0 else ([], {})
-        self.shift_matrices = {k: torch.from_numpy(m) for k, m in matrices.items()}
+        self.offsets, self.shift_matrices = shift_matrix(dataset.meta) if shift > 0 and mode == "arms" else ([], {})
+        self.object_shift = None
         table = dataset.hf_dataset.with_format(None).data.table
         keys = [k for k, f in dataset.meta.features.items() if f["dtype"] not in ("video", "image", "string")]
         self.columns = {}
@@ -323,43 +334,76 @@ class FrameCache:
                 arr = col.to_numpy(zero_copy_only=False)
             # as lerobot's torch transform (torch.tensor of Python values): floats → float32, integers → int64
             dtype = {"f": np.float32, "i": np.int64, "u": np.int64}.get(arr.dtype.kind)
-            self.columns[key] = torch.from_numpy(np.array(arr, dtype=dtype))
+            self.columns[key] = np.array(arr, dtype=dtype)
         episodes = dataset.meta.episodes
-        ep = self.columns["episode_index"].numpy()
+        ep = self.columns["episode_index"]
         self.ep_start = np.asarray(episodes["dataset_from_index"])[ep]
         self.ep_end = np.asarray(episodes["dataset_to_index"])[ep]
         deltas = get_delta_indices(dataset.delta_timestamps, dataset.fps) if dataset.delta_timestamps else {}
         self.deltas = {k: np.asarray(d) for k, d in deltas.items()}
         self.tasks = list(dataset.meta.tasks.index)
+        a2r = dataset.absolute_to_relative_idx  # absolute frame index → row, when the dataset is a subset
+        self.row_of = None
+        if a2r is not None:
+            self.row_of = np.full(max(a2r) + 1, -1, dtype=np.int64)
+            self.row_of[list(a2r)] = list(a2r.values())
+        if shift > 0 and mode == "objects":
+            self.object_shift = _object_shift(dataset.meta, self.columns, shift, len(self.deltas.get(ACTION, [1])))
 
     def __len__(self) -> int:
         return len(self.columns["index"])
 
     def __getitem__(self, idx: int) -> dict:
+        return self.__getitems__([idx])[0]
+
+    def __getitems__(self, indices) -> list[dict]:
+        """Items for a batch of rows, cut from the columns at once (torch's DataLoader fetches a batch so)."""
         import torch
 
-        item = {k: v[idx] for k, v in self.columns.items()}
-        a = int(item["index"])
-        start, end = self.ep_start[idx], self.ep_end[idx]
+        idx = np.asarray(indices, dtype=np.int64)
+        batch = {k: v[idx] for k, v in self.columns.items()}
+        a = batch["index"]
+        start, end = self.ep_start[idx][:, None], self.ep_end[idx][:, None]
+        rows = {}
         for key, delta in self.deltas.items():
-            q = np.clip(a + delta, start, end - 1)
-            a2r = self.dataset.absolute_to_relative_idx
-            rel = q if a2r is None else np.array([a2r[i] for i in q])
-            item[key] = self.columns[key][rel]
-            item[f"{key}_is_pad"] = torch.from_numpy((a + delta < start) | (a + delta >= end))
-        item["task"] = self.tasks[int(item["task_index"])]
+            want = a[:, None] + delta[None, :]
+            q = np.clip(want, start, end - 1)
+            rows[key] = q if self.row_of is None else self.row_of[q]
+            batch[key] = self.columns[key][rows[key]]
+            batch[f"{key}_is_pad"] = (want < start) | (want >= end)
+        if self.object_shift is not None:
+            n = (len(idx), len(self.object_shift.entities), len(self.object_shift.axes))
+            offsets = ((torch.rand(n) * 2.0 - 1.0) * self.shift).numpy()
+            self.object_shift.apply(idx, rows[ACTION], batch[ENV_STATE], batch[ACTION], offsets)
         if self.offsets:
-            offsets = (torch.rand(len(self.offsets)) * 2.0 - 1.0) * self.shift
+            offsets = ((torch.rand(len(idx), len(self.offsets)) * 2.0 - 1.0) * self.shift).numpy()
             for key, m in self.shift_matrices.items():
-                item[key] = item[key] + m @ offsets  # a new tensor: a frame's own value is a view of the cache
-        return item
+                move = offsets @ m.T  # (B, dims): the frame and its whole action chunk alike
+                batch[key] = batch[key] + (move[:, None, :] if batch[key].ndim == 3 else move)
+        tensors = {k: torch.from_numpy(v) for k, v in batch.items()}
+        return [{**{k: v[i] for k, v in tensors.items()}, "task": self.tasks[int(batch["task_index"][i])]}
+                for i in range(len(idx))]
 
     def __getattr__(self, name):
         return getattr(self.dataset, name)
 
 
+def _object_shift(meta, columns, shift: float, chunk: int):
+    """The ObjectShift of a dataset of one of our tasks that declares `shift_axes` (None otherwise)."""
+    from cdpr_gym.config import SIDES
+    from cdpr_gym.envs.tasks import TASKS
+    from policies.scene_shift import ObjectShift
+
+    task = next((t for t in TASKS.values() if t.instruction in set(meta.tasks.index)), None)
+    if task is None or not task.shift_axes or ENV_STATE not in columns:
+        return None
+    names = {k: meta.features[k]["names"] for k in (STATE, ENV_STATE, ACTION)}
+    return ObjectShift(names, columns, task.objects, task.zones, SIDES, task.shift_axes, shift, chunk,
+                       task.shift_together)
+
+
 @contextlib.contextmanager
-def _cached_training_data(shift: float = 0.0):
+def _cached_training_data(shift: float = 0.0, mode: str = "arms"):
     """While active, lerobot's training loop reads state-only datasets through a FrameCache (with `shift`)."""
     import lerobot.scripts.lerobot_train as lt
 
@@ -368,7 +412,7 @@ def _cached_training_data(shift: float = 0.0):
     def cached(cfg):
         train_ds, eval_ds = make(cfg)
         if not train_ds.meta.video_keys and not train_ds.meta.image_keys:
-            train_ds = FrameCache(train_ds, shift)
+            train_ds = FrameCache(train_ds, shift, mode)
         return train_ds, eval_ds
 
     lt.make_train_eval_datasets = cached
@@ -453,7 +497,8 @@ def train(
     saved_argv, sys.argv = sys.argv, argv  # lerobot's validate() reads --config_path from sys.argv on resume
     t0 = time.perf_counter()
     try:
-        with _cached_training_data(PRESETS.get(preset, {}).get("shift", 0.0)):
+        p = PRESETS.get(preset, {})
+        with _cached_training_data(p.get("shift", 0.0), p.get("shift_mode", "arms")):
             lerobot_train(cfg)
     finally:
         sys.argv = saved_argv

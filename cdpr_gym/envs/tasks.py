@@ -74,6 +74,8 @@ class Task:
     # arm's part (its gripper, carriage, and the objects and zones named after its side) may move on its own
     shift_axes: tuple[str, ...] = ()
     shift_per_side = False
+    # objects that are one piece while they rest (a pen's barrel and its cap): an object shift moves them alike
+    shift_together: tuple[tuple[str, ...], ...] = ()
 
     @classmethod
     def environment_state_names(cls) -> list[str]:
@@ -167,6 +169,7 @@ class TubeSorting(Task):
     max_episode_steps = 700
     objects = ("tube_red_0", "tube_red_1", "tube_blue_0", "tube_blue_1")
     units = objects
+    shift_axes = ("x", "y")  # the tubes stand on the open table; the rack is fixed (no zone, never shifted)
     half_height = 0.06  # tube half length (m)
     rack_x = 0.15  # rack centre x (m)
     rows = MappingProxyType({"red": 0.115, "blue": 0.185})  # slot row centre x (m) by colour
@@ -293,6 +296,7 @@ class PenUncap(Task):
     units = ("pen",)
     phases = ("reach", "grasp", "pull", "separate")
     shift_axes = ("x", "y")  # the pen anywhere within reach: everything the task depends on moves with it
+    shift_together = (("pen_barrel", "pen_cap"),)  # the cap sits on the barrel until pulled
     radius = 0.009  # barrel radius (m): its centre's height resting on the table
     cap_offset = 0.064  # cap centre from the barrel centre along the pen axis with the cap on (m)
     centre_offset = 0.015  # pen midpoint from the barrel centre along the axis (m)

@@ -123,6 +123,32 @@ def test_scene_shift_moves_each_arms_part_of_the_scene_together_and_nothing_else
     assert bool((plain[0][STATE] == ds[0][STATE]).all())  # the cache itself is never shifted
 
 
+def test_a_batch_is_its_items_and_the_object_shift_moves_resting_objects_not_the_robot(recorded, tmp_path):
+    import torch
+    from lerobot.datasets.factory import make_dataset
+
+    ds = make_dataset(make_config(recorded, "act", "cpu", out=tmp_path / "run"))
+    plain = FrameCache(ds)
+    rows = [0, 59, 60, 70]
+    for a, b in zip(plain.__getitems__(rows), [plain[i] for i in rows], strict=True):
+        assert set(a) == set(b) and all(a[k] == b[k] if k == "task" else bool((a[k] == b[k]).all()) for k in a)
+    shifted = FrameCache(ds, shift=0.04, mode="objects")
+    assert shifted.offsets == [] and shifted.object_shift is not None  # no arm shift: the objects move
+    col = {n: i for i, n in enumerate(ds.meta.features[ENV_STATE]["names"])}
+    torch.manual_seed(0)
+    a, b = plain[0], shifted[0]  # frame 0: both cubes rest where the episode put them
+    assert bool((a[STATE] == b[STATE]).all())  # the robot's own state never moves
+    d = (b[ENV_STATE] - a[ENV_STATE]).numpy()
+    for cube in ("cube_left", "cube_right"):
+        for ax in ("x", "y"):
+            off = d[col[f"{cube}_{ax}"]]
+            assert 0 < abs(off) <= 0.04
+            for side in ("left", "right"):  # what each gripper sees of the cube moves with it
+                assert d[col[f"{cube}_rel_{side}_{ax}"]] == pytest.approx(off, abs=1e-6)
+        assert d[col[f"{cube}_z"]] == 0.0
+    assert d[col["cube_left_x"]] != d[col["cube_right_x"]]  # each object its own offset
+
+
 def test_pick_place_arms_move_independently():
     expert = make_expert(TASK)
     env = gym.make(resolve_task(TASK), obs_type="state")
