@@ -107,6 +107,7 @@ def run_pipeline(
         "eval_episodes": result.episodes,
         "success_rate": result.success_rate,
         "ci95": list(result.ci95),
+        "failures": result.failures,  # failed episodes by the phase they ended in
         "task": task,
         "policy": policy,
         "preset": preset,

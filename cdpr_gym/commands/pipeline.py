@@ -10,7 +10,7 @@ from pathlib import Path
 from cdpr_gym.commands import add_task_argument, count, positive_int, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
-KEYS = ("demos", "train_steps", "train_minutes", "eval_episodes", "success_rate")
+KEYS = ("task", "preset", "demos", "train_steps", "train_minutes", "eval_episodes", "success_rate", "ci95", "failures")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, help="dataloader worker processes (default: the preset's)")
     parser.add_argument("--out", type=Path, required=True, help="output dir (data, train, videos, report)")
     parser.add_argument(
-        "--json", type=Path, help="write {demos, train_steps, train_minutes, eval_episodes, success_rate} here"
+        "--json", type=Path,
+        help="write {task, preset, demos, train_steps, train_minutes, eval_episodes, success_rate, ci95, failures}",
     )
 
 

@@ -204,8 +204,11 @@ def test_pipeline_records_trains_evaluates_and_reports(tmp_path):
     ]
     assert cdpr(argv) == 0
     result = json.loads(summary.read_text())
-    assert set(result) == {"demos", "train_steps", "train_minutes", "eval_episodes", "success_rate"}
+    assert set(result) == {"task", "preset", "demos", "train_steps", "train_minutes", "eval_episodes",
+                           "success_rate", "ci95", "failures"}
+    assert (result["task"], result["preset"]) == (TASK, "cpu")
     assert (result["demos"], result["train_steps"], result["eval_episodes"]) == (1, 2, 1)
+    assert sum(result["failures"].values()) == 1 - round(result["success_rate"])
     assert (out / "report.md").is_file() and (out / "report.png").stat().st_size > 0
     evaluation = json.loads((out / "eval.json").read_text())
     assert evaluation["seeds"] == [1000]
