@@ -113,13 +113,16 @@ class PolicyAgent:
         return [k.removeprefix(IMAGES) for k in self.input_keys if k.startswith(IMAGES)]
 
     def env_kwargs(self) -> dict:
-        """`gym.make` kwargs giving the policy's observations: obs_type, cameras, image size (H, W)."""
+        """`gym.make` kwargs giving the policy's observations: obs_type, cameras, image size (H, W), and the
+        control_dt of its dataset's fps where that is not the env's default 50 fps."""
+        rate = {"control_dt": 1.0 / int(self.fps)} if self.fps is not None and int(self.fps) != 50 else {}
         if not self.cameras:
-            return {"obs_type": "state"}
+            return {"obs_type": "state", **rate}
         if ENV_STATE in self.input_keys:
             raise ValueError(f"policy {self.path}: the env cannot give pixels and {ENV_STATE} together")
         h, w, _ = self.features[IMAGES + self.cameras[0]]["shape"]
-        return {"obs_type": "pixels_agent_pos", "cameras": tuple(self.cameras), "image_size": (int(h), int(w))}
+        return {"obs_type": "pixels_agent_pos", "cameras": tuple(self.cameras), "image_size": (int(h), int(w)),
+                **rate}
 
     def check_env(self, env) -> None:
         """Raise ValueError unless the env's rate, named dims and image sizes equal the training dataset's."""

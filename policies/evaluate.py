@@ -107,6 +107,8 @@ def evaluate(
         kwargs.setdefault("image_size", VIDEO_SIZE)
         kwargs["render_mode"] = "rgb_array"
     env_id = resolve_task(task)
+    if "control_dt" in kwargs:  # the task's step limit is in 50 fps steps: the same seconds at the agent's rate
+        kwargs.setdefault("max_episode_steps", round(gym.spec(env_id).max_episode_steps * 0.02 / kwargs["control_dt"]))
     probe = gym.make(env_id, **kwargs)
     try:
         agent.check_env(probe)

@@ -3,11 +3,11 @@
     summary = run_pipeline("pick_place", demos=50, preset="cpu", out="runs/pp50")
 
 OUT/data is the dataset (scripted operator on the simulated master by default, state only for the cpu preset,
-head camera for gpu), OUT/train the training run, OUT/eval.json the evaluation, OUT/videos a few episodes,
-OUT/report.md + report.png the report. Evaluation seeds start at `eval_seed` (default 1000), away from the
-demos' seeds 0..N-1 (an overlap is refused), so the policy is scored on layouts it never saw; the learning
-curve's success points are each intermediate checkpoint on the first `curve_episodes` of them. Re-running
-with the same OUT reuses a complete dataset and resumes the training run.
+the image presets' cameras at their image size), OUT/train the training run, OUT/eval.json the evaluation,
+OUT/videos a few episodes, OUT/report.md + report.png the report. Evaluation seeds start at `eval_seed` (default
+1000), away from the demos' seeds 0..N-1 (an overlap is refused), so the policy is scored on layouts it never
+saw; the learning curve's success points are each intermediate checkpoint on the first `curve_episodes` of them.
+Re-running with the same OUT reuses a complete dataset and resumes the training run.
 """
 
 from __future__ import annotations
@@ -17,9 +17,11 @@ import time
 from pathlib import Path
 
 
-def record_demos(task: str, demos: int, root: Path, master: str = "sim", cameras: tuple[str, ...] = ()) -> dict:
-    """Record `demos` scripted episodes with the recorder (seeds 0..N-1), or reuse a complete dataset at `root`;
-    returns {"episodes", "success_rate", "minutes", "master"}."""
+def record_demos(task: str, demos: int, root: Path, master: str = "sim", cameras: tuple[str, ...] = (),
+                 image_size: tuple[int, int] = (240, 320), fps: int = 50) -> dict:
+    """Record `demos` scripted episodes with the recorder (seeds 0..N-1; `cameras` at `image_size` (H, W),
+    `fps` frames per second), or reuse a complete dataset at `root`; returns {"episodes", "success_rate",
+    "minutes", "master"}."""
     from policies.experts import make_expert
     from recorder.dataset import read_episode_metadata
     from recorder.session import RecordConfig, record
@@ -28,7 +30,7 @@ def record_demos(task: str, demos: int, root: Path, master: str = "sim", cameras
     t0 = time.perf_counter()
     if not meta:
         record(RecordConfig(task=task, root=root, episodes=demos, master=master, operator="scripted", cameras=cameras,
-                            expert_factory=make_expert))
+                            image_size=tuple(image_size), fps=int(fps), expert_factory=make_expert))
         meta = read_episode_metadata(root)
     elif len(meta) != demos:
         raise ValueError(f"out: {root} holds {len(meta)} episodes, not {demos}; choose another --out")
@@ -79,15 +81,19 @@ def run_pipeline(
     from policies.agents import PolicyAgent
     from policies.evaluate import ENVS, evaluate
     from policies.report import comparison_row, write_report
-    from policies.train import train
+    from policies.train import PRESETS, train
 
     if eval_seed < demos:
         raise ValueError(f"eval_seed: {eval_seed} overlaps the demonstrations' seeds 0..{demos - 1}")
     envs = envs or ENVS
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cameras = () if preset == "cpu" else ("head",)
-    demo = record_demos(task, demos, out / "data", master, cameras)
+    if preset not in PRESETS:
+        raise ValueError(f"preset: {preset!r} is not one of {', '.join(PRESETS)}")
+    p = PRESETS[preset]
+    cameras = tuple(p.get("cameras", ())) if p["inputs"] == "images" else ()
+    demo = record_demos(task, demos, out / "data", master, cameras, p.get("image_size", (240, 320)),
+                        p.get("fps", 50))
     run_dir = out / "train"
     resume = (run_dir / "checkpoints" / "last").exists()
     trained = train(

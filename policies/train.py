@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from policies.video_cache import decode_frames
 from recorder.dataset import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE, open_dataset, open_metadata, video_backend
 
 CURVE_FILE = "learning_curve.csv"
@@ -85,15 +86,68 @@ PRESETS: dict[str, dict] = {
             "scheduler_warmup_steps": 100,
         },
     },
+    # cameras + state (what a real follower has), the image policy `act_cnn` (ACT with a small encoder trained from
+    # scratch), sized for this 2-core CPU: three 72x96 cameras (the head camera finds the cubes and zones, the
+    # wrist cameras see the grasp), ACT as small as the cpu preset's, random-shift augmentation (act_cnn). Demos
+    # at 25 fps: a software-rendered camera costs ~20 ms of CPU per frame (shadow pass), the dominant cost of
+    # recording and evaluating, and half the frames halve it
+    "cpu_images": {
+        "inputs": "images",
+        "cameras": ("head", "left_wrist", "right_wrist"),
+        "image_size": (72, 96),
+        "fps": 25,
+        "device": "cpu",
+        "threads": 1,
+        "steps": 12_000,
+        "batch_size": 16,
+        "num_workers": 0,
+        "save_freq": 2000,
+        "log_freq": 50,
+        "cosine_warmup": 500,
+        "act": {
+            "type": "act_cnn",
+            "cnn_channels": (32, 64, 64, 128),
+            "shift_pixels": 4,
+            "chunk_size": 20,
+            "n_action_steps": 1,
+            "temporal_ensemble_coeff": 0.01,
+            "dim_model": 128,
+            "n_heads": 8,
+            "dim_feedforward": 512,
+            "n_encoder_layers": 2,
+            "n_decoder_layers": 1,
+            "use_vae": False,
+            # from scratch with GroupNorm: AdamW at 5e-4 (ACT's 1e-5 is for a pretrained ResNet)
+            "optimizer_lr": 5e-4,
+            "optimizer_lr_backbone": 5e-4,
+        },
+        "diffusion": {"pretrained_backbone_weights": None},
+    },
+    # the same image policy at a GPU's scale: larger images and encoder, ACT's width, more steps
     "gpu": {
         "inputs": "images",
+        "cameras": ("head", "left_wrist", "right_wrist"),
+        "image_size": (120, 160),
         "device": "cuda",
-        "steps": 100_000,
-        "batch_size": 8,
-        "num_workers": 4,
-        "save_freq": 20_000,
+        "steps": 60_000,
+        "batch_size": 32,
+        "num_workers": 0,
+        "save_freq": 10_000,
         "log_freq": 200,
-        "act": {"pretrained_backbone_weights": None},
+        "cosine_warmup": 1000,
+        "act": {
+            "type": "act_cnn",
+            "cnn_channels": (32, 64, 128, 256),
+            "cnn_extra_convs": 1,
+            "shift_pixels": 6,
+            "chunk_size": 20,
+            "n_action_steps": 1,
+            "temporal_ensemble_coeff": 0.01,
+            "dim_model": 256,
+            "use_vae": False,
+            "optimizer_lr": 3e-4,
+            "optimizer_lr_backbone": 3e-4,
+        },
         "diffusion": {"pretrained_backbone_weights": None, "batch_size": 64},
     },
 }
@@ -116,6 +170,13 @@ class TrainResult:
         return self.out / "checkpoints" / "last" / "pretrained_model"
 
 
+def policy_type(policy: str, preset: dict) -> str:
+    """The lerobot policy type a preset trains for `policy` (the image presets' ACT is `act_cnn`)."""
+    if preset[policy].get("type") == "act_cnn":
+        import policies.act_cnn  # noqa: F401  (registers the type with lerobot)
+    return preset[policy].get("type", policy)
+
+
 def _policy_config(policy: str, preset: dict, meta, overrides: dict | None = None):
     """lerobot policy config for a dataset: the preset's inputs and policy fields (+ `overrides`), action output,
     normalisation incl. ENV."""
@@ -135,9 +196,9 @@ def _policy_config(policy: str, preset: dict, meta, overrides: dict | None = Non
     else:
         keys = [STATE, *sorted(k for k in features if k.startswith(IMAGES))]
         if len(keys) == 1:
-            raise ValueError(f"dataset {meta.root}: preset 'gpu' needs camera features '{IMAGES}<cam>'")
-    fields = {k: v for k, v in preset[policy].items() if k != "batch_size"} | (overrides or {})
-    cfg = make_policy_config(policy, device=preset["device"], push_to_hub=False, **fields)
+            raise ValueError(f"dataset {meta.root}: an image preset needs camera features '{IMAGES}<cam>'")
+    fields = {k: v for k, v in preset[policy].items() if k not in ("batch_size", "type")} | (overrides or {})
+    cfg = make_policy_config(policy_type(policy, preset), device=preset["device"], push_to_hub=False, **fields)
     cfg.input_features = {k: features[k] for k in keys}
     cfg.output_features = {ACTION: features[ACTION]}
     norm = dict(cfg.normalization_mapping)
@@ -292,7 +353,8 @@ def shift_matrix(meta) -> tuple[list[tuple[str, str]], dict[str, np.ndarray]]:
 
 
 class FrameCache:
-    """A state-only LeRobotDataset served from memory: its columns are read once into tensors, and an item is
+    """A LeRobotDataset served from memory: its columns are read once into tensors (its videos decoded once,
+    `decode_frames`; an image is served as the current frame only), and an item is
     what lerobot's own `dataset[i]` returns (the frame's values, each `delta_indices` window clamped to the
     episode with its `<key>_is_pad` mask, the task text), cut from them. lerobot reads an item through the
     Hugging Face dataset, which costs more CPU than the optimizer step of a small state-based policy.
@@ -331,6 +393,7 @@ class FrameCache:
         deltas = get_delta_indices(dataset.delta_timestamps, dataset.fps) if dataset.delta_timestamps else {}
         self.deltas = {k: np.asarray(d) for k, d in deltas.items()}
         self.tasks = list(dataset.meta.tasks.index)
+        self.images = decode_frames(dataset) if dataset.meta.video_keys else {}
 
     def __len__(self) -> int:
         return len(self.columns["index"])
@@ -348,6 +411,8 @@ class FrameCache:
             item[key] = self.columns[key][rel]
             item[f"{key}_is_pad"] = torch.from_numpy((a + delta < start) | (a + delta >= end))
         item["task"] = self.tasks[int(item["task_index"])]
+        for key, frames in self.images.items():
+            item[key] = frames[idx].float() / 255.0
         if self.offsets:
             offsets = (torch.rand(len(self.offsets)) * 2.0 - 1.0) * self.shift
             for key, m in self.shift_matrices.items():
@@ -360,14 +425,16 @@ class FrameCache:
 
 @contextlib.contextmanager
 def _cached_training_data(shift: float = 0.0):
-    """While active, lerobot's training loop reads state-only datasets through a FrameCache (with `shift`)."""
+    """While active, lerobot's training loop reads datasets through a FrameCache (with `shift`), unless a policy
+    reads a window of camera frames (diffusion's n_obs_steps)."""
     import lerobot.scripts.lerobot_train as lt
 
     make = lt.make_train_eval_datasets
 
     def cached(cfg):
         train_ds, eval_ds = make(cfg)
-        if not train_ds.meta.video_keys and not train_ds.meta.image_keys:
+        windows = set(train_ds.delta_timestamps or {}) & set(train_ds.meta.video_keys)
+        if not train_ds.meta.image_keys and not windows:  # frame windows of a camera: lerobot decodes them
             train_ds = FrameCache(train_ds, shift)
         return train_ds, eval_ds
 

@@ -17,7 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_task_argument(parser, default="pick_place")
     parser.add_argument("--demos", type=positive_int, default=50,
                         help="scripted demonstrations to record (seeds 0..N-1)")
-    parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="training preset (see cdpr train)")
+    parser.add_argument("--preset", choices=("cpu", "cpu_images", "gpu"), default="cpu",
+                        help="training preset (see cdpr train)")
     parser.add_argument("--policy", choices=("act", "diffusion"), default="act", help="lerobot policy type")
     parser.add_argument("--steps", type=positive_int, help="training steps (default: the preset's)")
     parser.add_argument("--eval-episodes", type=positive_int, default=50, help="evaluation episodes")

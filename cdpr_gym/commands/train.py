@@ -14,7 +14,8 @@ from cdpr_gym.errors import DatasetError, ValidationError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--root", type=Path, help="dataset root (LeRobot v3.0; not needed with --resume)")
     parser.add_argument("--policy", choices=("act", "diffusion"), default="act", help="lerobot policy type")
-    parser.add_argument("--preset", choices=("cpu", "gpu"), default="cpu", help="cpu: state-based, small; gpu: images")
+    parser.add_argument("--preset", choices=("cpu", "cpu_images", "gpu"), default="cpu",
+                        help="cpu: state-based, small; cpu_images: cameras + state, CPU-sized; gpu: images, larger")
     parser.add_argument("--steps", type=positive_int, help="total optimizer steps (default: the preset's)")
     parser.add_argument("--batch-size", type=int, help="batch size (default: the preset's)")
     parser.add_argument("--out", type=Path, help="run directory (default outputs/train/<dataset>_<policy>_<preset>)")

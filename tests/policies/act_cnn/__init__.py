@@ -1,0 +1,1 @@
+"""Tests of policies.act_cnn."""
