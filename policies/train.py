@@ -106,7 +106,8 @@ PRESETS: dict[str, dict] = {
         "cosine_warmup": 500,
         "act": {
             "type": "act_cnn",
-            "cnn_channels": (32, 64, 64, 128),
+            # 16 channels at the first (full-size) stage: 32 there cost ~40 % more per step for three cameras
+            "cnn_channels": (16, 32, 64, 128),
             "shift_pixels": 4,
             "chunk_size": 20,
             "n_action_steps": 1,
