@@ -101,7 +101,7 @@ PRESETS: dict[str, dict] = {
         "steps": 12_000,
         "batch_size": 16,
         "num_workers": 0,
-        "save_freq": 2000,
+        "save_freq": 1000,
         "log_freq": 50,
         "cosine_warmup": 500,
         "act": {
