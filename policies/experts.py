@@ -101,6 +101,7 @@ class ScriptedExpert:
             self.arm_speed = np.full(len(SIDES), self.speed_factor)
             self.arm_extra_hold = np.zeros(len(SIDES), dtype=int)
         self._phases: list[Phase] | None = None
+        self._rail = True  # the follower has rails (the seed's); False from the first act() on a standard follower
         self._index = [0] * len(SIDES)  # per arm when independent, else both entries equal
         self._hold = [0] * len(SIDES)
         self._target = np.concatenate([goal(HOME_POS[s], 0.0, GRIPPER_OPEN, 0.0) for s in SIDES])
@@ -114,11 +115,19 @@ class ScriptedExpert:
         """Desired 16-D follower target (float32) for this control step."""
         if self._phases is None:
             self._phases = self.plan(self._scene(obs_or_env))
+            env = getattr(obs_or_env, "unwrapped", obs_or_env)
+            if isinstance(env, FollowerEnv) and env.standard is not None:  # a standard follower: no rail
+                self._rail = False
+                self._target[:] = env.home_target()
         if self.independent_arms:
             for k in range(len(SIDES)):
                 self._step_arms((k,))
         else:
             self._step_arms(range(len(SIDES)))
+        if not self._rail:  # the 8th value drives no rail: held at 0 (a 7-DoF arm's elbow at its home posture)
+            out = self._target.astype(np.float32)
+            out[[7, 15]] = 0.0
+            return out
         return self._target.astype(np.float32)
 
     def _step_arms(self, arms) -> None:
@@ -367,13 +376,13 @@ def make_expert(task: str, **kwargs) -> ScriptedExpert:
     return EXPERTS[task_name(task)](**kwargs)
 
 
-def run_direct(task: str, episodes: int, seed: int = 0, progress=None) -> list[bool]:
+def run_direct(task: str, episodes: int, seed: int = 0, progress=None, follower: str = "seed") -> list[bool]:
     """Run the expert with its targets fed straight to the env; per-episode success (seeds seed .. seed+N-1)."""
     import gymnasium as gym
 
     from cdpr_gym.registration import resolve_task
 
-    env = gym.make(resolve_task(task), obs_type="state")
+    env = gym.make(resolve_task(task), obs_type="state", follower=follower)
     expert = make_expert(task, control_dt=env.unwrapped.control_dt)
     results = []
     try:

@@ -26,7 +26,8 @@ def tilt_stats(tilts_rad: np.ndarray) -> dict:
     }
 
 
-def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, **scripted_kwargs) -> dict:
+def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, follower: str = "seed",
+                       **scripted_kwargs) -> dict:
     """Run the task's scripted expert through the simulated master for seeds seed .. seed+episodes−1.
 
     Returns {"task", "episodes", "successes", "success_rate", "clutches", "per_episode", "platform_tilt_deg",
@@ -40,7 +41,7 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
     from cdpr_gym.registration import resolve_task, task_name
     from policies.experts import make_expert
 
-    env = gym.make(resolve_task(task), obs_type="state")
+    env = gym.make(resolve_task(task), obs_type="state", follower=follower)
     base = env.unwrapped
     expert = make_expert(task, control_dt=base.control_dt)
     scripted = ScriptedTeleop(base, seed=seed, **scripted_kwargs)
@@ -83,12 +84,13 @@ def loop_options(loop_rate: float | None, loop_latency: float = 0.0, timestep: f
 
 def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False, loop_rate: float | None = None,
                   loop_latency: float = 0.0, orientation_hold: str | None = None, tension_mode: str | None = None,
-                  geometry: str | None = None, progress=None) -> dict:
+                  geometry: str | None = None, progress=None, follower: str = "seed") -> dict:
     """A task's scripted expert over seeds seed .. seed+episodes−1, fed straight to the env (direct) or through
     the simulated master: {task, episodes, successes, success_rate} and, through the master, the geometry
     variant, loop_rate_hz (default the core's), loop_latency_s, the tension mode and hold the core ran and the
     platforms' tilt over every core cycle. orientation_hold: "on" (asks for the measured mode), "off" (the nominal
-    one) or None (the geometry's own); geometry: a shipped variant name (default: the default layout)."""
+    one) or None (the geometry's own); geometry: a shipped variant name (default: the default layout); follower:
+    the env's arms (cdpr_gym.follower.standard.FOLLOWERS)."""
     from cdpr_gym.core.controller import FROM_GEOMETRY, control_mode
     from cdpr_gym.core.geometry import CdprGeometry
     from cdpr_gym.teleop.cycle import CORE_RATE_HZ
@@ -96,7 +98,7 @@ def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False,
 
     master: dict = {}
     if direct:
-        results = run_direct(task, episodes, seed, progress)
+        results = run_direct(task, episodes, seed, progress, follower)
     else:
         scripted = loop_options(loop_rate, loop_latency)
         if geometry:
@@ -104,7 +106,7 @@ def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False,
         g = scripted["geometries"][0] if geometry else CdprGeometry.default("left")
         mode, hold = control_mode(g, tension_mode or {"on": "measured", "off": "nominal"}.get(orientation_hold),
                                   {"on": "on", "off": None}.get(orientation_hold, FROM_GEOMETRY))
-        out = run_through_master(task, episodes, seed, progress=progress,
+        out = run_through_master(task, episodes, seed, progress=progress, follower=follower,
                                  controller={"tension_mode": mode, "orientation_hold": hold}, **scripted)
         results = out["per_episode"]
         master = {"geometry": geometry or "default", "loop_rate_hz": loop_rate or CORE_RATE_HZ,
@@ -112,5 +114,5 @@ def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False,
                   "platform_tilt_deg": out["platform_tilt_deg"],
                   "tilt_below_15_fraction": out["tilt_below_15_fraction"]}
     successes = int(sum(bool(r) for r in results))
-    return {"task": task, "episodes": len(results), "successes": successes, "success_rate": successes / len(results),
+    return {"task": task, "follower": follower, "episodes": len(results), "successes": successes, "success_rate": successes / len(results),
             **master}

@@ -32,6 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--geometry", default=None, metavar="NAME",
                         help="a shipped geometry variant cdpr_<side>_NAME.yaml instead of the default (e.g. "
                              "crossed, the seed's layout that needs the orientation hold; twisted_wide)")
+    parser.add_argument("--follower", choices=["seed", "aloha", "panda", "ur5e", "so100"], default="seed",
+                        help="the follower's arms: the seed's (default) or a standard model through mink IK")
     parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate, ...} here")
 
 
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
 
     from policies.master_experts import expert_report
 
-    how = "direct" if args.direct else "through master"
+    how = ("direct" if args.direct else "through master") + ("" if args.follower == "seed" else f", {args.follower}")
     with tqdm(total=args.episodes, desc=f"{task} ({how})", unit="ep") as bar:
         wins: list[bool] = []
 
@@ -59,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         report = expert_report(task, args.episodes, args.seed, args.direct, args.loop_rate, args.loop_latency,
-                               args.orientation_hold, args.tension_mode, args.geometry, progress)
+                               args.orientation_hold, args.tension_mode, args.geometry, progress, args.follower)
     print(json.dumps(report))
     write_json(args.json, report)
     return 0

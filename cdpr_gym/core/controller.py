@@ -119,6 +119,7 @@ class HandController:
         self.gravity_compensation = gravity_compensation
         self.orientation_hold = hold
         self.external_force = np.zeros(3)
+        self.halt_force = np.zeros(3)  # the follower's reach limit, rendered as the virtual wall (notify_follower)
         self.tension_mode = tension_mode
         self._lo = np.full(geometry.m, geometry.f_min, dtype=float)
         self._hi = np.full(geometry.m, geometry.f_max, dtype=float)
@@ -137,6 +138,7 @@ class HandController:
         self._rate = np.zeros(6)  # pose rate between the last two converged poses, m/s, rad/s
         self.mapping.reset()
         self.external_force = np.zeros(3)
+        self.halt_force = np.zeros(3)
 
     def _warm_start(self, t: float) -> np.ndarray | None:
         """The last pose moved on at its rate to time t (constant-velocity prediction); None before the first."""
@@ -161,7 +163,7 @@ class HandController:
         inside = self.fixture.contains(q_t)
         mo = self.mapping.update(q_t, gimbal, engage, inside and res.converged)
         # the cables' wrench: gravity compensation + haptics (+ orientation hold), in scalar math (hot path)
-        fx, fy, fz = (self.fixture.force(q_t, t) + self.external_force).tolist()
+        fx, fy, fz = (self.fixture.force(q_t, t) + self.external_force + self.halt_force).tolist()
         gx, gy, gz, tx, ty, tz = gravity_wrench(g, pose).tolist() if self.gravity_compensation else (0.0,) * 6
         if self.orientation_hold is not None:
             k, d = self.orientation_hold
@@ -223,10 +225,20 @@ class DualController:
         self.left.mapping.set_follower_target(a[:8])
         self.right.mapping.set_follower_target(a[8:])
 
-    def notify_follower(self, contact_force: np.ndarray | None = None) -> None:
-        """Follower feedback: contact forces (2, 3) N (left, right) rendered on the handles (master frame)."""
+    def notify_follower(self, contact_force: np.ndarray | None = None, reach_offset: np.ndarray | None = None) -> None:
+        """Follower feedback: contact forces (2, 3) N (left, right) rendered on the handles (master frame); a
+        follower arm's reach limit, reach_offset (2, 3) m (reached minus asked target, follower frame; zero in
+        reach): the hand feels the virtual wall's force σ (the fixture's gain, 3 N by default) toward the reachable
+        side, as at its own wall."""
         if contact_force is not None:
             f = np.asarray(contact_force, dtype=float).reshape(2, 3)
             self.left.external_force = self.left.mapping.frame.T @ f[0]
             self.right.external_force = self.right.mapping.frame.T @ f[1]
+        if reach_offset is not None:
+            off = np.asarray(reach_offset, dtype=float).reshape(2, 3)
+            for hand, o in zip((self.left, self.right), off, strict=True):
+                d = hand.mapping.frame.T @ o
+                n = float(np.linalg.norm(d))
+                gain = float(getattr(hand.fixture, "gain", 3.0))
+                hand.halt_force = d * (gain / n) if n > 1e-6 else np.zeros(3)
 

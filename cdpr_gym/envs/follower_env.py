@@ -3,6 +3,13 @@
 Action (16, float32) = left 8 ‖ right 8, each [x, y, z, roll, pitch, yaw, gripper, rail]: gripper-site position
 in the world frame (m), XYZ Euler angles (rad, R = Rx·Ry·Rz), gripper 0 = closed .. 1 = open, rail carriage
 position (m). Out-of-range values are clipped to the action box; wrong shapes and non-finite values raise.
+
+`follower` picks the arms: "seed" (the seed's 8-DoF arms on rails, DLS IK: cdpr_gym.follower.arms) or a standard
+model ("aloha", "panda", "ur5e", "so100": cdpr_gym.follower.models, mink IK: cdpr_gym.follower.standard), in the
+same task scene (table, objects, head camera). On a standard follower the 8th action value is named after what it
+drives: `elbow` (Panda's null-space elbow) or `unused` (the 6-DoF arms, the 5-DoF SO-ARM); the agent state holds
+the model's own joints. A target out of an arm's reach moves to the nearest reachable pose and that arm's
+`follower_halted` is set (info `reach_offset`: reached minus asked, m), as a master hand at its virtual wall.
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ from cdpr_gym.envs.tasks import TASKS, Task
 from cdpr_gym.errors import UnknownNameError, ValidationError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.arms import ARM_JOINTS, FINGER_OPEN, command_arms
+from cdpr_gym.follower.models import MODELS
+from cdpr_gym.follower.compose import mirror
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
 from cdpr_gym.timing import StepClock
 
@@ -90,6 +99,7 @@ class FollowerEnv(gym.Env):
         control_dt: float = 0.02,
         head_tracking: bool = True,
         render_camera: str = "head",
+        follower: str = "seed",
     ):
         self.task_def = TASKS[task]() if isinstance(task, str) and task in TASKS else task
         if not isinstance(self.task_def, Task):
@@ -104,6 +114,9 @@ class FollowerEnv(gym.Env):
                 raise UnknownNameError(f"cameras: unknown camera {cam!r}; choose from {', '.join(CAMERAS)}")
         if "pixels" in obs_type and not self.cameras:
             raise ValueError("cameras: obs_type with pixels needs at least one camera")
+        if follower != "seed" and follower not in MODELS:
+            raise UnknownNameError(f"follower: unknown follower {follower!r}; choose from seed, {', '.join(MODELS)}")
+        self.follower = follower
         self.height, self.width = (int(v) for v in image_size)
         if not (16 <= self.height <= 960 and 16 <= self.width <= 1280):
             raise ValueError(f"image_size: (H, W) must lie within 16..960 × 16..1280, got {image_size}")
@@ -120,23 +133,23 @@ class FollowerEnv(gym.Env):
         self.head_tracking = head_tracking
         self._head_command = (0.0, 0.0)
 
-        self.model, self._xml = load_scene(self.task_def.scene)
+        self.standard = None  # the standard follower's arms (cdpr_gym.follower.standard.StandardArms)
+        if follower == "seed":
+            self.model, self._xml = load_scene(self.task_def.scene)
+        else:
+            from cdpr_gym.follower.compose import compose_scene
+
+            self.model, self._xml = compose_scene(self.task_def.scene, MODELS[follower])
         self.model.opt.timestep = PHYSICS_DT
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)
-        self.arms = [ArmController(self.model, side, self.control_dt) for side in SIDES]
         self.head = HeadController(self.model, self.control_dt)
-        self._home_q = [
-            arm.solve(self._scratch, arm.posture, 0.0, np.array(HOME_POS[arm.side]), np.eye(3), 200)[0]
-            for arm in self.arms
-        ]
-        self._index_geoms()
-        # agent state = qpos at these addresses, gripper entries replaced by the mean finger opening
-        self._state_qadr = np.concatenate(
-            [np.r_[arm.rail_qadr, arm.qadr, arm.finger_qadr[0]] for arm in self.arms] + [self.head.qadr]
-        )
-        self._gripper_idx = np.array([7, 15])
-        self._finger_qadr = np.array([arm.finger_qadr for arm in self.arms])
+        self.home_pos = HOME_POS if follower == "seed" else MappingProxyType(
+            {s: tuple(mirror(MODELS[follower].home, s)) for s in SIDES})
+        if follower == "seed":
+            self._setup_seed()
+        else:
+            self._setup_standard()
         # an object is a free body (a free joint named after it) or a part of one, a body on its own joint named
         # after it (a pen's cap on its slide); a part's pose comes from the kinematics of its parent and joint
         m = self.model
@@ -149,12 +162,12 @@ class FollowerEnv(gym.Env):
 
         # agent state: joint readings, then each gripper site's pose in the action's frame and names (a policy
         # compares it with the object poses directly, instead of learning the arm's forward kinematics)
-        self.state_names = [f"{s}_{j}" for s in SIDES for j in ("rail", *ARM_JOINTS, "gripper")] + [
-            "head_pan",
-            "head_tilt",
-        ] + [f"{s}_{f}" for s in SIDES for f in ACTION_FIELDS[:6]]
+        joints = ([f"{s}_{j}" for s in SIDES for j in ("rail", *ARM_JOINTS, "gripper")] if self.standard is None
+                  else self.standard.joint_names())
+        self.state_names = joints + ["head_pan", "head_tilt"] + [f"{s}_{f}" for s in SIDES for f in ACTION_FIELDS[:6]]
         self.environment_state_names = self.task_def.environment_state_names()
-        self.action_names = [f"{s}_{f}" for s in SIDES for f in ACTION_FIELDS]
+        eighth = "rail" if self.standard is None else self.standard.redundancy
+        self.action_names = [f"{s}_{f}" for s in SIDES for f in (*ACTION_FIELDS[:7], eighth)]
         self._action_low = np.concatenate([ARM_ACTION_LOW, ARM_ACTION_LOW])
         self._action_high = np.concatenate([ARM_ACTION_HIGH, ARM_ACTION_HIGH])
         self.action_space = spaces.Box(
@@ -167,9 +180,41 @@ class FollowerEnv(gym.Env):
         self._contacts: dict[str, dict[str, set[int]]] = {}
         self._contact_force = np.zeros(2)
         self._ik_error = np.zeros(2)
+        self._halted = np.zeros(2, dtype=bool)
+        self._reach_offset = np.zeros((2, 3))
         self._stages = np.zeros(len(self.task_def.units), dtype=np.int64)  # task stage per unit, last step
 
     # ----------------------------------------------------------------- setup helpers
+    def _setup_seed(self) -> None:
+        self.arms = [ArmController(self.model, side, self.control_dt) for side in SIDES]
+        self._sites = [arm.site for arm in self.arms]
+        self._home_q = [
+            arm.solve(self._scratch, arm.posture, 0.0, np.array(HOME_POS[arm.side]), np.eye(3), 200)[0]
+            for arm in self.arms
+        ]
+        self._index_geoms()
+        # agent state = qpos at these addresses, gripper entries replaced by the mean finger opening
+        self._state_qadr = np.concatenate(
+            [np.r_[arm.rail_qadr, arm.qadr, arm.finger_qadr[0]] for arm in self.arms] + [self.head.qadr]
+        )
+        self._gripper_idx = np.array([7, 15])
+        self._finger_qadr = np.array([arm.finger_qadr for arm in self.arms])
+
+    def _setup_standard(self) -> None:
+        from cdpr_gym.follower.standard import StandardArms
+
+        self.arms = []
+        std = self.standard = StandardArms(self.model, MODELS[self.follower], self.control_dt)
+        self._sites = std.sites
+        self._home_q = std.home_joints(self.home_target().astype(np.float64))
+        self._geom_side = std.side_of_body(self.model)[self.model.geom_bodyid]
+        self._pads = std.pad_geoms(self.model)
+        self._object_geom = {o: self.model.geom(o).id for o in self.task_def.objects}
+        n = std.n
+        self._state_qadr = np.concatenate([np.r_[std.qadr[k], std.grip_qadr[k, 0]] for k in range(2)]
+                                          + [self.head.qadr])
+        self._gripper_idx = np.array([n, 2 * n + 1])
+
     def _index_geoms(self) -> None:
         m = self.model
         side_of_body = np.full(m.nbody, -1)
@@ -191,11 +236,18 @@ class FollowerEnv(gym.Env):
             rail_lo, rail_hi = arm.rail_range
             lo += [rail_lo, *arm.lower, 0.0]
             hi += [rail_hi, *arm.upper, 1.0]
+        if self.standard is not None:
+            for k in range(2):
+                lo += [*self.standard.lower[k], 0.0]
+                hi += [*self.standard.upper[k], 1.0]
         lo += [self.head.pan_range[0], self.head.tilt_range[0]]
         hi += [self.head.pan_range[1], self.head.tilt_range[1]]
         lo += [*ARM_ACTION_LOW[:6]] * 2
         hi += [*ARM_ACTION_HIGH[:6]] * 2
-        margin = np.array([0.02, *[0.1] * 6, 0.0] * 2 + [0.1, 0.1] + [0.1] * 12)
+        n = (len(lo) - 14) // 2 - 1  # joints per arm before the gripper (rail + 6 on the seed)
+        margin = np.array([*[0.1] * n, 0.0] * 2 + [0.1, 0.1] + [0.1] * 12)
+        if self.standard is None:
+            margin[[0, 8]] = 0.02
         self._state_low = np.array(lo) - margin
         self._state_high = np.array(hi) + margin
         agent = spaces.Box(self._state_low, self._state_high, dtype=np.float64)
@@ -310,12 +362,12 @@ class FollowerEnv(gym.Env):
 
     def gripper_pose(self, side: str) -> np.ndarray:
         """Gripper-site pose [x, y, z, roll, pitch, yaw] (m, rad; XYZ Euler) of one arm, as of the last observation."""
-        site = self.arms[SIDES.index(side)].site
+        site = self._sites[SIDES.index(side)]
         return np.concatenate([self.data.site_xpos[site], euler_from_rotation(self.data.site_xmat[site].reshape(3, 3))])
 
     def home_target(self) -> np.ndarray:
         """16-D action that holds both arms at their home pose (gripper open, rails centred)."""
-        return np.concatenate([[*HOME_POS[s], 0.0, 0.0, 0.0, 1.0, 0.0] for s in SIDES]).astype(np.float32)
+        return np.concatenate([[*self.home_pos[s], 0.0, 0.0, 0.0, 1.0, 0.0] for s in SIDES]).astype(np.float32)
 
     def command_head(self, pan: float | None, tilt: float | None = None) -> None:
         """Hold the head at pan/tilt (rad); `command_head(None)` returns to auto-tracking the grippers' midpoint."""
@@ -373,14 +425,19 @@ class FollowerEnv(gym.Env):
         super().reset(seed=seed)
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        for arm, q in zip(self.arms, self._home_q, strict=True):
-            arm.set_joints(d, 0.0, q, 1.0)
-        mid = np.mean([HOME_POS[s] for s in SIDES], axis=0)
+        if self.standard is None:
+            for arm, q in zip(self.arms, self._home_q, strict=True):
+                arm.set_joints(d, 0.0, q, 1.0)
+        else:
+            self.standard.set_joints(d, self._home_q, 1.0)
+        mid = np.mean([self.home_pos[s] for s in SIDES], axis=0)
         self.head.set_angles(d, *self.head.aim_angles(mid))
         self.task_def.reset(self, self.np_random)
         mujoco.mj_step(m, d, SETTLE_STEPS)
         self._read_contacts()
         self._ik_error[:] = 0.0
+        self._halted[:] = False
+        self._reach_offset[:] = 0.0
         self._stages[:] = 0
         if self.render_mode == "human":
             self.render()
@@ -389,7 +446,12 @@ class FollowerEnv(gym.Env):
     def step(self, action):
         a = check_action(action, self.action_names, self._action_low, self._action_high)
         m, d = self.model, self.data
-        self._ik_error[:] = command_arms(self.arms, d, self._scratch, a)
+        if self.standard is None:
+            self._ik_error[:] = command_arms(self.arms, d, self._scratch, a)
+            self._halted[:] = self._ik_error > HALT_ERROR
+        else:
+            res = self.standard.command(d, a)
+            self._ik_error[:], self._halted[:], self._reach_offset[:] = res.error, res.halted, res.reach_offset
         if self.head_tracking:  # aim at the midpoint of the commanded gripper positions
             self.head.command(d, *self.head.aim_angles((a[0:3] + a[8:11]) / 2.0))
         else:
@@ -432,7 +494,10 @@ class FollowerEnv(gym.Env):
         if self.obs_type != "pixels":
             qpos = self.data.qpos
             state = np.concatenate([qpos[self._state_qadr], *(self.gripper_pose(s) for s in SIDES)])
-            state[self._gripper_idx] = qpos[self._finger_qadr].mean(axis=1) / FINGER_OPEN
+            if self.standard is None:
+                state[self._gripper_idx] = qpos[self._finger_qadr].mean(axis=1) / FINGER_OPEN
+            else:
+                state[self._gripper_idx] = self.standard.gripper_opening(self.data)
             obs["agent_pos"] = np.minimum(np.maximum(state, self._state_low), self._state_high)
         if self.obs_type == "state":
             obs["environment_state"] = self.environment_state()
@@ -445,7 +510,7 @@ class FollowerEnv(gym.Env):
         zone's xy minus each gripper site's (m), as in `environment_state_names`."""
         objects = [self.object_pose(o) for o in self._obj_qadr]
         zones = [self.data.mocap_pos[i, :2] for i in self._zone_mocap.values()]
-        grippers = [self.data.site_xpos[arm.site] for arm in self.arms]
+        grippers = [self.data.site_xpos[site] for site in self._sites]
         rel = [o[:3] - g for o in objects for g in grippers] + [z - g[:2] for z in zones for g in grippers]
         return np.concatenate(objects + zones + rel)
 
@@ -455,7 +520,8 @@ class FollowerEnv(gym.Env):
             "is_success": bool(success),
             "contact_force": self._contact_force.copy(),
             "ik_error": self._ik_error.copy(),
-            "follower_halted": self._ik_error > HALT_ERROR,
+            "follower_halted": self._halted.copy(),
+            "reach_offset": self._reach_offset.copy(),
             "stages": self._stages.copy(),
         }
 

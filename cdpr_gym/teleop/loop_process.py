@@ -152,6 +152,8 @@ class _Runner:
             self.gimbal_current = (np.asarray(msg[1][0], float), np.asarray(msg[1][1], float))
         elif kind == "contact":
             self.controller.notify_follower(contact_force=msg[1])
+        elif kind == "reach":
+            self.controller.notify_follower(reach_offset=msg[1])
         elif kind == "buttons":
             self.mask = np.asarray(msg[1], dtype=bool).reshape(2, len(PEDAL_BUTTONS))
         elif kind == "reset_stats":

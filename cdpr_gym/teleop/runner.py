@@ -93,6 +93,8 @@ class MasterRunner:
         force feedback on the trigger) or (2, 3) contact force N (rendered on the handles)."""
         if "follower_halted" in info:
             self.halted = np.asarray(info["follower_halted"], dtype=bool).reshape(2)
+        if "reach_offset" in info:  # a target out of the follower's reach: the hand feels it as its virtual wall
+            self._notify_reach(np.asarray(info["reach_offset"], dtype=float).reshape(2, 3))
         f = info.get("contact_force")
         if f is None:
             return
@@ -107,6 +109,9 @@ class MasterRunner:
 
     def _notify_contact(self, force: np.ndarray) -> None:
         self.controller.notify_follower(contact_force=force)
+
+    def _notify_reach(self, offset: np.ndarray) -> None:
+        self.controller.notify_follower(reach_offset=offset)
 
 
 class _QueuedRunner(MasterRunner):
@@ -262,6 +267,10 @@ class ThreadRunner(_RealRunner, _QueuedRunner):
         with self.loop.lock:
             super()._notify_contact(force)
 
+    def _notify_reach(self, offset: np.ndarray) -> None:
+        with self.loop.lock:
+            super()._notify_reach(offset)
+
     def close(self) -> None:
         self.loop.stop()
         self.master.close()
@@ -328,6 +337,11 @@ class ProcessRunner(_RealRunner):
 
     def _notify_contact(self, force: np.ndarray) -> None:
         self.loop.send("contact", force)
+
+    def _notify_reach(self, offset: np.ndarray) -> None:
+        if getattr(self, "_reach", None) is None or not np.array_equal(offset, self._reach):  # only on change
+            self._reach = offset.copy()
+            self.loop.send("reach", offset)
 
     def close(self) -> None:
         """Stop the loop process; it closes the device there (safe state, torque off) and exits."""

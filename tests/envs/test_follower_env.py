@@ -225,7 +225,7 @@ def test_cli_experts_direct_writes_json(tmp_path):
     out = tmp_path / "r.json"
     assert main(["experts", "--task", "pick_place", "--episodes", "1", "--direct", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
-    assert report == {"task": "pick_place", "episodes": 1, "successes": 1, "success_rate": 1.0}
+    assert report == {"task": "pick_place", "follower": "seed", "episodes": 1, "successes": 1, "success_rate": 1.0}
     with pytest.raises(UnknownNameError, match="nope"):  # the CLI prints it as one line, exit 2
         main(["experts", "--task", "nope", "--episodes", "1", "--direct", "--debug"])
 
