@@ -114,5 +114,6 @@ def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False,
                   "platform_tilt_deg": out["platform_tilt_deg"],
                   "tilt_below_15_fraction": out["tilt_below_15_fraction"]}
     successes = int(sum(bool(r) for r in results))
-    return {"task": task, "follower": follower, "episodes": len(results), "successes": successes, "success_rate": successes / len(results),
+    return {"task": task, "follower": follower, "episodes": len(results), "successes": successes,
+            "success_rate": successes / len(results),
             **master}

@@ -11,9 +11,10 @@ from cdpr_gym.timing import check_fps
 __all__ = ["make_env"]
 
 
-def make_env(task: str, cameras: tuple[str, ...], image_size: tuple[int, int], fps: int):
-    """The unwrapped follower env of `task` at `fps` (1..1000) with `cameras` rendered at image_size (H, W)."""
+def make_env(task: str, cameras: tuple[str, ...], image_size: tuple[int, int], fps: int, follower: str = "seed"):
+    """The unwrapped follower env of `task` at `fps` (1..1000) with `cameras` rendered at image_size (H, W), on
+    the `follower`'s arms."""
     fps = check_fps(fps)
     kwargs = {"obs_type": "pixels_agent_pos", "cameras": tuple(cameras)} if cameras else {"obs_type": "state"}
     return gym.make(resolve_task(task), image_size=tuple(image_size), control_dt=1.0 / fps,
-                    disable_env_checker=True, max_episode_steps=None, **kwargs).unwrapped
+                    disable_env_checker=True, max_episode_steps=None, follower=follower, **kwargs).unwrapped

@@ -91,7 +91,7 @@ def _write_video(path: Path, fps: int, left: list[np.ndarray] | None, right: lis
 def _simulate(meta: dict, data: dict, cameras: tuple[str, ...], size) -> dict:
     """Step the recorded actions from the recorded seed and initial state: per-step divergence of
     observation.state, final success, and the renders {camera: frames} of each step's observation."""
-    env = make_env(meta["task"], cameras, size, meta["fps"])
+    env = make_env(meta["task"], cameras, size, meta["fps"], meta["follower"])
     try:
         obs, _ = env.reset(seed=meta["seed"])
         env.set_sim_state(np.asarray(meta["initial_sim_state"], dtype=np.float64))
@@ -137,6 +137,9 @@ def replay_actions(root: str | Path, episode: int, video: str | Path | None = No
 def _render_states(meta: dict, data: dict, cameras: tuple[str, ...], size) -> dict[str, list[np.ndarray]]:
     """Renders {camera: frames} with the arms, head, objects and zones placed at each recorded frame's state
     (both fingers at the recorded mean opening)."""
+    if meta["follower"] != "seed":
+        raise RecorderError(f"replay --mode states: places the seed follower's arms only, this episode ran on "
+                            f"{meta['follower']!r} (--mode actions replays it)")
     env = make_env(meta["task"], (), size, meta["fps"])
     renderer = mujoco.Renderer(env.model, *size)
     frames: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
@@ -204,6 +207,7 @@ def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_
                 features.update({IMAGES + c: {"dtype": "video", "shape": (*size, 3),
                                               "names": ["height", "width", "channels"]} for c in cameras})
                 writer = EpisodeWriter(out, meta["fps"], features,
+                                       robot_type=ds.meta.robot_type or "cdpr_bimanual_mujoco",
                                        exists_hint="--out writes a new dataset: give a new folder")
             if mode == "actions":
                 sim = _simulate(meta, data, tuple(cameras), size)

@@ -8,7 +8,8 @@ Recorded facts are per-frame columns, because lerobot's dataset tools (merge / a
 carry every data column and its per-episode stats, and nothing else a recorder might write:
 - the replay columns, the same on every frame of an episode: REPLAY_TASK (the task's short name, ASCII,
   zero-padded to 32 bytes), REPLAY_SEED (env reset seed, int64), REPLAY_STATE (MuJoCo state after reset, float64),
-  REPLAY_MODEL (sha256 of the model's MJCF, 32 bytes), REPLAY_MUJOCO (MuJoCo version, ASCII, 16 bytes);
+  REPLAY_MODEL (sha256 of the model's MJCF, 32 bytes), REPLAY_MUJOCO (MuJoCo version, ASCII, 16 bytes),
+  REPLAY_FOLLOWER (the follower's arms, FollowerEnv's `follower`: seed, aloha, panda, ..., ASCII, 16 bytes);
 - SUCCESS (lerobot's `next.success`, bool): the task's success after the frame's step. The record loop ends an
   episode at its first success, so an episode succeeded iff its last frame (= any frame) says so; lerobot's
   per-episode stats (`stats/next.success/max` in meta/episodes) give it without opening a data file.
@@ -21,8 +22,8 @@ from lerobot.utils.constants import ACTION, DEFAULT_FEATURES, OBS_ENV_STATE, OBS
 
 __all__ = [
     "ACTION", "DEFAULT_KEYS", "ENV_STATE", "FACTS", "FEATURES_FILE", "IMAGES", "MASTER", "OPTIONAL_FACTS",
-    "REPLAY_MODEL", "REPLAY_MUJOCO", "REPLAY_SEED", "REPLAY_STATE", "REPLAY_TASK", "REPO_ID", "SEED_LIMIT", "STATE",
-    "SUCCESS", "build_features", "decode_facts", "episode_facts", "task_of",
+    "REPLAY_FOLLOWER", "REPLAY_MODEL", "REPLAY_MUJOCO", "REPLAY_SEED", "REPLAY_STATE", "REPLAY_TASK", "REPO_ID",
+    "SEED_LIMIT", "STATE", "SUCCESS", "build_features", "decode_facts", "episode_facts", "task_of",
 ]
 
 STATE, ENV_STATE = OBS_STATE, OBS_ENV_STATE
@@ -30,9 +31,11 @@ IMAGES = OBS_IMAGES + "."  # + camera name
 MASTER = "master."  # + channel
 REPLAY_TASK, REPLAY_SEED, REPLAY_STATE, REPLAY_MODEL, REPLAY_MUJOCO = (
     "replay.task", "replay.seed", "replay.initial_state", "replay.model_hash", "replay.mujoco_version")
-FACTS = (REPLAY_TASK, REPLAY_SEED, REPLAY_STATE, REPLAY_MODEL, REPLAY_MUJOCO, SUCCESS)
-#: fact columns a dataset recorded before they existed lacks; a resumed session records without them
-OPTIONAL_FACTS = (REPLAY_MUJOCO, SUCCESS)
+REPLAY_FOLLOWER = "replay.follower"
+FACTS = (REPLAY_TASK, REPLAY_SEED, REPLAY_STATE, REPLAY_MODEL, REPLAY_MUJOCO, REPLAY_FOLLOWER, SUCCESS)
+#: fact columns a dataset recorded before they existed lacks; a resumed session records without them (a dataset
+#: without REPLAY_FOLLOWER was recorded on the seed's arms)
+OPTIONAL_FACTS = (REPLAY_MUJOCO, REPLAY_FOLLOWER, SUCCESS)
 DEFAULT_KEYS = tuple(DEFAULT_FEATURES)  # lerobot's bookkeeping columns (timestamp, frame_index, ..., task_index)
 SEED_LIMIT = 2**63  # seeds live in an int64 column: 0 <= seed < SEED_LIMIT
 FEATURES_FILE = "dataset_features.json"  # beside a training run's checkpoints: the features it was trained on
@@ -65,6 +68,7 @@ def build_features(env, cameras, image_size, master_features: dict) -> dict:
     feats[REPLAY_STATE] = {"dtype": "float64", "shape": (n_state,), "names": [f"s{i}" for i in range(n_state)]}
     feats[REPLAY_MODEL] = _bytes("b", _HASH_BYTES)
     feats[REPLAY_MUJOCO] = _bytes("v", _VERSION_BYTES)
+    feats[REPLAY_FOLLOWER] = _bytes("f", _VERSION_BYTES)
     feats[SUCCESS] = {"dtype": "bool", "shape": (1,), "names": ["success"]}
     return feats
 
@@ -80,24 +84,26 @@ def _text(column) -> str:
     return bytes(np.asarray(column).astype(np.uint8)).rstrip(b"\0").decode("ascii")
 
 
-def episode_facts(task: str, seed: int, state0: np.ndarray, model_hash: str, mujoco_version: str) -> dict:
+def episode_facts(task: str, seed: int, state0: np.ndarray, model_hash: str, mujoco_version: str,
+                  follower: str = "seed") -> dict:
     """An episode's replay columns (the same on each of its frames): task short name, env seed, MuJoCo state after
-    reset, sha256 (hex) of the model, MuJoCo version."""
+    reset, sha256 (hex) of the model, MuJoCo version, the follower's arms."""
     return {REPLAY_TASK: _ascii(task, _TASK_BYTES), REPLAY_SEED: np.array([seed], dtype=np.int64),
             REPLAY_STATE: np.asarray(state0, dtype=np.float64),
             REPLAY_MODEL: np.frombuffer(bytes.fromhex(model_hash), dtype=np.uint8).copy(),
-            REPLAY_MUJOCO: _ascii(mujoco_version, _VERSION_BYTES)}
+            REPLAY_MUJOCO: _ascii(mujoco_version, _VERSION_BYTES), REPLAY_FOLLOWER: _ascii(follower, _VERSION_BYTES)}
 
 
 def decode_facts(row: dict) -> dict:
-    """{task, seed, initial_sim_state, model_hash, mujoco_version} from one frame's fact columns (a column missing
-    from an older recording: mujoco_version None)."""
+    """{task, seed, initial_sim_state, model_hash, mujoco_version, follower} from one frame's fact columns (a
+    column missing from an older recording: mujoco_version None, follower "seed")."""
     return {
         "task": _text(row[REPLAY_TASK]),
         "seed": int(np.asarray(row[REPLAY_SEED]).reshape(-1)[0]),
         "initial_sim_state": np.asarray(row[REPLAY_STATE], dtype=np.float64),
         "model_hash": bytes(np.asarray(row[REPLAY_MODEL]).astype(np.uint8)).hex(),
         "mujoco_version": _text(row[REPLAY_MUJOCO]) if REPLAY_MUJOCO in row else None,
+        "follower": _text(row[REPLAY_FOLLOWER]) if REPLAY_FOLLOWER in row else "seed",
     }
 
 

@@ -60,7 +60,7 @@ class RecordConfig:
     scenes, seeds seed + I + N·k (k = 0, 1, ...: disjoint across the N shards, also on resume); reset_time: wall s
     between episodes (finite, >= 0); expert_factory(task, control_dt=s): the scripted operator's expert (needed
     for operator 'scripted'); master_loop: where a real master's loop runs (thread | process; None: its driver
-    config's loop_mode)."""
+    config's loop_mode); follower: the arms (FollowerEnv's `follower`: seed, aloha, panda, ur5e, so100)."""
 
     task: str
     root: Path
@@ -83,6 +83,7 @@ class RecordConfig:
     expert_factory: ExpertFactory | None = None
     shard: tuple[int, int] = (0, 1)
     master_loop: str | None = None
+    follower: str = "seed"
 
     def __post_init__(self) -> None:
         self.task = task_name(resolve_task(self.task))
@@ -159,6 +160,8 @@ def _notes(cfg: RecordConfig, env, source: Source, seed: int, attempt: int, stat
         "initial_sim_state": state0.tolist(),
         "mujoco_version": mujoco.__version__,
         "model_hash": env.model_hash(),
+        "follower": cfg.follower,
+        "follower_model": env.follower_model(),
         "recorded_at": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         **source.metadata(),
     }
@@ -171,11 +174,13 @@ class _Parts:
         self.lock = RootLock(cfg.root)
         self.env = self.source = self.writer = self.view = None
         try:
-            self.env = make_env(cfg.task, cfg.cameras, cfg.image_size, cfg.fps)
+            self.env = make_env(cfg.task, cfg.cameras, cfg.image_size, cfg.fps, cfg.follower)
             self.source = make_source(self.env, cfg.master, cfg.operator, cfg.dynamixel_config, cfg.ports,
                                       cfg.expert_factory, cfg.master_loop)
             features = build_features(self.env, cfg.cameras, cfg.image_size, self.source.features())
-            self.writer = EpisodeWriter(cfg.root, cfg.fps, features, resume=cfg.resume, lock=self.lock)
+            robot = "cdpr_bimanual_mujoco" + ("" if cfg.follower == "seed" else f"_{cfg.follower}")  # names the arms
+            self.writer = EpisodeWriter(cfg.root, cfg.fps, features, resume=cfg.resume, lock=self.lock,
+                                        robot_type=robot)
             self.view = None if view is None else view(self.source.env)
         except BaseException:
             self.close(failed=True)
@@ -254,7 +259,8 @@ class _Loop:
                 return
 
     def _facts(self, seed: int, state0: np.ndarray) -> dict:
-        facts = episode_facts(self.cfg.task, seed, state0, self.env.model_hash(), mujoco.__version__)
+        facts = episode_facts(self.cfg.task, seed, state0, self.env.model_hash(), mujoco.__version__,
+                              self.cfg.follower)
         return {k: v for k, v in facts.items() if k in self.writer.features}
 
     def _attempt(self, attempt: int, seed: int):

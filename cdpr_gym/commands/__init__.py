@@ -14,7 +14,8 @@ from pathlib import Path
 
 from cdpr_gym.errors import CdprError
 
-__all__ = ["add_task_argument", "count", "image_size", "positive_int", "positive_seconds", "reraise", "seconds",
+__all__ = ["add_follower_argument", "add_task_argument",
+           "count", "image_size", "positive_int", "positive_seconds", "reraise", "seconds",
            "write_json"]
 
 
@@ -83,6 +84,15 @@ def reraise(error: type[CdprError], *types: type[Exception]) -> Iterator[None]:
         raise
     except types as exc:
         raise error(str(exc)) from exc
+
+
+def add_follower_argument(parser: argparse.ArgumentParser) -> None:
+    """`--follower`: the follower's arms (cdpr_gym.follower.standard.FOLLOWERS), the seed's by default."""
+    from cdpr_gym.follower.models import MODELS  # mujoco only, no mink
+
+    parser.add_argument("--follower", choices=("seed", *MODELS), default="seed",
+                        help="the follower's arms: the seed's 8-DoF arms on rails (default) or a standard model "
+                             "through mink IK (aloha: ACT's ViperX pair, panda, ur5e, so100: the SO-101)")
 
 
 def add_task_argument(parser: argparse.ArgumentParser, **kwargs) -> None:

@@ -8,7 +8,7 @@ import argparse
 import json
 from pathlib import Path
 
-from cdpr_gym.commands import add_task_argument, positive_int, seconds, write_json
+from cdpr_gym.commands import add_follower_argument, add_task_argument, positive_int, seconds, write_json
 from cdpr_gym.errors import ValidationError
 
 
@@ -32,8 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--geometry", default=None, metavar="NAME",
                         help="a shipped geometry variant cdpr_<side>_NAME.yaml instead of the default (e.g. "
                              "crossed, the seed's layout that needs the orientation hold; twisted_wide)")
-    parser.add_argument("--follower", choices=["seed", "aloha", "panda", "ur5e", "so100"], default="seed",
-                        help="the follower's arms: the seed's (default) or a standard model through mink IK")
+    add_follower_argument(parser)
     parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate, ...} here")
 
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from cdpr_gym.commands import add_task_argument, image_size, positive_int, reraise, write_json
+from cdpr_gym.commands import add_follower_argument, add_task_argument, image_size, positive_int, reraise, write_json
 from cdpr_gym.commands.teleop import add_view_arguments, view_kind, view_summary
 from cdpr_gym.errors import CdprError, UnknownNameError, ValidationError
 
@@ -21,6 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--operator", default="scripted", choices=("scripted", "keyboard", "human"),
                         help="who moves the master: scripted or keyboard on the sim master; keyboard or human on a "
                              "real one (the person at the handles; keys for keep/rerecord/stop either way)")
+    add_follower_argument(parser)
     parser.add_argument("--resume", action="store_true", help="append to an existing dataset")
     parser.add_argument("--cameras", default="head",
                         help="comma-separated cameras (head, left_wrist, ...; a wrong name lists them) or 'none' "
@@ -142,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
             scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
             ports=tuple(p for p in (args.port or "").split(",") if p), cameras=_cameras(args.cameras),
             image_size=args.image_size, expert_factory=make_expert, master_loop=args.master_loop,
-            shard=parse_shard(args.shard) if args.shard else (0, 1))
+            shard=parse_shard(args.shard) if args.shard else (0, 1), follower=args.follower)
         if args.workers > 1 and (cfg.operator != "scripted" or cfg.master == "dynamixel"):
             raise ValidationError("workers: parallel recording is for headless sessions (--master none|sim "
                                   "--operator scripted)")

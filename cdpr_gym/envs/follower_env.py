@@ -30,8 +30,8 @@ from cdpr_gym.envs.tasks import TASKS, Task
 from cdpr_gym.errors import UnknownNameError, ValidationError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.arms import ARM_JOINTS, FINGER_OPEN, command_arms
-from cdpr_gym.follower.models import MODELS
 from cdpr_gym.follower.compose import mirror
+from cdpr_gym.follower.models import MODELS
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
 from cdpr_gym.timing import StepClock
 
@@ -415,6 +415,13 @@ class FollowerEnv(gym.Env):
     def model_hash(self) -> str:
         """sha256 of the compiled model's MJCF text."""
         return xml_hash(self._xml)
+
+    def follower_model(self) -> str:
+        """What the follower's arms are, for a dataset's metadata: the model and the package version it came from."""
+        if self.standard is None:
+            return "seed: the seed's 8-DoF arms on rails (cdpr_gym)"
+        arm = self.standard.arm
+        return f"{arm.name}: {arm.title}; {arm.distribution} {arm.version}"
 
     def model_xml(self) -> str:
         """MJCF text of the compiled model (includes resolved)."""

@@ -23,6 +23,20 @@ from cdpr_gym.registration import ENV_IDS, TASKS, episode_steps, resolve_task, t
 from cdpr_gym.timing import check_fps
 
 STATE_DIM = 30  # per arm rail, j1..j6, gripper; head pan, tilt; per arm gripper x..yaw (FollowerEnv.state_names)
+
+
+def state_dim(follower: str = "seed") -> int:
+    """Length of FollowerEnv.state_names for a follower: per arm its joints and gripper, the head's pan and tilt,
+    per arm the gripper site's pose (6); 30 on the seed (rail + 6 joints per arm)."""
+    if follower == "seed":
+        return STATE_DIM
+    from cdpr_gym.follower.models import MODELS
+
+    if follower not in MODELS:
+        raise ValueError(f"env.follower: unknown follower {follower!r}; choose from seed, {', '.join(MODELS)}")
+    return 2 * (len(MODELS[follower].joints) + 1) + 2 + 12
+
+
 ACTION_DIM = 16  # left 8 ‖ right 8
 
 
@@ -52,7 +66,7 @@ def make_eval_env(gym_id: str, disable_env_checker: bool, kwargs: dict) -> gym.E
 class CdprEnv(EnvConfig):
     """The bimanual follower env. task: `PickPlace-v0`, `TubeSorting-v0`, `Handover-v0` or a short name
     (`pick_place`, ...); cameras: comma-separated names (empty with obs_type `state`); episode_length: steps
-    (0 = the task's limit scaled to fps)."""
+    (0 = the task's limit scaled to fps); follower: the arms (seed, aloha, panda, ur5e, so100)."""
 
     task: str | None = "PickPlace-v0"
     fps: int = 50
@@ -62,6 +76,7 @@ class CdprEnv(EnvConfig):
     observation_height: int = 240
     observation_width: int = 320
     render_mode: str = "rgb_array"
+    follower: str = "seed"
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -75,7 +90,7 @@ class CdprEnv(EnvConfig):
         n_env = len(spec.environment_state_names())
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,)),
-            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(state_dim(self.follower),)),
             "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(n_env,)),
         }
         self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE}
@@ -108,6 +123,7 @@ class CdprEnv(EnvConfig):
             "image_size": (self.observation_height, self.observation_width),
             "render_mode": self.render_mode,
             "max_episode_steps": self.episode_length,
+            "follower": self.follower,
         }
         cams = self.camera_names
         if cams:

@@ -1,13 +1,17 @@
 """lerobot robot `cdpr_follower_sim`: the bimanual MuJoCo follower as a lerobot Robot (lerobot-record,
 lerobot-teleoperate, lerobot-replay).
 
-    --robot.type=cdpr_follower_sim --robot.task=pick_place [--robot.fps=50] [--robot.seed=0]
+    --robot.type=cdpr_follower_sim --robot.task=pick_place [--robot.fps=50] [--robot.seed=0] [--robot.follower=aloha]
     [--robot.cameras='{head: {type: cdpr_sim, width: 320, height: 240, fps: 50}}']
 
-Action: the 16 named follower targets (`left_x` ... `right_rail`, FollowerEnv.action_names). Observation: the
-18 named joint readings (FollowerEnv.state_names) and one H×W×3 image per camera. Each `send_action` advances the
-simulation by 1/fps s (whole 1 ms physics steps: at 30 fps alternately 33 and 34 ms, exact on average), so
-`--dataset.fps` must equal `--robot.fps` (1..1000; lerobot-record's default 30 works). The scene
+Action: the 16 named follower targets (`left_x` ... `right_rail`, FollowerEnv.action_names; the 8th is
+`elbow` / `unused` on a standard follower). Observation: the named joint readings and gripper poses
+(FollowerEnv.state_names: the follower model's own joints) and one H×W×3 image per camera. `follower` picks
+the arms (seed, aloha, panda, ur5e, so100); on a standard one the robot's name, which lerobot-record writes as
+the dataset's `robot_type`, names the model: `cdpr_follower_sim_<follower>`; its 8th action value takes the
+cdpr_master's `<side>_rail` when its own name (`<side>_elbow`, `<side>_unused`) is not in the action. Each
+`send_action` advances the simulation by 1/fps s (whole 1 ms physics steps: at 30 fps alternately 33 and 34 ms,
+exact on average), so `--dataset.fps` must equal `--robot.fps` (1..1000; lerobot-record's default 30 works). The scene
 resets itself (next seed) when the task succeeds or its step limit passes, as an operator resets a real table.
 The connected follower is `connected()`: the cdpr_master teleoperator's scripted operator watches that scene
 and takes its step events (halts, contact forces) as haptic feedback.
@@ -56,11 +60,17 @@ class CdprFollowerSimConfig(RobotConfig):
     fps: int = 50
     seed: int = 0
     max_steps: int = 0
+    follower: str = "seed"
     cameras: dict[str, CameraConfig] = field(default_factory=lambda: {"head": CdprSimCameraConfig()})
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.fps = check_fps(self.fps, "robot.fps")
+        from cdpr_gym.follower.models import MODELS
+
+        if self.follower != "seed" and self.follower not in MODELS:
+            raise ValueError(f"robot.follower: unknown follower {self.follower!r}; choose from seed, "
+                             f"{', '.join(MODELS)}")
         sizes = {(c.height, c.width) for c in self.cameras.values()}
         if len(sizes) > 1:
             raise ValueError(f"robot.cameras: all cameras render at one size, got {sorted(sizes)}")
@@ -73,6 +83,8 @@ class CdprFollowerSim(Robot):
     name = "cdpr_follower_sim"
 
     def __init__(self, config: CdprFollowerSimConfig) -> None:
+        if config.follower != "seed":  # lerobot-record's robot_type: the follower model named
+            self.name = f"{self.name}_{config.follower}"
         super().__init__(config)
         self.config = config
         self.cameras = dict(config.cameras)
@@ -81,12 +93,15 @@ class CdprFollowerSim(Robot):
         obs = {"obs_type": "pixels_agent_pos", "cameras": tuple(self.cameras)} if self.cameras else {
             "obs_type": "state"}
         self.env = gym.make(resolve_task(self.task), image_size=size, control_dt=1.0 / config.fps,
-                            disable_env_checker=True, max_episode_steps=None, **obs).unwrapped
+                            disable_env_checker=True, max_episode_steps=None, follower=config.follower,
+                            **obs).unwrapped
         self.max_steps = config.max_steps or episode_steps(self.task, config.fps)
         self.scene = -1  # scenes reset so far - 1; the scene's seed is config.seed + scene
         self.steps = 0
         self.last_info: dict | None = None  # the last step's info (is_success, contact_force, follower_halted)
         self._obs: dict | None = None
+        # the master's `<side>_rail` (its rotation channel) is a standard follower's 8th value under its own name
+        self._aliases = {n: n.rsplit("_", 1)[0] + "_rail" for n in self.env.action_names[7::8]}
 
     @property
     def seed(self) -> int:
@@ -141,7 +156,8 @@ class CdprFollowerSim(Robot):
         """Step the follower by 1/fps s toward the named targets; a new scene after success or max_steps."""
         if not self.is_connected:
             raise DeviceError(f"{self.name}: not connected")
-        a = np.array([action[n] for n in self.env.action_names], dtype=np.float64)
+        a = np.array([action[n] if n in action else action[self._aliases[n]] for n in self.env.action_names],
+                     dtype=np.float64)
         self._obs, _, terminated, _, self.last_info = self.env.step(a)
         self.steps += 1
         if terminated or self.steps >= self.max_steps:

@@ -102,3 +102,32 @@ def test_the_pair_at_lerobots_default_30_fps_keeps_master_and_follower_in_lockst
     finally:
         robot.disconnect()
         teleop.disconnect()
+
+
+def test_the_follower_sim_on_a_standard_follower_names_its_model_and_its_joints(tmp_path):
+    import pytest
+
+    from cdpr_gym.plugins import CdprFollowerSim, CdprFollowerSimConfig, CdprMaster, CdprMasterConfig
+    from cdpr_gym.plugins.env import CdprEnv
+
+    with pytest.raises(ValueError, match="robot.follower: unknown follower 'kuka'"):
+        CdprFollowerSimConfig(follower="kuka", cameras={}, calibration_dir=tmp_path)
+    robot = CdprFollowerSim(CdprFollowerSimConfig(follower="aloha", cameras={}, calibration_dir=tmp_path))
+    assert robot.name == robot.robot_type == "cdpr_follower_sim_aloha"  # lerobot-record's dataset robot_type
+    assert list(robot.observation_features)[:7] == ["left_waist", "left_shoulder", "left_elbow",
+                                                    "left_forearm_roll", "left_wrist_angle", "left_wrist_rotate",
+                                                    "left_gripper"]
+    assert "left_unused" in robot.action_features
+    env = CdprEnv(follower="aloha", obs_type="state")
+    assert env.features["agent_pos"].shape == (len(robot.env.state_names),) == (28,)
+    teleop = CdprMaster(CdprMasterConfig(calibration_dir=tmp_path))
+    teleop.connect()
+    robot.connect()
+    try:
+        for _ in range(5):
+            robot.get_observation()
+            robot.send_action(teleop.get_action())
+        assert robot.last_info["reach_offset"].shape == (2, 3)
+    finally:
+        robot.disconnect()
+        teleop.disconnect()

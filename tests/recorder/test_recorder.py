@@ -308,3 +308,22 @@ def test_dynamixel_master_against_emulators(tmp_path, loop):
     assert "master.cable_lengths" in ds.features and len(ds) == 5
     assert read_episode_metadata(tmp_path / "ds")[0]["master"] == "dynamixel"
     assert s["master_rate_hz"]["p50"] > 0 and s["master_overruns"] >= 0
+
+
+def test_a_standard_follower_records_its_joints_beside_the_ee_action_names_its_model_and_replays_bit_exactly(
+        tmp_path):
+    root = tmp_path / "ds"
+    cfg = RecordConfig(expert_factory=make_expert, task="pick_place", root=root, episodes=1, master="sim",
+                       cameras=(), max_steps=40, follower="ur5e")
+    record(cfg)
+    ds = LeRobotDataset("local/cdpr", root=root)
+    names = ds.features["observation.state"]["names"]
+    assert names[:7] == ["left_shoulder_pan_joint", "left_shoulder_lift_joint", "left_elbow_joint",
+                         "left_wrist_1_joint", "left_wrist_2_joint", "left_wrist_3_joint", "left_gripper"]
+    assert ds.features["action"]["names"][:8] == ["left_x", "left_y", "left_z", "left_roll", "left_pitch",
+                                                  "left_yaw", "left_gripper", "left_unused"]
+    assert ds.meta.robot_type == "cdpr_bimanual_mujoco_ur5e"
+    (note,) = read_episode_metadata(root)
+    assert note["follower"] == "ur5e" and note["follower_model"].startswith("ur5e: Universal Robots UR5e")
+    report = replay_actions(root, 0)
+    assert report["steps"] == 40 and report["bit_exact"] and report["model_hash_match"]
