@@ -23,6 +23,7 @@ import numpy as np
 from cdpr_gym.config import SIDES
 from cdpr_gym.envs.follower_env import HOME_POS, FollowerEnv
 from cdpr_gym.envs.tasks import TASKS, TubeSorting
+from cdpr_gym.follower.layout import IDENTITY
 from cdpr_gym.registration import task_name
 
 RAIL_CENTRE = MappingProxyType({"left": 0.30, "right": -0.30})  # rail centre y (m) of each arm's carriage
@@ -102,6 +103,7 @@ class ScriptedExpert:
             self.arm_extra_hold = np.zeros(len(SIDES), dtype=int)
         self._phases: list[Phase] | None = None
         self._rail = True  # the follower has rails (the seed's); False from the first act() on a standard follower
+        self.layout = IDENTITY  # the env's table layout (cdpr_gym.follower.layout), from the first act()
         self._index = [0] * len(SIDES)  # per arm when independent, else both entries equal
         self._hold = [0] * len(SIDES)
         self._target = np.concatenate([goal(HOME_POS[s], 0.0, GRIPPER_OPEN, 0.0) for s in SIDES])
@@ -114,8 +116,10 @@ class ScriptedExpert:
     def act(self, obs_or_env) -> np.ndarray:
         """Desired 16-D follower target (float32) for this control step."""
         if self._phases is None:
-            self._phases = self.plan(self._scene(obs_or_env))
             env = getattr(obs_or_env, "unwrapped", obs_or_env)
+            if isinstance(env, FollowerEnv):
+                self.layout = env.layout
+            self._phases = self.plan(self._scene(obs_or_env))
             if isinstance(env, FollowerEnv) and env.standard is not None:  # a standard follower: no rail
                 self._rail = False
                 self._target[:] = env.home_target()
@@ -212,7 +216,7 @@ class PickPlaceExpert(ScriptedExpert):
             zone = scene[f"zone_{side}"]
             yaw = wrap_quarter(quat_yaw(cube[3:7]))
             r_pick, r_place = rail_for(side, cube[1]), rail_for(side, zone[1])
-            carry = self.carry_z + self.carry_lift
+            carry = self.layout.height(self.carry_z + self.carry_lift)  # free-space heights scale, grasps do not
             per_arm.append(
                 [
                     goal((cube[0], cube[1], carry), yaw, GRIPPER_OPEN, r_pick),
@@ -222,7 +226,7 @@ class PickPlaceExpert(ScriptedExpert):
                     goal((zone[0], zone[1], carry), yaw, GRIPPER_CLOSED, r_place),
                     goal((zone[0], zone[1], self.place_z), yaw, GRIPPER_CLOSED, r_place),
                     goal((zone[0], zone[1], self.place_z), yaw, GRIPPER_OPEN, r_place),
-                    goal((zone[0], zone[1], carry + 0.04), yaw, GRIPPER_OPEN, r_place),
+                    goal((zone[0], zone[1], carry + self.layout.height(0.04)), yaw, GRIPPER_OPEN, r_place),
                 ]
             )
         holds = [0, 5, 10, 0, 0, 5, 8, 0]

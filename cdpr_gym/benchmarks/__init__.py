@@ -17,6 +17,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "env": ("cdpr_gym.benchmarks.env:run", "follower env steps/s vs gym-aloha (camera) and 1000 steps/s (state)"),
     "master": ("cdpr_gym.benchmarks.master:run", "teleop loop with the sim master, real-time factor vs the 5x target"),
     "record": ("cdpr_gym.benchmarks.record:run", "recorder overhead, waits and fps vs lerobot's own recording path"),
+    "followers": ("cdpr_gym.benchmarks.followers:run", "standard followers: mink IK ms per step vs the seed's DLS and "
+                  "the 1 ms target, tracking error, env steps/s"),
     "hw": ("cdpr_gym.benchmarks.hw:run_bench", "Dynamixel driver cycle on an emulator (options: `cdpr hw bench`)"),
     "hil": ("cdpr_gym.benchmarks.hw:run_hil", "master loop (thread and own process) over the driver against the HIL "
             "rig in its own process at real time, recording against it, bus-disconnect fault latency, vs the "

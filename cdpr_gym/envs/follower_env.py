@@ -31,6 +31,7 @@ from cdpr_gym.errors import UnknownNameError, ValidationError
 from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
 from cdpr_gym.follower.arms import ARM_JOINTS, FINGER_OPEN, command_arms
 from cdpr_gym.follower.compose import mirror
+from cdpr_gym.follower.layout import IDENTITY, Layout
 from cdpr_gym.follower.models import MODELS
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
 from cdpr_gym.timing import StepClock
@@ -144,6 +145,8 @@ class FollowerEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)
         self.head = HeadController(self.model, self.control_dt)
+        self.layout = IDENTITY if follower == "seed" else Layout(MODELS[follower].layout_scale,
+                                                                  MODELS[follower].layout_x)
         self.home_pos = HOME_POS if follower == "seed" else MappingProxyType(
             {s: tuple(mirror(MODELS[follower].home, s)) for s in SIDES})
         if follower == "seed":

@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from cdpr_gym.config import SIDES
+from cdpr_gym.follower.layout import IDENTITY
 
 
 class TaskEnv(Protocol):
@@ -126,9 +127,10 @@ class PickPlace(Task):
     tolerance = 0.03  # cube centre to zone centre, xy (m)
 
     def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
+        layout = getattr(env, "layout", IDENTITY)  # a short-reach follower's scaled table (follower.layout)
         for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
-            cube = (rng.uniform(-0.02, 0.16), sign * rng.uniform(0.12, 0.24))
-            zone = (rng.uniform(-0.02, 0.16), sign * rng.uniform(0.36, 0.46))
+            cube = layout.xy(rng.uniform(-0.02, 0.16), sign * rng.uniform(0.12, 0.24))
+            zone = layout.xy(rng.uniform(-0.02, 0.16), sign * rng.uniform(0.36, 0.46))
             env.set_object(f"cube_{side}", (*cube, self.half), rng.uniform(-np.pi / 4, np.pi / 4))
             env.set_zone(f"zone_{side}", zone)
 

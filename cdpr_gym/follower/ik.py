@@ -7,9 +7,12 @@ distance between the two arms' distal links (CollisionAvoidanceLimit). The QP ru
 cdpr_gym.follower.compose (the arms alone), from the joint targets of the last step (kept in MjData.ctrl by the
 caller, so a restored sim state restores the IK too).
 
-Reach: a target farther from an arm's shoulder than the arm reaches is moved onto the reach sphere (the nearest
-reachable position); that arm counts as halted, like a hand at the master's virtual wall, and `reach_offset` (m,
-reached minus asked) tells the master which way to push the operator's hand back (cdpr_gym.teleop.runner).
+Speed: each hand's target is approached at most MAX_TCP_SPEED (a far jump of the target is a 1 m/s move).
+
+Reach: a target that would put the arm's wrist (the tcp pose's wrist point) farther from its shoulder than upper
+arm and forearm reach is moved by the wrist's overshoot (the nearest position the arm reaches in that
+orientation); that arm counts as halted, like a hand at the master's virtual wall, and `reach_offset` (m, reached
+minus asked) tells the master which way to push the operator's hand back (cdpr_gym.teleop.runner).
 """
 
 from __future__ import annotations
@@ -28,7 +31,9 @@ from cdpr_gym.follower.models import ArmModel
 __all__ = ["BimanualIK", "IKResult", "ArmCollisionLimit"]
 
 MAX_JOINT_SPEED = 3.0  # rad/s, every arm joint (below each model's rated speed at the wrist, as the seed's 2.5)
-POSITION_COST, ORIENTATION_COST = 1.0, 0.3  # FrameTask costs (the seed's DLS weighs rotation 0.3 too)
+MAX_TCP_SPEED = 1.0  # m/s: a hand target farther than this per step is approached at this speed (the experts move
+# at <= 0.35 m/s, the sim operator's hand at <= 0.6 m/s; a far jump of the target is no jump of the arm)
+POSITION_COST = 1.0  # FrameTask position cost; the orientation's is the model's (0.3 as the seed's DLS weighs it)
 POSTURE_COST = 1e-2  # null-space pull toward the home posture
 ELBOW_COST = 0.3  # the redundant joint's posture cost on a 7-DoF arm (the action's 8th value sets its target)
 ELBOW_GAIN = 4.0  # rad of elbow target per unit of the action's 8th value (±0.15 → ±0.6 rad)
@@ -66,7 +71,7 @@ class IKResult:
 class BimanualIK:
     """mink differential IK of `model`'s two arms (q = left joints ‖ right joints) stepped every `dt` s."""
 
-    def __init__(self, model: ArmModel, dt: float, iterations: int = 2):
+    def __init__(self, model: ArmModel, dt: float, iterations: int = 1):
         self.arm = model
         self.dt = float(dt)
         self.iterations = int(iterations)
@@ -76,7 +81,7 @@ class BimanualIK:
         self.configuration = mink.Configuration(m)
         self.sites = [m.site(f"{s}/tcp").id for s in SIDES]
         self.tasks = [mink.FrameTask(f"{s}/tcp", "site", position_cost=POSITION_COST,
-                                     orientation_cost=ORIENTATION_COST, lm_damping=1e-3) for s in SIDES]
+                                     orientation_cost=model.orientation_cost, lm_damping=1e-3) for s in SIDES]
         self.posture_q = np.concatenate([model.posture, model.posture])
         cost = np.full(m.nv, POSTURE_COST)
         self.elbow = None
@@ -94,29 +99,34 @@ class BimanualIK:
                               collision_detection_distance=COLLISION_DETECTION),
         ]
         self.lower, self.upper = m.jnt_range[:, 0].copy(), m.jnt_range[:, 1].copy()
-        self.shoulders, self.reach = self._reach_spheres()
+        self.shoulders, self.reach, self.wrist = self._reach_spheres()
 
-    def _reach_spheres(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per arm the shoulder joint's anchor (m, world) and the reach radius (m): shoulder → elbow → wrist → tcp
-        stretched out, times REACH_MARGIN."""
+    def _reach_spheres(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per arm the shoulder joint's anchor (m, world), the wrist's reach radius (m: shoulder → elbow → wrist
+        stretched out, times REACH_MARGIN) and the wrist joint's anchor in the tcp frame (m)."""
         m = self.model
         d = mujoco.MjData(m)
         d.qpos[:] = self.posture_q
         mujoco.mj_kinematics(m, d)
-        centres, radii = [], []
+        centres, radii, wrists = [], [], []
         for k, s in enumerate(SIDES):
-            pts = [d.xanchor[m.joint(f"{s}/{j}").id] for j in self.arm.reach] + [d.site_xpos[self.sites[k]]]
+            pts = [d.xanchor[m.joint(f"{s}/{j}").id] for j in self.arm.reach]
             centres.append(pts[0].copy())
             radii.append(REACH_MARGIN * sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:], strict=False)))
-        return np.array(centres), np.array(radii)
+            tcp_rot = d.site_xmat[self.sites[k]].reshape(3, 3)
+            wrists.append(tcp_rot.T @ (pts[-1] - d.site_xpos[self.sites[k]]))
+        return np.array(centres), np.array(radii), np.array(wrists)
 
-    def clamp(self, pos: np.ndarray, k: int) -> np.ndarray:
-        """The nearest point to `pos` (m) within arm k's reach sphere."""
-        r = pos - self.shoulders[k]
+    def clamp(self, pos: np.ndarray, k: int, rot: np.ndarray | None = None) -> np.ndarray:
+        """The nearest tcp position to `pos` (m) that arm k reaches with the tcp at orientation `rot` (3×3;
+        default pointing down): the wrist, where that tcp pose puts it, moved onto the shoulder's reach sphere."""
+        rot = np.eye(3) if rot is None else rot
+        wrist = pos + rot @ self.wrist[k]
+        r = wrist - self.shoulders[k]
         dist = float(np.linalg.norm(r))
         if dist <= self.reach[k]:
             return pos
-        return self.shoulders[k] + r * (self.reach[k] / dist)
+        return pos + r * (self.reach[k] / dist - 1.0)
 
     def solve(self, q0: np.ndarray, targets: np.ndarray) -> IKResult:
         """Joint targets from the last ones `q0` (2n,) rad for the 16-D action `targets` (per arm x, y, z, roll,
@@ -125,14 +135,19 @@ class BimanualIK:
         q = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
         cfg.update(q)
         goals, offsets = [], np.zeros((2, 3))
+        max_step = MAX_TCP_SPEED * self.dt
         for k in range(2):
             g = targets[8 * k : 8 * k + 8]
             asked = np.asarray(g[:3], dtype=float)
-            pos = self.clamp(asked, k)
+            rot = rotation_xyz(g[3:6])
+            pos = self.clamp(asked, k, rot)
             offsets[k] = pos - asked
             goals.append(pos)
-            rot = rotation_xyz(g[3:6])
-            self.tasks[k].set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rot), pos))
+            here = cfg.data.site_xpos[self.sites[k]]
+            step = pos - here
+            dist = float(np.linalg.norm(step))
+            toward = pos if dist <= max_step else here + step * (max_step / dist)
+            self.tasks[k].set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rot), toward))
         posture = self.posture_q.copy()
         if self.elbow is not None:
             posture[self.elbow] += ELBOW_GAIN * np.array([targets[7], targets[15]])

@@ -18,12 +18,13 @@ def home_action(ik):
 
 def test_the_reach_clamp_is_the_nearest_point_of_the_reach_sphere():
     ik = BimanualIK(MODELS["ur5e"], DT)
-    inside = ik.shoulders[0] + np.array([0.1, 0.0, 0.1])
+    inside = ik.shoulders[0] - ik.wrist[0] + np.array([0.1, 0.0, 0.1])  # the wrist 14 cm from the shoulder
     np.testing.assert_array_equal(ik.clamp(inside, 0), inside)
-    far = ik.shoulders[0] + np.array([3.0, 0.0, 4.0])
+    far = ik.shoulders[0] - ik.wrist[0] + np.array([3.0, 0.0, 4.0])
     got = ik.clamp(far, 0)
-    assert np.linalg.norm(got - ik.shoulders[0]) == pytest.approx(ik.reach[0])
-    np.testing.assert_allclose((got - ik.shoulders[0]) / ik.reach[0], [0.6, 0.0, 0.8])
+    wrist = got + ik.wrist[0] - ik.shoulders[0]  # pointing down, the wrist sits at tcp + wrist offset
+    assert np.linalg.norm(wrist) == pytest.approx(ik.reach[0])
+    np.testing.assert_allclose(wrist / ik.reach[0], [0.6, 0.0, 0.8])
 
 
 @pytest.mark.parametrize("follower", ["aloha", "panda"])
