@@ -26,7 +26,8 @@ def tilt_stats(tilts_rad: np.ndarray) -> dict:
     }
 
 
-def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, **scripted_kwargs) -> dict:
+def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=None, follower: str = "seed",
+                       **scripted_kwargs) -> dict:
     """Run the task's scripted expert through the simulated master for seeds seed .. seed+episodes−1.
 
     Returns {"task", "episodes", "successes", "success_rate", "clutches", "per_episode", "platform_tilt_deg",
@@ -40,7 +41,7 @@ def run_through_master(task: str, episodes: int = 50, seed: int = 0, progress=No
     from cdpr_gym.registration import resolve_task, task_name
     from policies.experts import make_expert
 
-    env = gym.make(resolve_task(task), obs_type="state")
+    env = gym.make(resolve_task(task), obs_type="state", follower=follower)
     base = env.unwrapped
     expert = make_expert(task, control_dt=base.control_dt)
     scripted = ScriptedTeleop(base, seed=seed, **scripted_kwargs)
@@ -102,23 +103,24 @@ def master_setup(loop_rate: float | None = None, loop_latency: float = 0.0, orie
 
 def expert_report(task: str, episodes: int, seed: int = 0, direct: bool = False, loop_rate: float | None = None,
                   loop_latency: float = 0.0, orientation_hold: str | None = None, tension_mode: str | None = None,
-                  geometry: str | None = None, progress=None) -> dict:
+                  geometry: str | None = None, progress=None, follower: str = "seed") -> dict:
     """A task's scripted expert over seeds seed .. seed+episodes−1, fed straight to the env (direct) or through
-    the simulated master: {task, episodes, successes, success_rate} and, through the master, the settings of
-    master_setup and the platforms' tilt over every core cycle. orientation_hold: "on" (asks for the measured
+    the simulated master: {task, follower, episodes, successes, success_rate} and, through the master, the settings
+    of master_setup and the platforms' tilt over every core cycle. orientation_hold: "on" (asks for the measured
     mode), "off" (the nominal one) or None (the geometry's own); geometry: a shipped variant name (default: the
-    default layout)."""
+    default layout); follower: the env's arms (cdpr_gym.follower.standard.FOLLOWERS)."""
     from policies.experts import run_direct
 
     master: dict = {}
     if direct:
-        results = run_direct(task, episodes, seed, progress)
+        results = run_direct(task, episodes, seed, progress, follower)
     else:
         scripted, master = master_setup(loop_rate, loop_latency, orientation_hold, tension_mode, geometry)
-        out = run_through_master(task, episodes, seed, progress=progress, **scripted)
+        out = run_through_master(task, episodes, seed, progress=progress, follower=follower, **scripted)
         results = out["per_episode"]
         master = {**master, "platform_tilt_deg": out["platform_tilt_deg"],
                   "tilt_below_15_fraction": out["tilt_below_15_fraction"]}
     successes = int(sum(bool(r) for r in results))
-    return {"task": task, "episodes": len(results), "successes": successes, "success_rate": successes / len(results),
+    return {"task": task, "follower": follower, "episodes": len(results), "successes": successes,
+            "success_rate": successes / len(results),
             **master}

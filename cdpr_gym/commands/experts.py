@@ -8,7 +8,7 @@ import argparse
 import json
 from pathlib import Path
 
-from cdpr_gym.commands import add_task_argument, positive_int, seconds, write_json
+from cdpr_gym.commands import add_follower_argument, add_task_argument, positive_int, seconds, write_json
 from cdpr_gym.errors import ValidationError
 
 
@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--geometry", default=None, metavar="NAME",
                         help="a shipped geometry variant cdpr_<side>_NAME.yaml instead of the default (e.g. "
                              "crossed, the seed's layout that needs the orientation hold; twisted_wide)")
+    add_follower_argument(parser)
     parser.add_argument("--json", type=Path, help="write {task, episodes, successes, success_rate, ...} here")
 
 
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.direct:
         master_setup(args.loop_rate, args.loop_latency, args.orientation_hold, args.tension_mode, args.geometry)
 
-    how = "direct" if args.direct else "through master"
+    how = ("direct" if args.direct else "through master") + ("" if args.follower == "seed" else f", {args.follower}")
     with tqdm(total=args.episodes, desc=f"{task} ({how})", unit="ep") as bar:
         wins: list[bool] = []
 
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         report = expert_report(task, args.episodes, args.seed, args.direct, args.loop_rate, args.loop_latency,
-                               args.orientation_hold, args.tension_mode, args.geometry, progress)
+                               args.orientation_hold, args.tension_mode, args.geometry, progress, args.follower)
     print(json.dumps(report))
     write_json(args.json, report)
     return 0
