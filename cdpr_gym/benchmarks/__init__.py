@@ -19,6 +19,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "record": ("cdpr_gym.benchmarks.record:run", "recorder overhead, waits and fps vs lerobot's own recording path"),
     "followers": ("cdpr_gym.benchmarks.followers:run", "standard followers: mink IK ms per step vs the seed's DLS and "
                   "the 1 ms target, tracking error, env steps/s"),
+    "lerobot_ee": ("cdpr_gym.benchmarks.lerobot_ee:run", "SO-100 pair: tracking error through our mink IK vs lerobot's "
+                   "RobotKinematics (placo) end-effector path, same targets"),
     "hw": ("cdpr_gym.benchmarks.hw:run_bench", "Dynamixel driver cycle on an emulator (options: `cdpr hw bench`)"),
     "hil": ("cdpr_gym.benchmarks.hw:run_hil", "master loop (thread and own process) over the driver against the HIL "
             "rig in its own process at real time, recording against it, bus-disconnect fault latency, vs the "

@@ -14,7 +14,8 @@ from cdpr_gym.registration import resolve_task
 from policies.agents import ExpertAgent, PolicyAgent
 from policies.evaluate import evaluate
 from policies.experts import make_expert
-from policies.train import FrameCache, floor_std, make_config
+from policies.frame_cache import FrameCache
+from policies.train import floor_std, make_config
 from recorder.dataset import ACTION, ENV_STATE, STATE, open_dataset
 from recorder.replay import load_episode
 from recorder.session import RecordConfig, record
