@@ -28,12 +28,12 @@ from cdpr_gym.config import SIDES
 from cdpr_gym.core.kinematics import euler_from_rotation
 from cdpr_gym.envs.tasks import TASKS, Task
 from cdpr_gym.errors import UnknownNameError, ValidationError
-from cdpr_gym.follower import ArmController, HeadController, load_scene, xml_hash
-from cdpr_gym.follower.arms import ARM_JOINTS, FINGER_OPEN, command_arms
+from cdpr_gym.follower.arms import ARM_JOINTS, FINGER_OPEN, ArmController, HeadController, command_arms
 from cdpr_gym.follower.compose import mirror
 from cdpr_gym.follower.layout import IDENTITY, Layout
 from cdpr_gym.follower.models import MODELS
 from cdpr_gym.follower.rotations import yaw_to_quat_wxyz
+from cdpr_gym.follower.scene import load_scene, xml_hash
 from cdpr_gym.timing import StepClock
 
 OBS_TYPES = ("state", "pixels", "pixels_agent_pos")

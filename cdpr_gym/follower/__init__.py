@@ -1,6 +1,4 @@
-"""MuJoCo bimanual follower: scene assets, task-space arm controller (DLS IK) and pan-tilt head."""
+"""MuJoCo bimanual follower: scene assets (`scene`), the seed's task-space arm controller (DLS IK) and pan-tilt head
+(`arms`), the standard arms through mink IK (`standard`, `models`, `ik`), the tasks' layout per follower (`layout`).
 
-from cdpr_gym.follower.arms import ArmController, HeadController
-from cdpr_gym.follower.scene import SCENES, load_scene, xml_hash
-
-__all__ = ["ArmController", "HeadController", "SCENES", "load_scene", "xml_hash"]
+Nothing is imported here: `cdpr_gym.envs.tasks` reads `follower.layout` (pure numpy) without loading MuJoCo."""

@@ -29,11 +29,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from cdpr_gym.errors import ConfigError
+
+if TYPE_CHECKING:  # mujoco loads when a model does: `cdpr record --help` lists MODELS without it
+    import mujoco
 
 __all__ = ["ArmModel", "MODELS", "package_dir", "package_version"]
 
@@ -128,6 +131,8 @@ def _strip_prefix(spec: mujoco.MjSpec, prefix: str) -> None:
 def _load_aloha(root: Path) -> tuple[mujoco.MjSpec, str]:
     """One ViperX 300s (+ its 8 position actuators) out of gym-aloha's bimanual file (its arm files are
     <mujocoinclude> fragments)."""
+    import mujoco
+
     spec = mujoco.MjSpec.from_file(str(root / "assets/bimanual_viperx_transfer_cube.xml"))
     _strip_prefix(spec, "vx300s_left/")
     return spec, "vx300s_left"
@@ -137,6 +142,8 @@ def _robosuite_gripper(path: Path) -> mujoco.MjSpec:
     """A robosuite gripper file as a spec: a repeated mesh dropped (robotiq_gripper_85.xml defines
     'robotiq_arg2f_base_link' twice; robosuite's own XML merge keeps the first), angles in radians (the gripper
     files carry no <compiler>; robosuite sets it for the merged model), meshes relative to the file's folder."""
+    import mujoco
+
     xml = ET.parse(path).getroot()
     seen: set[str] = set()
     for asset in xml.findall("asset"):
@@ -152,6 +159,8 @@ def _robosuite_gripper(path: Path) -> mujoco.MjSpec:
 
 def _robosuite_arm(robot: str, gripper: str, gripper_root: str):
     def load(root: Path) -> tuple[mujoco.MjSpec, str]:
+        import mujoco
+
         assets = root / "models/assets"
         arm = mujoco.MjSpec.from_file(str(assets / f"robots/{robot}/robot.xml"))
         for a in list(arm.actuators):  # torque motors for robosuite's OSC: replaced by position servos
@@ -164,11 +173,15 @@ def _robosuite_arm(robot: str, gripper: str, gripper_root: str):
 
 
 def _load_so101(root: Path) -> tuple[mujoco.MjSpec, str]:
+    import mujoco
+
     return mujoco.MjSpec.from_file(str(root / "assets/SO101/so101_new_calib.xml")), "base"
 
 
 def _prepare(model: ArmModel, spec: mujoco.MjSpec) -> None:
     """Servos for torque-motor models, friction override, the tcp site, excluded contacts, gravity compensation."""
+    import mujoco
+
     if model.servos is not None:
         for j, (kp, force) in zip(model.joints, model.servos, strict=True):
             a = spec.add_actuator(name=j, target=j, trntype=mujoco.mjtTrn.mjTRN_JOINT)
