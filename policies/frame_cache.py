@@ -136,8 +136,8 @@ class FrameCache:
                 move = offsets @ m.T  # (B, dims): the frame and its whole action chunk alike
                 batch[key] = batch[key] + (move[:, None, :] if batch[key].ndim == 3 else move)
         tensors = {k: torch.from_numpy(v) for k, v in batch.items()}
-        for key, frames in self.images.items():
-            tensors[key] = frames[torch.from_numpy(idx)].float() / 255.0
+        for key, frames in self.images.items():  # (B, ...) or with an observation history (B, T, ...)
+            tensors[key] = frames[torch.from_numpy(rows.get(key, idx))].float() / 255.0
         return [{**{k: v[i] for k, v in tensors.items()}, "task": self.tasks[int(batch["task_index"][i])]}
                 for i in range(len(idx))]
 

@@ -122,9 +122,11 @@ class ObjectShift:
 
     def apply(self, frames, chunk_rows, env_state, action, offsets) -> None:
         """Shift a batch in place: rows `frames` (B,), their action chunks' rows (B, C), environment states
-        (B, n_env) and action chunks (B, C, n_action) by offsets (B, entities, axes; m)."""
+        (B, n_env), or (B, T, n_env) with an observation history (diffusion: each step of it alike), and action
+        chunks (B, C, n_action) by offsets (B, entities, axes; m)."""
         offsets = offsets[:, self.source] * self.valid[frames][:, :, None]  # a moved entity stays where it is
-        env_state += offsets.reshape(len(frames), -1) @ self.env_matrix.T
+        move = offsets.reshape(len(frames), -1) @ self.env_matrix.T
+        env_state += move[:, None, :] if env_state.ndim == 3 else move
         tgt, w = self.target[chunk_rows], self.weight[chunk_rows]  # (B, C, arms)
         b = np.arange(len(frames))[:, None]
         for k, cols in enumerate(self.act_cols):

@@ -237,8 +237,11 @@ def test_missing_motor_ends_in_safe_state_naming_it(emu):
 
 def test_reply_latency_within_and_beyond_the_timeout(emu):
     # packet timeout: wire time + 2·10 ms + 2 ms (MARGIN). The retry runs only while the cycle budget lasts, and on
-    # a loaded box one timed-out read alone can outlast the shipped 10 ms, so this test allows the retry a wide budget
-    hand = started(emu.port, cycle_budget_ms=200.0)
+    # a loaded box one timed-out read alone can outlast the shipped 10 ms, so this test allows the retry a wide budget.
+    # The test writes no goal: the host watchdog would send the safe state every 25 ms, each send a Bus Watchdog look
+    # that times out at 70 ms too and counts toward the failed reads in a row (on a loaded box 10 of them came before
+    # the latency was lifted: a fault). Those looks are test_a_goal_after_a_host_stall…'s subject, not this one's.
+    hand = started(emu.port, cycle_budget_ms=200.0, host_watchdog_ms=60_000.0)
     try:
         emu.control("fault", latency_ms=2.0)
         assert all(hand.read().ok for _ in range(5))
