@@ -94,8 +94,7 @@ def test_the_same_seed_and_actions_give_the_same_states(follower):
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
-# so100 is left out: its scripted pick_place does not succeed yet (the SO-101's swinging jaw, see the note of issue 25)
-@pytest.mark.parametrize("follower", ["aloha", "panda", "ur5e"])
+@pytest.mark.parametrize("follower", ["aloha", "panda", "ur5e", "so100"])
 def test_a_scripted_pick_place_through_the_sim_master_succeeds(follower):
     from policies.master_experts import run_through_master
 
