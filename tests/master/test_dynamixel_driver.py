@@ -160,11 +160,11 @@ def test_sign_decoding(emu):
             nonlocal r2
             hand.write(HandCommand(tensions=np.array([10.0] + [0.0] * 7)))
             r2 = hand.read()
-            return hand.currents[0] < -0.3 and hand.velocities[0] < 0
+            # the cable shortens too: on a loaded box a reading can show the velocity before a whole pulse is reeled
+            return hand.currents[0] < -0.3 and hand.velocities[0] < 0 and r2.delta_l[0] < r.delta_l[0]
 
         r2 = None
         assert wait_for(reeling, 5.0)
-        assert r2.delta_l[0] < r.delta_l[0]
         assert motors(emu)[1]["goal_current"] == pytest.approx(-ma(10.0), abs=1)
     finally:
         hand.close()
