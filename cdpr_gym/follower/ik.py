@@ -34,7 +34,6 @@ MAX_JOINT_SPEED = 3.0  # rad/s, every arm joint (below each model's rated speed 
 MAX_TCP_SPEED = 1.0  # m/s: a hand target farther than this per step is approached at this speed (the experts move
 # at <= 0.35 m/s, the sim operator's hand at <= 0.6 m/s; a far jump of the target is no jump of the arm)
 POSITION_COST = 1.0  # FrameTask position cost; the orientation's is the model's (0.3 as the seed's DLS weighs it)
-POSTURE_COST = 1e-2  # null-space pull toward the home posture
 ELBOW_COST = 0.3  # the redundant joint's posture cost on a 7-DoF arm (the action's 8th value sets its target)
 ELBOW_GAIN = 4.0  # rad of elbow target per unit of the action's 8th value (±0.15 → ±0.6 rad)
 ARM_CLEARANCE = 0.03  # minimum distance (m) between the two arms' distal geoms
@@ -83,7 +82,7 @@ class BimanualIK:
         self.tasks = [mink.FrameTask(f"{s}/tcp", "site", position_cost=POSITION_COST,
                                      orientation_cost=model.orientation_cost, lm_damping=1e-3) for s in SIDES]
         self.posture_q = np.concatenate([model.posture, model.posture])
-        cost = np.full(m.nv, POSTURE_COST)
+        cost = np.full(m.nv, model.posture_cost)  # the null-space pull toward the home posture
         self.elbow = None
         if model.redundancy == "elbow":
             self.elbow = np.array([2, self.n + 2])  # the 7-DoF arm's third joint: the elbow's swivel

@@ -75,7 +75,8 @@ class ArmModel:
     take part in the arms' collision avoidance; reach: (shoulder, elbow, wrist) joints of the reach sphere;
     layout_scale, layout_x: the task layout's scale and origin (cdpr_gym.follower.layout); orientation_cost: the
     IK's weight of the tcp orientation against its position (lower on an arm with fewer than 6 joints, which
-    cannot hold every orientation at every position: position first)."""
+    cannot hold every orientation at every position: position first); posture_cost: the null-space pull toward
+    `posture` (it competes with the tcp task in one QP, so it leaves a steady error: lower where that shows)."""
 
     name: str
     title: str
@@ -101,6 +102,7 @@ class ArmModel:
     layout_x: float = 0.0
     tcp_site: str = ""
     orientation_cost: float = 0.3
+    posture_cost: float = 1e-2
     excludes: tuple[tuple[str, str], ...] = field(default=())
 
     @property
@@ -276,6 +278,8 @@ MODELS = MappingProxyType({m.name: m for m in (
         pads=(("gripper",), ("moving_jaw_so101_v1",)),
         distal=("lower_arm", "wrist", "gripper", "moving_jaw"),
         reach=("shoulder_lift", "elbow_flex", "wrist_flex"),
-        layout_scale=0.6, layout_x=-0.10, orientation_cost=0.05,
+        # posture 1e-3: at 1e-2 the pull held the 5-DoF arm 2.2 mm / 4.7 deg off a settled target (p50; 0.04 mm /
+        # 0.13 deg at 1e-3, lerobot's RobotKinematics 0.002 mm: cdpr bench lerobot_ee)
+        layout_scale=0.6, layout_x=-0.10, orientation_cost=0.05, posture_cost=1e-3,
     ),
 )})
