@@ -10,10 +10,27 @@ import numpy as np
 from policies.video_cache import decode_frames
 from recorder.dataset import ACTION, ENV_STATE, STATE
 
-__all__ = ["FrameCache", "cached_training_data", "shift_matrix", "RAIL_AXIS"]
+__all__ = ["FrameCache", "cached_training_data", "dataset_task", "shift_matrix", "shift_mode", "RAIL_AXIS"]
 
 
 RAIL_AXIS = "y"  # the arms' rail carriages travel along world y: a `<side>_rail` is a y coordinate (m)
+
+
+def dataset_task(meta):
+    """The Task (cdpr_gym.envs.tasks) whose instruction a dataset's metadata holds, or None (not one of ours)."""
+    from cdpr_gym.envs.tasks import TASKS
+
+    return next((t for t in TASKS.values() if t.instruction in set(meta.tasks.index)), None)
+
+
+def shift_mode(meta, mode: str) -> str:
+    """The scene shift a FrameCache applies: `mode` ("arms", "objects"), or for "task" what the dataset's task
+    declares: "arms" where each arm's part of the scene moves on its own (Task.shift_per_side: pick_place),
+    "objects" elsewhere (the resting objects and zones, never a fixed fixture: tube_sorting's rack)."""
+    if mode != "task":
+        return mode
+    task = dataset_task(meta)
+    return "arms" if task is not None and task.shift_per_side else "objects"
 
 
 def shift_matrix(meta) -> tuple[list[tuple[str, str]], dict[str, np.ndarray]]:
@@ -24,9 +41,8 @@ def shift_matrix(meta) -> tuple[list[tuple[str, str]], dict[str, np.ndarray]]:
     (`<obj>_rel_<side>_<axis>`, object minus gripper) by the object's part's offset minus the gripper's, so by
     nothing when the whole scene moves. Empty for a task that is not translation invariant or not ours."""
     from cdpr_gym.config import SIDES
-    from cdpr_gym.envs.tasks import TASKS
 
-    task = next((t for t in TASKS.values() if t.instruction in set(meta.tasks.index)), None)
+    task = dataset_task(meta)
     if task is None or not task.shift_axes:
         return [], {}
     parts = SIDES if task.shift_per_side else ("scene",)
@@ -75,6 +91,7 @@ class FrameCache:
 
         self.dataset = dataset
         self.shift = float(shift)
+        mode = shift_mode(dataset.meta, mode)
         self.offsets, self.shift_matrices = shift_matrix(dataset.meta) if shift > 0 and mode == "arms" else ([], {})
         self.object_shift = None
         table = dataset.hf_dataset.with_format(None).data.table
@@ -148,10 +165,9 @@ class FrameCache:
 def _object_shift(meta, columns, shift: float, chunk: int):
     """The ObjectShift of a dataset of one of our tasks that declares `shift_axes` (None otherwise)."""
     from cdpr_gym.config import SIDES
-    from cdpr_gym.envs.tasks import TASKS
     from policies.scene_shift import ObjectShift
 
-    task = next((t for t in TASKS.values() if t.instruction in set(meta.tasks.index)), None)
+    task = dataset_task(meta)
     if task is None or not task.shift_axes or ENV_STATE not in columns:
         return None
     names = {k: meta.features[k]["names"] for k in (STATE, ENV_STATE, ACTION)}

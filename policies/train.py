@@ -64,9 +64,11 @@ PRESETS: dict[str, dict] = {
         # m, training-time translation of what the arms act on, along the task's `shift_axes` (tasks that allow it):
         # "objects" moves each resting object and zone by its own offset and the arm targets near them with it, never
         # the robot or a fixed fixture (policies.scene_shift); "arms" moves each arm's part of the scene with its
-        # gripper and carriage (`shift_matrix`, issue 13's pick_place recipe)
+        # gripper and carriage (`shift_matrix`, issue 13's pick_place recipe); "task": what the task declares
+        # (policies.frame_cache.shift_mode: arms where Task.shift_per_side, else objects). On pick_place, 8000
+        # steps, 50 unseen seeds: arms 47/50, objects 38/50 (20k steps: 31/50)
         "shift": 0.04,
-        "shift_mode": "objects",
+        "shift_mode": "task",
         "act": {
             "chunk_size": 20,
             "n_action_steps": 1,

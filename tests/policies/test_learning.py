@@ -14,8 +14,8 @@ from cdpr_gym.registration import resolve_task
 from policies.agents import ExpertAgent, PolicyAgent
 from policies.evaluate import evaluate
 from policies.experts import make_expert
-from policies.frame_cache import FrameCache
-from policies.train import floor_std, make_config
+from policies.frame_cache import FrameCache, shift_mode
+from policies.train import PRESETS, floor_std, make_config
 from recorder.dataset import ACTION, ENV_STATE, STATE, open_dataset
 from recorder.replay import load_episode
 from recorder.session import RecordConfig, record
@@ -148,6 +148,25 @@ def test_a_batch_is_its_items_and_the_object_shift_moves_resting_objects_not_the
                 assert d[col[f"{cube}_rel_{side}_{ax}"]] == pytest.approx(off, abs=1e-6)
         assert d[col[f"{cube}_z"]] == 0.0
     assert d[col["cube_left_x"]] != d[col["cube_right_x"]]  # each object its own offset
+
+
+def test_the_cpu_presets_shift_is_what_each_task_declares(recorded, tmp_path):
+    """shift_mode "task": pick_place (Task.shift_per_side) moves each arm's part of the scene, a task with a fixed
+    fixture (tube_sorting's rack) its resting objects, a task with no shift_axes (handover) nothing."""
+    import pandas as pd
+    from lerobot.datasets.factory import make_dataset
+
+    from cdpr_gym.envs.tasks import TASKS
+
+    assert PRESETS["cpu"]["shift_mode"] == "task"
+    ds = make_dataset(make_config(recorded, "act", "cpu", out=tmp_path / "run"))
+    cache = FrameCache(ds, shift=0.04, mode="task")  # the recorded fixture is pick_place
+    assert cache.offsets and cache.object_shift is None
+    for task, want in (("tube_sorting", "objects"), ("handover", "objects"), ("pick_place", "arms")):
+        meta = type("Meta", (), {"tasks": pd.DataFrame(index=[TASKS[task].instruction])})()
+        assert shift_mode(meta, "task") == want, task
+        assert shift_mode(meta, "objects") == "objects"
+    assert not TASKS["handover"].shift_axes  # objects mode there: ObjectShift is None, nothing moves
 
 
 def test_pick_place_arms_move_independently():
