@@ -18,6 +18,7 @@ from policies.train import make_config, read_curve, train
 from recorder.dataset import read_episode_metadata
 from recorder.replay import dataset_success
 from recorder.session import RecordConfig, record
+from tests.policies.acting import assert_acts
 
 TASK = "pick_place"
 
@@ -103,14 +104,7 @@ def test_diffusion_trains_and_acts(dataset, tmp_path):
     result = train(dataset[0], "diffusion", "cpu", steps=2, out=tmp_path / "dp", batch_size=4, threads=1)
     agent = PolicyAgent(result.checkpoint, device="cpu")
     env = gym.make(resolve_task(TASK), **agent.env_kwargs())
-    obs, _ = env.reset(seed=3)
-    agent.reset(3)
-    actions = [agent.act(obs)]
-    for _ in range(2):
-        obs, *_ = env.step(actions[-1])
-        actions.append(agent.act(obs))
-    env.close()
-    assert all(a.shape == (16,) and np.all(np.isfinite(a)) for a in actions)
+    assert_acts(agent, env, seed=3)
 
 
 def test_gpu_preset_trains_on_images_and_the_agent_renders_them(tmp_path):

@@ -4,7 +4,6 @@ cameras + state: a couple of training steps, then the checkpoint acts in the env
 from __future__ import annotations
 
 import gymnasium as gym
-import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F  # noqa: N812
@@ -16,6 +15,7 @@ from policies.agents import PolicyAgent
 from policies.experts import make_expert
 from policies.train import make_config, train
 from recorder.session import RecordConfig, record
+from tests.policies.acting import assert_acts
 
 
 def test_random_shift_moves_each_image_by_whole_pixels_within_the_pad():
@@ -65,11 +65,4 @@ def test_the_cpu_image_preset_trains_act_cnn_on_cameras_and_state_and_acts(tmp_p
     assert kwargs == {"obs_type": "pixels_agent_pos", "cameras": ("head", "left_wrist"), "image_size": (48, 64)}
     env = gym.make(resolve_task("pick_place"), **kwargs)
     agent.check_env(env)
-    obs, _ = env.reset(seed=5)
-    agent.reset(5)
-    actions = [agent.act(obs)]
-    for _ in range(2):
-        obs, *_ = env.step(actions[-1])
-        actions.append(agent.act(obs))
-    env.close()
-    assert all(a.shape == (16,) and np.all(np.isfinite(a)) for a in actions)
+    assert_acts(agent, env, seed=5)
