@@ -270,7 +270,7 @@ MODELS = MappingProxyType({m.name: m for m in (
         grip=(("gripper", -0.17, 1.5),),
         # tcp 4 cm from the gripper frame toward the moving jaw: the middle of the opening the pick_place cube fits
         # (the fixed jaw's collision mesh is a convex hull that fills 1-2 cm of the gap: with the tcp 2 cm over, the
-        # hull landed on the cube in 13 of 50 expert episodes; offsets 2.8-5.2 cm scored 19-20 of 20 seeds)
+        # hull landed on the cube top and the expert picked 12/50 through the master; 2.8-5.2 cm: 19-20 of 20 seeds)
         hand="gripper", tcp_site="gripperframe", tcp_pos=(-0.04, 0.0, -0.015), approach=(0.0, 0.0, 1.0),
         opening=(1.0, 0.0, 0.0),
         posture=(0.0, -0.8, 0.8, 1.3, 0.0), base=(-0.28, 0.20, 0.0), home=(-0.10, 0.20, 0.08),
