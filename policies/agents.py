@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from recorder.dataset import episode_seeds, open_dataset, open_metadata
-from recorder.schema import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE
+from recorder.schema import ACTION, ENV_STATE, FEATURES_FILE, IMAGES, STATE, follower_of
 
 ENV_NAMES = {STATE: "state_names", ENV_STATE: "environment_state_names", ACTION: "action_names"}
 
@@ -103,6 +103,7 @@ class PolicyAgent:
         self.features: dict[str, dict] = info["features"]
         self.instruction = (info.get("tasks") or [""])[0]
         self.fps = info.get("fps")
+        self.follower = follower_of(info.get("robot_type"))  # the arms its demonstrations were recorded on
         self.input_keys = list(self.config.input_features)
         missing = [k for k in (*self.input_keys, ACTION) if k not in self.features]
         if missing:
@@ -114,9 +115,12 @@ class PolicyAgent:
         return [k.removeprefix(IMAGES) for k in self.input_keys if k.startswith(IMAGES)]
 
     def env_kwargs(self) -> dict:
-        """`gym.make` kwargs giving the policy's observations: obs_type, cameras, image size (H, W), and the
-        control_dt of its dataset's fps where that is not the env's default 50 fps."""
+        """`gym.make` kwargs giving the policy's observations: obs_type, cameras, image size (H, W), the
+        control_dt of its dataset's fps where that is not the env's default 50 fps, and the follower its dataset
+        was recorded on where that is not the seed's."""
         rate = {"control_dt": 1.0 / int(self.fps)} if self.fps is not None and int(self.fps) != 50 else {}
+        if self.follower != "seed":
+            rate["follower"] = self.follower
         if not self.cameras:
             return {"obs_type": "state", **rate}
         if ENV_STATE in self.input_keys:

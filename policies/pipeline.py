@@ -18,10 +18,10 @@ from pathlib import Path
 
 
 def record_demos(task: str, demos: int, root: Path, master: str = "sim", cameras: tuple[str, ...] = (),
-                 image_size: tuple[int, int] = (240, 320), fps: int = 50) -> dict:
+                 image_size: tuple[int, int] = (240, 320), fps: int = 50, follower: str = "seed") -> dict:
     """Record `demos` scripted episodes with the recorder (seeds 0..N-1; `cameras` at `image_size` (H, W),
-    `fps` frames per second), or reuse a complete dataset at `root`; returns {"episodes", "success_rate",
-    "minutes", "master"}."""
+    `fps` frames per second, on `follower`'s arms), or reuse a complete dataset at `root`; returns {"episodes",
+    "success_rate", "minutes", "master"}."""
     from policies.experts import make_expert
     from recorder.dataset import read_episode_metadata
     from recorder.session import RecordConfig, record
@@ -30,7 +30,8 @@ def record_demos(task: str, demos: int, root: Path, master: str = "sim", cameras
     t0 = time.perf_counter()
     if not meta:
         record(RecordConfig(task=task, root=root, episodes=demos, master=master, operator="scripted", cameras=cameras,
-                            image_size=tuple(image_size), fps=int(fps), expert_factory=make_expert))
+                            image_size=tuple(image_size), fps=int(fps), expert_factory=make_expert,
+                            follower=follower))
         meta = read_episode_metadata(root)
     elif len(meta) != demos:
         raise ValueError(f"out: {root} holds {len(meta)} episodes, not {demos}; choose another --out")
@@ -71,11 +72,13 @@ def run_pipeline(
     envs: int | None = None,
     curve_episodes: int = 10,
     comparisons=(),
+    follower: str = "seed",
 ) -> dict:
     """Run the pipeline into `out`; returns the summary (also OUT/summary.json). curve_episodes: episodes (the
     first evaluation seeds) run on each intermediate checkpoint for the learning curve (0 = none); comparisons:
     rows (policies.report.comparison_row) for the report's comparison table, or a callable returning them when
-    the report is written (e.g. reading a file that runs alongside fill); this run's row is added."""
+    the report is written (e.g. reading a file that runs alongside fill); this run's row is added; follower: the
+    arms the demos are recorded and the policy evaluated on (its checkpoint names them: PolicyAgent.env_kwargs)."""
     import os
 
     from policies.agents import PolicyAgent
@@ -93,7 +96,7 @@ def run_pipeline(
     p = PRESETS[preset]
     cameras = tuple(p.get("cameras", ())) if p["inputs"] == "images" else ()
     demo = record_demos(task, demos, out / "data", master, cameras, p.get("image_size", (240, 320)),
-                        p.get("fps", 50))
+                        p.get("fps", 50), follower)
     run_dir = out / "train"
     resume = (run_dir / "checkpoints" / "last").exists()
     trained = train(
@@ -115,6 +118,7 @@ def run_pipeline(
         "ci95": list(result.ci95),
         "failures": result.failures,  # failed episodes by the phase they ended in
         "task": task,
+        "follower": follower,
         "policy": policy,
         "preset": preset,
         "demo_source": f"scripted operator, master={demo['master']}",
@@ -126,7 +130,8 @@ def run_pipeline(
         "success_curve": [*curve, (trained.steps, result.success_rate)],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    row = comparison_row(f"{task} {policy}/{preset}, master={master}, {trained.steps} steps (this run)",
+    arms = "" if follower == "seed" else f", follower={follower}"
+    row = comparison_row(f"{task} {policy}/{preset}, master={master}{arms}, {trained.steps} steps (this run)",
                          sum(result.successes), result.episodes, trained.minutes, load_avg)
     rows = comparisons() if callable(comparisons) else comparisons
     write_report(out, summary, trained.curve, result, [*rows, row])

@@ -26,7 +26,17 @@ from recorder.dataset import episode_notes, open_dataset, recorded_success
 from recorder.env import make_env
 from recorder.files import check_dataset
 from recorder.lerobot_compat import write_video
-from recorder.schema import ACTION, DEFAULT_KEYS, ENV_STATE, IMAGES, REPLAY_SEED, STATE, SUCCESS, decode_facts
+from recorder.schema import (
+    ACTION,
+    DEFAULT_KEYS,
+    ENV_STATE,
+    IMAGES,
+    REPLAY_SEED,
+    ROBOT_TYPE,
+    STATE,
+    SUCCESS,
+    decode_facts,
+)
 from recorder.writer import EpisodeWriter
 
 __all__ = ["dataset_success", "load_episode", "replay_actions", "replay_states", "rerender"]
@@ -207,7 +217,7 @@ def rerender(root: str | Path, out: str | Path, cameras: tuple[str, ...], image_
                 features.update({IMAGES + c: {"dtype": "video", "shape": (*size, 3),
                                               "names": ["height", "width", "channels"]} for c in cameras})
                 writer = EpisodeWriter(out, meta["fps"], features,
-                                       robot_type=ds.meta.robot_type or "cdpr_bimanual_mujoco",
+                                       robot_type=ds.meta.robot_type or ROBOT_TYPE,
                                        exists_hint="--out writes a new dataset: give a new folder")
             if mode == "actions":
                 sim = _simulate(meta, data, tuple(cameras), size)

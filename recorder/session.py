@@ -43,7 +43,17 @@ from cdpr_gym.timing import RealTime, check_fps
 from recorder.dataset import max_seed
 from recorder.env import make_env
 from recorder.lock import RootLock
-from recorder.schema import ACTION, ENV_STATE, IMAGES, SEED_LIMIT, STATE, SUCCESS, build_features, episode_facts
+from recorder.schema import (
+    ACTION,
+    ENV_STATE,
+    IMAGES,
+    SEED_LIMIT,
+    STATE,
+    SUCCESS,
+    build_features,
+    episode_facts,
+    robot_type,
+)
 from recorder.sources import EVENTS, ExpertFactory, Source, check_operator, make_source
 from recorder.writer import EpisodeWriter
 
@@ -178,9 +188,8 @@ class _Parts:
             self.source = make_source(self.env, cfg.master, cfg.operator, cfg.dynamixel_config, cfg.ports,
                                       cfg.expert_factory, cfg.master_loop)
             features = build_features(self.env, cfg.cameras, cfg.image_size, self.source.features())
-            robot = "cdpr_bimanual_mujoco" + ("" if cfg.follower == "seed" else f"_{cfg.follower}")  # names the arms
             self.writer = EpisodeWriter(cfg.root, cfg.fps, features, resume=cfg.resume, lock=self.lock,
-                                        robot_type=robot)
+                                        robot_type=robot_type(cfg.follower))
             self.view = None if view is None else view(self.source.env)
         except BaseException:
             self.close(failed=True)

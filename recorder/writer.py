@@ -62,7 +62,7 @@ from recorder.lerobot_compat import (
     set_metadata_buffer_size,
 )
 from recorder.lock import RootLock
-from recorder.schema import OPTIONAL_FACTS, REPO_ID
+from recorder.schema import OPTIONAL_FACTS, REPO_ID, ROBOT_TYPE
 
 __all__ = ["EpisodeWriter"]
 
@@ -97,7 +97,7 @@ class EpisodeWriter:
         root: str | Path,
         fps: int,
         features: dict,
-        robot_type: str = "cdpr_bimanual_mujoco",
+        robot_type: str = ROBOT_TYPE,
         resume: bool = False,
         repo_id: str = REPO_ID,
         vcodec: str = "h264",

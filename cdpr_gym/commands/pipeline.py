@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from cdpr_gym.commands import add_task_argument, count, positive_int, reraise, write_json
+from cdpr_gym.commands import add_follower_argument, add_task_argument, count, positive_int, reraise, write_json
 from cdpr_gym.errors import DatasetError, ValidationError
 
 KEYS = ("task", "preset", "demos", "train_steps", "train_minutes", "eval_episodes", "success_rate", "ci95", "failures")
@@ -15,6 +15,7 @@ KEYS = ("task", "preset", "demos", "train_steps", "train_minutes", "eval_episode
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_task_argument(parser, default="pick_place")
+    add_follower_argument(parser)
     parser.add_argument("--demos", type=positive_int, default=50,
                         help="scripted demonstrations to record (seeds 0..N-1)")
     parser.add_argument("--preset", choices=("cpu", "cpu_images", "gpu"), default="cpu",
@@ -75,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
             args.envs,
             args.curve_episodes,
             (lambda: _comparisons(args.comparisons)) if args.comparisons else (),
+            args.follower,
         )
     lo, hi = summary["ci95"]
     print(

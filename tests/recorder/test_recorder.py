@@ -22,6 +22,7 @@ from recorder import RecorderError
 from recorder.env import make_env
 from recorder.files import STAGING, read_episode_metadata, recover, video_frame_count
 from recorder.replay import replay_actions, replay_states, rerender
+from recorder.schema import follower_of
 from recorder.session import RecordConfig, record
 
 SIZE = (48, 64)
@@ -322,7 +323,7 @@ def test_a_standard_follower_records_its_joints_beside_the_ee_action_names_its_m
                          "left_wrist_1_joint", "left_wrist_2_joint", "left_wrist_3_joint", "left_gripper"]
     assert ds.features["action"]["names"][:8] == ["left_x", "left_y", "left_z", "left_roll", "left_pitch",
                                                   "left_yaw", "left_gripper", "left_unused"]
-    assert ds.meta.robot_type == "cdpr_bimanual_mujoco_ur5e"
+    assert ds.meta.robot_type == "cdpr_bimanual_mujoco_ur5e" and follower_of(ds.meta.robot_type) == "ur5e"
     (note,) = read_episode_metadata(root)
     assert note["follower"] == "ur5e" and note["follower_model"].startswith("ur5e: Universal Robots UR5e")
     report = replay_actions(root, 0)
