@@ -172,7 +172,7 @@ def test_human_operator_on_the_dynamixel_master_over_the_emulator(loop):
     data = yaml.safe_load((Path(cdpr_gym.__file__).parent / "config/dynamixel.yaml").read_text())
     with EmulatorProcess({"motors": motors}) as left, EmulatorProcess({"motors": motors}) as right:
         data = copy.deepcopy(data)
-        data.update(safe_state="zero", latency_timer_ms=3)
+        data.update(safe_state="zero", latency_timer_ms=10, cycle_budget_ms=200.0)  # an emulator's slack on a busy CPU
         data["hands"]["left"]["port"], data["hands"]["right"]["port"] = left.port, right.port
         from cdpr_gym.master.dynamixel.config import DynamixelConfig
 

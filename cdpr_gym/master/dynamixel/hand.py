@@ -62,10 +62,8 @@ class DynamixelFault(DeviceError):
 
 
 class DynamixelHand:
-    """One hand's bus (one U2D2): start-up, cyclic read/write, faults, safe state, host watchdog.
-
-    read() and write() may be called from one control thread; a lock serialises them with the watchdog.
-    """
+    """One hand's bus (one U2D2): start-up, cyclic read/write, faults, safe state, host watchdog. read() and
+    write() may be called from one control thread; a lock serialises them with the watchdog."""
 
     def __init__(self, hand: HandConfig, config: DynamixelConfig, gimbal_offsets: np.ndarray | None = None):
         self.hand, self.config = hand, config
@@ -132,8 +130,7 @@ class DynamixelHand:
     def _read_item(self, dxl_id: int, name: str, tries: int = 3) -> int:
         """Read one control-table item (signed per the table); DynamixelError naming the motor on failure.
 
-        The reply's length is checked: a late reply to an earlier, timed-out read must not pass as this one.
-        """
+        The reply's length is checked: a late reply to an earlier, timed-out read must not pass as this one."""
         it = ITEMS[name]
         why = "no valid reply"
         for attempt in range(tries):
@@ -211,6 +208,9 @@ class DynamixelHand:
             for dxl_id, items in expect.items():
                 for name, value in items.items():
                     got = self._read_item(dxl_id, name)
+                    if got != value:  # once more: a late reply to an earlier read of this motor has the same
+                        time.sleep(0.05)  # length and id (1-byte items) and can pass as this one's on a busy host
+                        got = self._read_item(dxl_id, name)
                     if got != value:
                         raise DynamixelError(f"{hand.role(dxl_id)}: {name} reads back {got}, wrote {value}")
             self._probe_fast()
