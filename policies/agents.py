@@ -118,16 +118,16 @@ class PolicyAgent:
         """`gym.make` kwargs giving the policy's observations: obs_type, cameras, image size (H, W), the
         control_dt of its dataset's fps where that is not the env's default 50 fps, and the follower its dataset
         was recorded on where that is not the seed's."""
-        rate = {"control_dt": 1.0 / int(self.fps)} if self.fps is not None and int(self.fps) != 50 else {}
+        extra = {"control_dt": 1.0 / int(self.fps)} if self.fps is not None and int(self.fps) != 50 else {}
         if self.follower != "seed":
-            rate["follower"] = self.follower
+            extra["follower"] = self.follower
         if not self.cameras:
-            return {"obs_type": "state", **rate}
+            return {"obs_type": "state", **extra}
         if ENV_STATE in self.input_keys:
             raise ValueError(f"policy {self.path}: the env cannot give pixels and {ENV_STATE} together")
         h, w, _ = self.features[IMAGES + self.cameras[0]]["shape"]
         return {"obs_type": "pixels_agent_pos", "cameras": tuple(self.cameras), "image_size": (int(h), int(w)),
-                **rate}
+                **extra}
 
     def check_env(self, env) -> None:
         """Raise ValueError unless the env's rate, named dims and image sizes equal the training dataset's."""
