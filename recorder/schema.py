@@ -23,7 +23,7 @@ from lerobot.utils.constants import ACTION, DEFAULT_FEATURES, OBS_ENV_STATE, OBS
 __all__ = [
     "ACTION", "DEFAULT_KEYS", "ENV_STATE", "FACTS", "FEATURES_FILE", "IMAGES", "MASTER", "OPTIONAL_FACTS",
     "REPLAY_FOLLOWER", "REPLAY_MODEL", "REPLAY_MUJOCO", "REPLAY_SEED", "REPLAY_STATE", "REPLAY_TASK", "REPO_ID",
-    "ROBOT_TYPE", "SEED_LIMIT", "STATE", "SUCCESS", "build_features", "decode_facts", "episode_facts",
+    "PLUGIN_ROBOT", "ROBOT_TYPE", "SEED_LIMIT", "STATE", "SUCCESS", "build_features", "decode_facts", "episode_facts",
     "follower_of", "robot_type", "task_of",
 ]
 
@@ -42,18 +42,18 @@ SEED_LIMIT = 2**63  # seeds live in an int64 column: 0 <= seed < SEED_LIMIT
 FEATURES_FILE = "dataset_features.json"  # beside a training run's checkpoints: the features it was trained on
 REPO_ID = "local/cdpr"  # lerobot wants a repo id; local datasets are found by root alone
 ROBOT_TYPE = "cdpr_bimanual_mujoco"  # a dataset's robot_type on the seed's arms; + "_<follower>" on a standard one
+PLUGIN_ROBOT = "cdpr_follower_sim"  # the lerobot Robot plugin's name: lerobot-record's robot_type, same suffix
 
 
-def robot_type(follower: str) -> str:
-    """The robot_type a dataset recorded on `follower`'s arms carries (it names the arms)."""
-    return ROBOT_TYPE if follower == "seed" else f"{ROBOT_TYPE}_{follower}"
+def robot_type(follower: str, base: str = ROBOT_TYPE) -> str:
+    """The robot_type a dataset recorded on `follower`'s arms carries (it names the arms): `cdpr record`'s, or
+    with base PLUGIN_ROBOT lerobot-record's through the cdpr_follower_sim plugin."""
+    return base if follower == "seed" else f"{base}_{follower}"
 
 
 def follower_of(robot: str | None) -> str:
-    """The follower a dataset's robot_type names: `cdpr record`'s (robot_type()) or lerobot-record's through the
-    cdpr_follower_sim plugin (its robot.name, "cdpr_follower_sim[_<follower>]"); "seed" without a suffix or for
-    any other robot."""
-    for prefix in (ROBOT_TYPE, "cdpr_follower_sim"):
+    """The follower a dataset's robot_type (robot_type()) names; "seed" without a suffix or for any other robot."""
+    for prefix in (ROBOT_TYPE, PLUGIN_ROBOT):
         if robot and robot.startswith(prefix):
             return robot.removeprefix(prefix).removeprefix("_") or "seed"
     return "seed"

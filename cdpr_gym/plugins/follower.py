@@ -30,6 +30,7 @@ from lerobot.robots import Robot, RobotConfig
 from cdpr_gym.errors import DeviceError
 from cdpr_gym.registration import episode_steps, resolve_task, task_name
 from cdpr_gym.timing import check_fps
+from recorder.schema import PLUGIN_ROBOT, robot_type
 
 _CONNECTED: list[CdprFollowerSim] = []
 
@@ -49,7 +50,7 @@ class CdprSimCameraConfig(CameraConfig):
     fps: int = 50
 
 
-@RobotConfig.register_subclass("cdpr_follower_sim")
+@RobotConfig.register_subclass(PLUGIN_ROBOT)
 @dataclass(kw_only=True)
 class CdprFollowerSimConfig(RobotConfig):
     """task: pick_place | tube_sorting | handover (or an env id); fps: env steps per second (1..1000);
@@ -80,11 +81,10 @@ class CdprFollowerSim(Robot):
     """The follower env behind lerobot's Robot interface; `env` is the FollowerEnv (unwrapped)."""
 
     config_class = CdprFollowerSimConfig
-    name = "cdpr_follower_sim"
+    name = PLUGIN_ROBOT
 
     def __init__(self, config: CdprFollowerSimConfig) -> None:
-        if config.follower != "seed":  # lerobot-record's robot_type: the follower model named
-            self.name = f"{self.name}_{config.follower}"
+        self.name = robot_type(config.follower, PLUGIN_ROBOT)  # lerobot-record's robot_type: the model named
         super().__init__(config)
         self.config = config
         self.cameras = dict(config.cameras)
