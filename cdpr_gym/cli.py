@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 
+from cdpr_gym.commands import check_json_path
 from cdpr_gym.errors import CdprError
 
 # name -> (module, one-line help). Modules are imported only when their command runs.
@@ -78,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     module.add_arguments(parser)
     args = parser.parse_args(argv[1:])
     try:
+        check_json_path(getattr(args, "json", None))
         return int(module.run(args) or 0)
     except CdprError as exc:
         if debug:

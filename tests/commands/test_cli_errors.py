@@ -12,6 +12,13 @@ def test_missing_geometry_file(capsys, tmp_path):
     assert "missing.yaml" in line
 
 
+def test_a_json_path_that_cannot_be_written_is_one_line_naming_it(capsys, tmp_path):
+    (tmp_path / "file").write_text("")
+    line = one_line_error(capsys, ["workspace", "--side", "left", "--spacing", "0.2", "--out", str(tmp_path / "ws"),
+                                   "--json", str(tmp_path / "file" / "ws.json")])
+    assert "--json" in line and "file/ws.json" in line
+
+
 def test_unknown_task(capsys, tmp_path):
     assert "unknown task 'bogus'" in one_line_error(capsys, ["demo", "--task", "bogus", "--out", str(tmp_path)])
     line = one_line_error(capsys, ["record", "--task", "bogus", "--root", str(tmp_path / "ds")])
