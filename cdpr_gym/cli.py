@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+from pathlib import Path
 
-from cdpr_gym.commands import check_json_path
-from cdpr_gym.errors import CdprError
+from cdpr_gym.errors import CdprError, ValidationError
 
 # name -> (module, one-line help). Modules are imported only when their command runs.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -52,6 +53,18 @@ def _top_parser() -> Parser:
     parser.add_argument(DEBUG, action="store_true", help="show the traceback of an error instead of one line")
     parser.add_argument("command", nargs="?", help="one of: " + ", ".join(COMMANDS))
     return parser
+
+
+def check_json_path(path: Path | None) -> None:
+    """Before a command runs: a `--json` path it could not write (under a file, in a read-only folder) is a
+    one-line ValidationError naming --json, not a failure after the work."""
+    if path is None:
+        return
+    folder = Path(path).parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        raise ValidationError(f"--json: cannot write {path}: {folder} is not a writable folder")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -18,18 +17,6 @@ from cdpr_gym.errors import CdprError, ValidationError
 __all__ = ["add_follower_argument", "add_task_argument",
            "count", "image_size", "positive_int", "positive_seconds", "reraise", "seconds",
            "write_json"]
-
-
-def check_json_path(path: Path | None) -> None:
-    """Before a command runs: a `--json` path it could not write (under a file, in a read-only folder) is a
-    one-line ValidationError naming --json, not a failure after the work."""
-    if path is None:
-        return
-    folder = Path(path).parent
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    if not folder.is_dir() or not os.access(folder, os.W_OK):
-        raise ValidationError(f"--json: cannot write {path}: {folder} is not a writable folder")
 
 
 def write_json(path: Path | None, data) -> None:
