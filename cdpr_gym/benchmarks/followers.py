@@ -19,9 +19,27 @@ import time
 
 import numpy as np
 
-__all__ = ["run", "follower_episode"]
+__all__ = ["run", "follower_episode", "settled_errors"]
 
 IK_TARGET_MS = 1.0
+SETTLED = 1e-4  # a target that moved less than this since the last step (m, rad) has settled
+
+
+def settled_errors(env, action: np.ndarray, prev: np.ndarray | None) -> list[tuple[float, float]]:
+    """Per arm, the gripper site's position error (mm) and orientation error (deg) against the action's target
+    after the step, where the target has settled; [] while it moves. env: the unwrapped follower env."""
+    from cdpr_gym.config import SIDES
+    from cdpr_gym.core.kinematics import rotation_xyz
+
+    if prev is None or np.abs(action - prev).max() >= SETTLED:
+        return []
+    out = []
+    for k, side in enumerate(SIDES):
+        pose, target = env.gripper_pose(side), action[8 * k : 8 * k + 6]
+        turn = rotation_xyz(target[3:6]).T @ rotation_xyz(pose[3:6])
+        angle = np.degrees(np.arccos(np.clip((np.trace(turn) - 1.0) / 2.0, -1.0, 1.0)))
+        out.append((1e3 * float(np.linalg.norm(pose[:3] - target[:3])), float(angle)))
+    return out
 
 
 def follower_episode(follower: str, seed: int = 0) -> dict:
@@ -60,9 +78,7 @@ def follower_episode(follower: str, seed: int = 0) -> dict:
         if u.standard is not None:
             d.ctrl[:] = ctrl
         _, _, term, trunc, info = env.step(a)
-        if prev is not None and np.abs(a - prev).max() < 1e-4:
-            for side, k in (("left", 0), ("right", 8)):
-                errors.append(1e3 * np.linalg.norm(u.gripper_pose(side)[:3] - a[k : k + 3]))
+        errors.extend(mm for mm, _ in settled_errors(u, a, prev))
         prev = a
         if term or trunc:
             break

@@ -37,6 +37,7 @@ def _episode(use_lerobot: bool, seed: int = 0) -> np.ndarray:
     import mujoco
 
     import cdpr_gym.envs  # noqa: F401  (registers the envs)
+    from cdpr_gym.benchmarks.followers import settled_errors
     from cdpr_gym.config import SIDES
     from cdpr_gym.core.kinematics import rotation_xyz
     from cdpr_gym.follower.models import package_dir
@@ -79,12 +80,7 @@ def _episode(use_lerobot: bool, seed: int = 0) -> np.ndarray:
             mujoco.mj_step(m, d, u.n_substeps)
             mujoco.mj_kinematics(m, d)
             term = trunc = False
-        if prev is not None and np.abs(a - prev).max() < 1e-4:
-            for k, s in enumerate(SIDES):
-                pose = u.gripper_pose(s)
-                turn = rotation_xyz(a[8 * k + 3 : 8 * k + 6]).T @ rotation_xyz(pose[3:6])
-                angle = np.degrees(np.arccos(np.clip((np.trace(turn) - 1.0) / 2.0, -1.0, 1.0)))
-                errors.append((1e3 * np.linalg.norm(pose[:3] - a[8 * k : 8 * k + 3]), angle))
+        errors.extend(settled_errors(u, a, prev))
         prev = a
         if term or trunc:
             break
