@@ -190,10 +190,7 @@ class ScriptedExpert:
         n = len(task.environment_state_names())
         if vec.shape != (n,):
             raise ValueError(f"environment_state: expected {n} values for {self.task!r}, got shape {vec.shape}")
-        scene = {o: vec[7 * i : 7 * i + 7] for i, o in enumerate(task.objects)}
-        base = 7 * len(task.objects)
-        scene.update({z: vec[base + 2 * i : base + 2 * i + 2] for i, z in enumerate(task.zones)})
-        return scene
+        return task.read_state(vec)
 
     def plan(self, scene: dict[str, np.ndarray]) -> list[Phase]:
         """Phases for this episode from the initial object poses."""
@@ -257,7 +254,7 @@ class TubeSortingExpert(ScriptedExpert):
             for tube, col in zip(tubes, columns, strict=True):
                 p = scene[tube][:3]
                 grasp_z = p[2] + self.grasp_dz
-                slot = (t.rows[t.colour(tube)], col)
+                slot = (t.rows[t.label(tube)], col)
                 place_z = t.floor + t.half_height + self.grasp_dz + 0.004
                 r_pick, r_place = rail_for(side, p[1]), rail_for(side, col)
                 goals += [

@@ -171,7 +171,7 @@ def _object_shift(meta, columns, shift: float, chunk: int):
     if task is None or not task.shift_axes or ENV_STATE not in columns:
         return None
     names = {k: meta.features[k]["names"] for k in (STATE, ENV_STATE, ACTION)}
-    return ObjectShift(names, columns, task.objects, task.zones, SIDES, task.shift_axes, shift, chunk,
+    return ObjectShift(names, columns, task.state_objects(), task.zones, SIDES, task.shift_axes, shift, chunk,
                        task.shift_together)
 
 

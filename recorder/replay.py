@@ -155,16 +155,16 @@ def _render_states(meta: dict, data: dict, cameras: tuple[str, ...], size) -> di
     frames: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
     try:
         env.reset(seed=meta["seed"])
-        n_obj = 7 * len(env.task_def.objects)
         for state, env_state in zip(data[STATE], data[ENV_STATE], strict=True):
             for k, arm in enumerate(env.arms):
                 s = state[8 * k : 8 * k + 8].astype(np.float64)
                 arm.set_joints(env.data, s[0], s[1:7], s[7])
             env.head.set_angles(env.data, float(state[16]), float(state[17]))
-            for i, o in enumerate(env.task_def.objects):  # free objects whole, parts (a pen's cap) on their joint
-                env.set_object_pose(o, env_state[7 * i : 7 * i + 7])
-            for j, z in enumerate(env.task_def.zones):
-                env.set_zone(z, env_state[n_obj + 2 * j : n_obj + 2 * j + 2])
+            scene = env.task_def.read_state(env_state)
+            for o in env.task_def.objects:  # free objects whole, parts (a pen's cap) on their joint
+                env.set_object_pose(o, scene[o])
+            for z in env.task_def.zones:
+                env.set_zone(z, scene[z])
             mujoco.mj_forward(env.model, env.data)
             for cam in cameras:
                 renderer.update_scene(env.data, camera=cam)

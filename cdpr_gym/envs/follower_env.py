@@ -161,6 +161,9 @@ class FollowerEnv(gym.Env):
         self._obj_dofadr = {o: int(m.jnt_dofadr[j]) for o, j in joints.items()}
         self._obj_body = {o: int(m.jnt_bodyid[j]) for o, j in joints.items()}
         self._parts = frozenset(o for o, j in joints.items() if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE)
+        if self.task_def.kind and m.nuserdata < len(joints):
+            raise ValueError(f"scene {self.task_def.scene!r}: reports its {self.task_def.kind}s in order, which needs "
+                             f"<size nuserdata=\"{len(joints)}\"/> (has {m.nuserdata})")
         self._zone_mocap = {z: self.model.body_mocapid[self.model.body(z).id] for z in self.task_def.zones}
 
         # agent state: joint readings, then each gripper site's pose in the action's frame and names (a policy
@@ -443,6 +446,7 @@ class FollowerEnv(gym.Env):
         mid = np.mean([self.home_pos[s] for s in SIDES], axis=0)
         self.head.set_angles(d, *self.head.aim_angles(mid))
         self.task_def.reset(self, self.np_random)
+        self.task_def.keep_order(self)
         mujoco.mj_step(m, d, SETTLE_STEPS)
         self._read_contacts()
         self._ik_error[:] = 0.0
@@ -517,12 +521,13 @@ class FollowerEnv(gym.Env):
 
     def environment_state(self) -> np.ndarray:
         """Object poses (x, y, z m; qw, qx, qy, qz), zone centres (x, y m), then each object's position and each
-        zone's xy minus each gripper site's (m), as in `environment_state_names`."""
-        objects = [self.object_pose(o) for o in self._obj_qadr]
+        zone's xy minus each gripper site's (m), then a kind's label flags, as in `environment_state_names`."""
+        order = self.task_def.state_order(self)
+        objects = [self.object_pose(o) for o in order]
         zones = [self.data.mocap_pos[i, :2] for i in self._zone_mocap.values()]
         grippers = [self.data.site_xpos[site] for site in self._sites]
         rel = [o[:3] - g for o in objects for g in grippers] + [z - g[:2] for z in zones for g in grippers]
-        return np.concatenate(objects + zones + rel)
+        return np.concatenate([*objects, *zones, *rel, self.task_def.label_flags(order)])
 
 
     def _info(self, success: bool) -> dict:

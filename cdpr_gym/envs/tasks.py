@@ -77,17 +77,70 @@ class Task:
     shift_per_side = False
     # objects that are one piece while they rest (a pen's barrel and its cap): an object shift moves them alike
     shift_together: tuple[tuple[str, ...], ...] = ()
+    # objects of one kind told apart only by a label (tube_sorting's tubes, by colour): the environment state
+    # reports them as a detector would, not by name: `kind`0, `kind`1, ... in the order of their world y at the
+    # episode start (left to right; kept in MjData.userdata), each with a 0/1 flag per label. "" = by name
+    kind = ""
+    labels: tuple[str, ...] = ()
+
+    @staticmethod
+    def label(obj: str) -> str:
+        """The label of one of the kind's objects."""
+        raise NotImplementedError
+
+    @classmethod
+    def state_objects(cls) -> list[str]:
+        """The objects as the environment state names them: by name, or the kind's in their reported order."""
+        return [f"{cls.kind}{k}" for k in range(len(cls.objects))] if cls.kind else list(cls.objects)
 
     @classmethod
     def environment_state_names(cls) -> list[str]:
         """Names of the env's environment state: object poses and zone centres, then each seen from each gripper
-        site (object minus gripper position, zone minus gripper xy: what reach, grasp and place depend on)."""
+        site (object minus gripper position, zone minus gripper xy: what reach, grasp and place depend on), then
+        a kind's label flags."""
+        objects = cls.state_objects()
         return (
-            [f"{o}_{c}" for o in cls.objects for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
+            [f"{o}_{c}" for o in objects for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
             + [f"{z}_{c}" for z in cls.zones for c in ("x", "y")]
-            + [f"{o}_rel_{s}_{c}" for o in cls.objects for s in SIDES for c in ("x", "y", "z")]
+            + [f"{o}_rel_{s}_{c}" for o in objects for s in SIDES for c in ("x", "y", "z")]
             + [f"{z}_rel_{s}_{c}" for z in cls.zones for s in SIDES for c in ("x", "y")]
+            + [f"{o}_{lab}" for o in objects for lab in cls.labels]
         )
+
+    def keep_order(self, env: TaskEnv) -> None:
+        """At the episode start: remember a kind's objects in the order of their world y, left (+y) first."""
+        if self.kind:
+            y = np.array([env.object_pos(o)[1] for o in self.objects])
+            env.data.userdata[: len(self.objects)] = np.argsort(-y, kind="stable")
+
+    def state_order(self, env: TaskEnv) -> list[str]:
+        """The objects (their names) in the order the environment state reports them."""
+        if not self.kind:
+            return list(self.objects)
+        return [self.objects[int(i)] for i in env.data.userdata[: len(self.objects)]]
+
+    def label_flags(self, order: Sequence[str]) -> np.ndarray:
+        """The label flags of objects in `order` (object-major, one 0/1 per label)."""
+        return np.array([float(self.label(o) == lab) for o in order for lab in self.labels])
+
+    @classmethod
+    def read_state(cls, state: np.ndarray) -> dict[str, np.ndarray]:
+        """Object poses (name → [x, y, z, qw, qx, qy, qz]) and zone centres (name → [x, y]) from an environment
+        state. A kind's objects of one label are interchangeable: those reported with a label take its names in
+        name order."""
+        n = len(cls.objects)
+        names = list(cls.objects)
+        if cls.kind and cls.labels:  # (a kind without labels: all alike, any name for any place)
+            flags = np.asarray(state[len(state) - n * len(cls.labels):]).reshape(n, len(cls.labels))
+            left = {lab: [o for o in cls.objects if cls.label(o) == lab] for lab in cls.labels}
+            reported = [cls.labels[int(np.argmax(f))] for f in flags]
+            if any(reported.count(lab) != len(left[lab]) for lab in cls.labels):
+                raise ValueError(f"environment_state: label flags {flags.tolist()} do not match {cls.name}'s "
+                                 f"objects {list(cls.objects)}")
+            names = [left[lab].pop(0) for lab in reported]
+        scene = {o: np.asarray(state[7 * i : 7 * i + 7]) for i, o in enumerate(names)}
+        scene.update({z: np.asarray(state[7 * n + 2 * i : 7 * n + 2 * i + 2]) for i, z in enumerate(cls.zones)})
+        return scene
 
     def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
         """Place objects and zones for a new episode."""
@@ -172,6 +225,10 @@ class TubeSorting(Task):
     objects = ("tube_red_0", "tube_red_1", "tube_blue_0", "tube_blue_1")
     units = objects
     shift_axes = ("x", "y")  # the tubes stand on the open table; the rack is fixed (no zone, never shifted)
+    # the two tubes of a colour are alike: which tube to take next is where each stands, not its name (reported
+    # by name, a policy's grasps landed between two tubes: 2/50 on unseen seeds)
+    kind = "tube"
+    labels = ("red", "blue")
     half_height = 0.06  # tube half length (m)
     rack_x = 0.15  # rack centre x (m)
     rows = MappingProxyType({"red": 0.115, "blue": 0.185})  # slot row centre x (m) by colour
@@ -181,8 +238,8 @@ class TubeSorting(Task):
     tolerance = 0.03  # tube axis to slot centre, xy (m)
 
     @staticmethod
-    def colour(tube: str) -> str:
-        """Colour of a tube, from its name."""
+    def label(tube: str) -> str:
+        """A tube's colour, from its name."""
         return tube.split("_")[1]
 
     def reset(self, env: TaskEnv, rng: np.random.Generator) -> None:
@@ -196,7 +253,7 @@ class TubeSorting(Task):
     def in_slot(self, env: TaskEnv, tube: str) -> bool:
         """Tube standing in a slot of its colour's row, down on the rack floor, released."""
         pos = env.object_pos(tube)
-        row = self.rows[self.colour(tube)]
+        row = self.rows[self.label(tube)]
         in_column = min(abs(pos[1] - c) for c in self.columns) < self.tolerance
         upright = env.object_axis(tube)[2] > 0.85
         return (

@@ -1,6 +1,7 @@
 <!-- Tube sorting: four tubes (two red, two blue) go into the rack row of their colour (red row nearer the arms). -->
 <mujoco model="cdpr_tube_sorting">
   <include file="bimanual.xml"/>
+  <size nuserdata="4"/>  <!-- the tubes' order in the environment state (Task.keep_order) -->
   <asset>
     <material name="tube_red" rgba="0.85 0.15 0.15 1"/>
     <material name="tube_blue" rgba="0.15 0.35 0.9 1"/>
