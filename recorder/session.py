@@ -7,7 +7,9 @@ after its loop (if any) → one dataset frame. In sim every frame advances exact
 control_dt; whole 1 ms physics steps, alternating 33 / 34 ms at 30 fps, exact over k frames), so no frame is ever
 late or dropped; on a real master the loop is paced by the master and late frames (period > 1.5/fps) are counted.
 
-Episode control: an episode ends on task success, at max_steps, or on an event: `keep` (save now), `rerecord`
+Episode control: an episode ends `tail` s after the task succeeds (the operator finishes letting go and backs
+off, so the frames just before success have their action chunks demonstrated, not padded: a policy then learns
+the last release as it learns the others), at max_steps, or on an event: `keep` (save now), `rerecord`
 (discard this attempt and record the same scene, same seed, again), `discard` (drop it, go on with a new
 scene), `stop` (save it and end the session). Events come from the master's pedals / keyboard or, headless, from
 `scripted_events` {(attempt, step): event}. `success_only` drops failed attempts; `start_gate` waits (follower
@@ -68,7 +70,8 @@ class RecordConfig:
     scaled to fps; seed: first attempt's seed (None: 0, or on resume one past the dataset's largest seed; seeds
     are int64: every seed the session may use stays below 2**63); shard (I, N): this recorder's share of the
     scenes, seeds seed + I + N·k (k = 0, 1, ...: disjoint across the N shards, also on resume); reset_time: wall s
-    between episodes (finite, >= 0); expert_factory(task, control_dt=s): the scripted operator's expert (needed
+    between episodes (finite, >= 0); tail: s recorded after the task succeeds (finite, >= 0; whole frames, within
+    max_steps); expert_factory(task, control_dt=s): the scripted operator's expert (needed
     for operator 'scripted'); master_loop: where a real master's loop runs (thread | process; None: its driver
     config's loop_mode); follower: the arms (FollowerEnv's `follower`: seed, aloha, panda, ur5e, so100)."""
 
@@ -86,6 +89,7 @@ class RecordConfig:
     success_only: bool = False
     start_gate: bool = False
     reset_time: float = 0.0
+    tail: float = 0.5
     max_attempts: int | None = None
     scripted_events: dict = dataclasses.field(default_factory=dict)
     dynamixel_config: Path | None = None
@@ -116,8 +120,10 @@ class RecordConfig:
         if last >= SEED_LIMIT:
             raise ValidationError(f"seed: {self.seed} leaves no room for the session's seeds below 2**63 (up to "
                                   f"{last})")
-        if not (isinstance(self.reset_time, int | float) and math.isfinite(self.reset_time) and self.reset_time >= 0):
-            raise ValidationError(f"reset_time: must be a finite number of seconds >= 0, got {self.reset_time}")
+        for name in ("reset_time", "tail"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValidationError(f"{name}: must be a finite number of seconds >= 0, got {value}")
         if len(self.image_size) != 2 or min(self.image_size) < 1:
             raise ValidationError(f"image_size: must be (H, W) in pixels, got {self.image_size}")
         if self.master_loop not in (None, "thread", "process"):
@@ -284,6 +290,7 @@ class _Loop:
         with_success = SUCCESS in self.writer.features
         self.stats["wait_s"].append(time.perf_counter() - t_wait)
         event, steps, t_prev = None, 0, time.perf_counter()
+        tail, succeeded = round(self.cfg.tail * self.cfg.fps), None  # frames after success; the step it came
         while steps < self.cfg.steps_limit:
             env_state = self.env.environment_state().astype(np.float32)
             obs_next, _, terminated, _, info = self.stepper.step(None)
@@ -308,7 +315,9 @@ class _Loop:
             event = self.cfg.scripted_events.get((attempt, steps)) or next(
                 (e for e in EVENTS if e in self.source.events()), None)
             self.progress({"kind": "frame", "episode": self.stats["kept"], "step": steps})
-            if terminated or event is not None:
+            if terminated and succeeded is None:
+                succeeded = steps
+            if event is not None or (succeeded is not None and steps - succeeded >= tail):
                 break
         return steps, bool(info["is_success"]), event, state0, info
 

@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-gate", action="store_true",
                         help="start each episode once the operator's hands line up with the follower")
     parser.add_argument("--reset-time", type=float, default=0.0, help="wall-clock seconds between episodes")
+    parser.add_argument("--tail", type=float, default=0.5,
+                        help="seconds recorded after the task succeeds (the release finished; 0: stop at success)")
     parser.add_argument("--events", help="headless episode events: ATTEMPT:keep|rerecord|discard|stop@STEP,...")
     parser.add_argument("--dynamixel-config", type=Path, help="driver YAML for --master dynamixel")
     parser.add_argument("--port", help="--master dynamixel: LEFT[,RIGHT] serial ports (e.g. `cdpr hw emulate` ptys)")
@@ -139,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
         cfg = RecordConfig(
             task=args.task, root=args.root, episodes=args.episodes, master=args.master, operator=args.operator,
             fps=args.fps, resume=args.resume, seed=args.seed, max_steps=args.max_steps,
-            success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time,
+            success_only=args.success_only, start_gate=args.start_gate, reset_time=args.reset_time, tail=args.tail,
             scripted_events=parse_events(args.events), dynamixel_config=args.dynamixel_config,
             ports=tuple(p for p in (args.port or "").split(",") if p), cameras=_cameras(args.cameras),
             image_size=args.image_size, expert_factory=make_expert, master_loop=args.master_loop,

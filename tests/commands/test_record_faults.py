@@ -266,10 +266,11 @@ def test_a_yaml_syntax_error_is_one_line_naming_the_file_and_line(tmp_path, caps
 
 
 # 11 ------------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("option", ["--reset-time", "--tail"])
 @pytest.mark.parametrize("value", ["-1", "nan", "inf"])
-def test_reset_time_must_be_finite_and_not_negative(tmp_path, capsys, value):
-    line = one_line_error(capsys, _record_args(tmp_path / "ds", 1, "--reset-time", value))
-    assert "reset-time" in line or "reset_time" in line
+def test_reset_time_and_tail_must_be_finite_and_not_negative(tmp_path, capsys, option, value):
+    line = one_line_error(capsys, _record_args(tmp_path / "ds", 1, option, value))
+    assert option[2:] in line or option[2:].replace("-", "_") in line
     assert not (tmp_path / "ds").exists()
 
 

@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -146,6 +147,52 @@ def test_state_replay_rerenders_other_cameras_and_sizes(session):
     out = replay_states(root, 0, ("overview", "right_wrist"), (32, 40))
     assert out["steps"] == STEPS
     assert all(len(v) == STEPS and v[0].shape == (32, 40, 3) for v in out["frames"].values())
+
+
+def test_an_episode_goes_on_tail_seconds_after_success_so_the_last_release_is_demonstrated(tmp_path):
+    """pick_place succeeds when the second cube is let go; the default half second after it holds the gripper's
+    opening to the end (without it the recording stopped mid-opening, and a policy stalled holding its last
+    object). `tail` 0 stops at the first successful frame."""
+    frames = {}
+    for tail in (0.5, 0.0):
+        root = tmp_path / f"ds{tail}"
+        s = record(RecordConfig(expert_factory=make_expert, task="pick_place", root=root, episodes=1, master="none",
+                                cameras=(), seed=2, tail=tail))
+        assert s["successes"] == 1
+        ds = LeRobotDataset("local/test", root=root)
+        success = np.array([bool(ds.hf_dataset[i]["next.success"]) for i in range(len(ds))])
+        frames[tail] = (len(ds), int(np.argmax(success)), success)
+    n, first, success = frames[0.5]
+    assert n - (first + 1) == 25 and success[first:].all()  # 0.5 s at 50 fps after it, still a success
+    n0, first0, _ = frames[0.0]
+    assert n0 == first0 + 1 and first0 == first  # the same episode, stopped at its first success
+
+
+def test_state_replay_puts_each_tube_back_where_it_was_recorded(tmp_path):
+    """tube_sorting's environment state reports its tubes by place and colour, not by name: replaying the states
+    puts a tube of the right colour at each recorded place (the scene renders as it was recorded)."""
+    root = tmp_path / "ds"
+    record(RecordConfig(expert_factory=make_expert, task="tube_sorting", root=root, episodes=1, master="none",
+                        cameras=(), max_steps=3, seed=4))
+    replayed = replay_states(root, 0, ("overview",), SIZE)["frames"]["overview"][0].astype(float)
+    env = make_env("tube_sorting", (), SIZE, 50)
+    env.reset(seed=4)
+    u = env.unwrapped
+    renderer = mujoco.Renderer(u.model, *SIZE)
+
+    def render() -> np.ndarray:
+        mujoco.mj_forward(u.model, u.data)
+        renderer.update_scene(u.data, camera="overview")
+        return renderer.render().astype(float)
+
+    recorded = render()
+    red, blue = "tube_red_0", "tube_blue_0"  # the same scene with a red and a blue tube trading places
+    p_red, p_blue = u.object_pose(red), u.object_pose(blue)
+    u.set_object_pose(red, p_blue)
+    u.set_object_pose(blue, p_red)
+    swapped = render()
+    renderer.close()
+    assert np.abs(replayed - recorded).mean() < 0.5 * np.abs(replayed - swapped).mean()
 
 
 def test_resume_appends(session, tmp_path):
